@@ -1,0 +1,236 @@
+"""How a herder's action becomes a velocity: continuous, concrete (32 headings + stop), abstract.
+
+Every action type has a Gymnasium ``space``, a :meth:`validate` that turns one agent's raw action
+into a canonical value or raises ``ValueError`` naming the agent and the expected space, and a
+:meth:`velocities` that maps the canonical actions of all agents of a role to velocities (m/s)
+given each agent's position and its *reference point* (the flock COM for herding; the task says
+which point for its agents). Headings of the discrete actions are relative to the bearing from the
+agent to its reference point, which keeps them meaningful under the rotation-invariant state
+{d1, d2, theta}.
+
+Abstract actions (the paper's sheepdog commands, geometry from DESIGN.md):
+
+====== ======================= ====================================================
+index  command                 heading
+====== ======================= ====================================================
+0      go toward               unit(ref - p)
+1      approach from the left  "go toward" rotated by +approach_angle (counter-clockwise)
+2      approach from the right "go toward" rotated by -approach_angle
+3      go around from the left tangent t = rot(+90 deg) unit(ref - p), plus radial pull
+4      go around from the right tangent rot(-90 deg) unit(ref - p), plus radial pull
+5      stop                    zero velocity
+====== ======================= ====================================================
+
+"Go around" moves along the circle of radius r_c about the reference point: heading
+``unit(t + g (d - r_c) / r_c * unit(ref - p))`` with d = |ref - p| and g = ``around_gain``
+(2 by default), so a herder farther than r_c is pulled in and a nearer one pushed out.
+Moving commands run at the herder's top speed.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from herd_marl.config import ActionParams
+
+__all__ = [
+    "ABSTRACT_COMMANDS",
+    "AbstractActions",
+    "ActionType",
+    "ConcreteActions",
+    "ContinuousActions",
+    "make_action_type",
+]
+
+FloatArray = NDArray[np.float64]
+
+ABSTRACT_COMMANDS = (
+    "go toward",
+    "approach from the left",
+    "approach from the right",
+    "go around from the left",
+    "go around from the right",
+    "stop",
+)
+"""Names of the abstract actions, by index."""
+
+
+def _bearing(x: float, y: float, rx: float, ry: float) -> tuple[float, float, float]:
+    """Unit vector from (x, y) to (rx, ry) and the distance; the zero vector if they coincide."""
+    dx = rx - x
+    dy = ry - y
+    dist = math.hypot(dx, dy)
+    if dist > 0.0:
+        return dx / dist, dy / dist, dist
+    return 0.0, 0.0, 0.0
+
+
+class ActionType(ABC):
+    """One way of turning agents' actions into velocities."""
+
+    name: str
+    space: spaces.Space
+
+    def __init__(self, max_speed: float, params: ActionParams) -> None:
+        self.max_speed = float(max_speed)
+        self.params = params
+
+    @abstractmethod
+    def validate(self, agent: str, action: Any) -> Any:
+        """Check one agent's action; return it in canonical form or raise ``ValueError``."""
+
+    @abstractmethod
+    def velocities(
+        self, actions: list[Any], positions: FloatArray, reference: FloatArray
+    ) -> FloatArray:
+        """Velocities (k, 2) in m/s for canonical ``actions`` of k agents at ``positions``."""
+
+    def _reject(self, agent: str, action: Any, why: str) -> ValueError:
+        return ValueError(
+            f"invalid action for agent {agent!r}: {action!r} ({why}); expected an element of "
+            f"{self.space}"
+        )
+
+
+class _DiscreteActions(ActionType):
+    """Shared validation of Discrete(n) actions: an integer scalar in [0, n)."""
+
+    n: int
+
+    def validate(self, agent: str, action: Any) -> int:
+        if isinstance(action, np.ndarray):
+            if action.ndim != 0:
+                raise self._reject(agent, action, f"shape {action.shape}, expected a scalar")
+            action = action[()]
+        if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+            raise self._reject(agent, action, f"type {type(action).__name__}, expected an integer")
+        value = int(action)
+        if not 0 <= value < self.n:
+            raise self._reject(agent, action, f"out of range [0, {self.n})")
+        return value
+
+
+class ContinuousActions(ActionType):
+    """``Box(-1, 1, (2,))``: a velocity as a fraction of the herder's top speed.
+
+    Finite values outside the box are clipped to it; the resulting vector is then scaled to
+    ``max_speed`` with its norm capped at ``max_speed`` (so diagonal actions are not faster).
+    """
+
+    name = "continuous"
+
+    def __init__(self, max_speed: float, params: ActionParams) -> None:
+        super().__init__(max_speed, params)
+        self.space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+
+    def validate(self, agent: str, action: Any) -> FloatArray:
+        try:
+            array = np.asarray(action)
+        except (TypeError, ValueError) as error:
+            raise self._reject(agent, action, f"not array-like: {error}") from None
+        if array.dtype.kind not in "fiu":
+            raise self._reject(agent, action, f"dtype {array.dtype}, expected a real number dtype")
+        if array.shape != (2,):
+            raise self._reject(agent, action, f"shape {array.shape}, expected (2,)")
+        array = array.astype(np.float64)
+        if not np.all(np.isfinite(array)):
+            raise self._reject(agent, action, "contains NaN or inf")
+        return np.clip(array, -1.0, 1.0)
+
+    def velocities(
+        self, actions: list[Any], positions: FloatArray, reference: FloatArray
+    ) -> FloatArray:
+        v = np.asarray(actions, dtype=np.float64).reshape(-1, 2)
+        norm = np.sqrt(np.sum(v * v, axis=1))
+        v = v / np.maximum(norm, 1.0)[:, None]
+        return v * self.max_speed
+
+
+class ConcreteActions(_DiscreteActions):
+    """``Discrete(K + 1)``: K headings relative to the agent-to-reference bearing, then stop.
+
+    Action ``k < K`` moves at top speed along the bearing rotated by ``2 pi k / K``
+    counter-clockwise (k = 0 heads straight at the reference point); action ``K`` stops.
+    """
+
+    name = "concrete"
+
+    def __init__(self, max_speed: float, params: ActionParams) -> None:
+        super().__init__(max_speed, params)
+        self.n = params.concrete_headings + 1
+        self.space = spaces.Discrete(self.n)
+        k = np.arange(params.concrete_headings)
+        angles = 2.0 * math.pi * k / params.concrete_headings
+        # plain floats: the per-step loop below stays free of numpy scalar overhead
+        self._cos = [*np.cos(angles).tolist(), 0.0]
+        self._sin = [*np.sin(angles).tolist(), 0.0]
+
+    def velocities(
+        self, actions: list[Any], positions: FloatArray, reference: FloatArray
+    ) -> FloatArray:
+        out = []
+        cos, sin = self._cos, self._sin
+        pairs = zip(positions.tolist(), reference.tolist(), strict=True)
+        for a, ((x, y), (rx, ry)) in zip(actions, pairs, strict=True):
+            ux, uy, _ = _bearing(x, y, rx, ry)
+            c, s = cos[a], sin[a]
+            out.append(((c * ux - s * uy) * self.max_speed, (s * ux + c * uy) * self.max_speed))
+        return np.array(out, dtype=np.float64).reshape(-1, 2)
+
+
+class AbstractActions(_DiscreteActions):
+    """``Discrete(6)``: the paper's sheepdog commands (table in the module docstring)."""
+
+    name = "abstract"
+    n = len(ABSTRACT_COMMANDS)
+
+    def __init__(self, max_speed: float, params: ActionParams) -> None:
+        super().__init__(max_speed, params)
+        self.space = spaces.Discrete(self.n)
+
+    def velocities(
+        self, actions: list[Any], positions: FloatArray, reference: FloatArray
+    ) -> FloatArray:
+        p = self.params
+        ca, sa = math.cos(p.approach_angle), math.sin(p.approach_angle)
+        out = []
+        pairs = zip(positions.tolist(), reference.tolist(), strict=True)
+        for a, ((x, y), (rx, ry)) in zip(actions, pairs, strict=True):
+            ux, uy, dist = _bearing(x, y, rx, ry)
+            if a == 0:
+                hx, hy = ux, uy
+            elif a == 1:
+                hx, hy = ca * ux - sa * uy, sa * ux + ca * uy
+            elif a == 2:
+                hx, hy = ca * ux + sa * uy, -sa * ux + ca * uy
+            elif a in (3, 4):
+                pull = p.around_gain * (dist - p.around_radius) / p.around_radius
+                side = 1.0 if a == 3 else -1.0  # +90 deg for left, -90 deg for right
+                hx, hy = -side * uy + pull * ux, side * ux + pull * uy
+            else:
+                out.append((0.0, 0.0))
+                continue
+            norm = math.hypot(hx, hy)
+            scale = self.max_speed / norm if norm > 0.0 else 0.0
+            out.append((hx * scale, hy * scale))
+        return np.array(out, dtype=np.float64).reshape(-1, 2)
+
+
+_ACTION_TYPES: dict[str, type[ActionType]] = {
+    "continuous": ContinuousActions,
+    "concrete": ConcreteActions,
+    "abstract": AbstractActions,
+}
+
+
+def make_action_type(name: str, max_speed: float, params: ActionParams) -> ActionType:
+    """The action type called ``name`` ("continuous", "concrete" or "abstract")."""
+    if name not in _ACTION_TYPES:
+        raise ValueError(f"action_type={name!r} is invalid: expected one of {list(_ACTION_TYPES)}")
+    return _ACTION_TYPES[name](max_speed, params)

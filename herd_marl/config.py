@@ -1,0 +1,267 @@
+"""Every parameter of herd_marl as frozen, typed dataclasses.
+
+Defaults are the paper's values (Mao & Ray, Sec. IV) where it gives them and the decided
+defaults of DESIGN.md where it does not. Each dataclass validates itself in ``__post_init__``
+so that a bad value fails with a message naming the field, the value and what was expected,
+before any simulation work is done.
+
+Environments take their parameters as flat keyword arguments (``herding_v0.parallel_env(
+sheep_max_speed=0.4)``); :func:`split_params` routes each key to the dataclass that owns it
+and rejects unknown keys, listing the valid ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any, TypeVar
+
+__all__ = [
+    "ActionParams",
+    "FlockParams",
+    "HerdingParams",
+    "WorldParams",
+    "build",
+    "split_params",
+]
+
+T = TypeVar("T")
+
+
+def _require(condition: bool, name: str, value: object, expected: str) -> None:
+    """Raise ``ValueError`` naming the field, its value and what was expected."""
+    if not condition:
+        raise ValueError(f"{name}={value!r} is invalid: expected {expected}")
+
+
+def _positive(name: str, value: float) -> None:
+    _require(math.isfinite(value) and value > 0, name, value, "a finite number > 0")
+
+
+def _non_negative(name: str, value: float) -> None:
+    _require(math.isfinite(value) and value >= 0, name, value, "a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class FlockParams:
+    """The sheep's potential field, paper eq. 1-4.
+
+    Attributes:
+        k1: long-range attraction gain K1 (m^3/s).
+        k2: short-range repulsion gain K2 (m^3/s).
+        k3: herder repulsion gain K3 (m^3/s).
+        k4: wall repulsion gain K4 (m^3/s).
+        shift: softening of the attraction term, |d| + shift (m).
+        sheep_max_speed: speed cap v_m of every sheep (m/s).
+    """
+
+    k1: float = 1.0
+    k2: float = 0.8
+    k3: float = 1.0
+    k4: float = 0.02
+    shift: float = 0.05
+    sheep_max_speed: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("k1", "k2", "k3", "k4", "shift"):
+            _non_negative(name, getattr(self, name))
+        _positive("sheep_max_speed", self.sheep_max_speed)
+
+
+@dataclass(frozen=True)
+class WorldParams:
+    """The pymunk world: arena, bodies, integration.
+
+    Attributes:
+        arena_diameter: diameter D of the circular arena centred at the origin (m).
+        sheep_radius: radius of a sheep's circle body (m).
+        herder_radius: radius of a herder's circle body (m).
+        herder_max_speed: top speed of a herder (m/s); actions are scaled to it.
+        dt: control step, 1/f (s).
+        substeps: pymunk steps per control step; desired velocities are re-applied before each.
+        wall_segments: number of straight segments approximating the circular wall.
+        wall_thickness: radius of each wall segment (m); thick walls stop tunnelling.
+        sheep_mass: mass of a sheep body (kg).
+        herder_mass: mass of a herder body (kg); heavier than a sheep so it can push through.
+    """
+
+    arena_diameter: float = 7.0
+    sheep_radius: float = 0.1
+    herder_radius: float = 0.15
+    herder_max_speed: float = 1.5
+    dt: float = 0.05
+    substeps: int = 2
+    wall_segments: int = 64
+    wall_thickness: float = 0.2
+    sheep_mass: float = 1.0
+    herder_mass: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "arena_diameter",
+            "sheep_radius",
+            "herder_radius",
+            "herder_max_speed",
+            "dt",
+            "wall_thickness",
+            "sheep_mass",
+            "herder_mass",
+        ):
+            _positive(name, getattr(self, name))
+        _require(
+            isinstance(self.substeps, int) and self.substeps >= 1,
+            "substeps",
+            self.substeps,
+            "an integer >= 1",
+        )
+        _require(
+            isinstance(self.wall_segments, int) and self.wall_segments >= 16,
+            "wall_segments",
+            self.wall_segments,
+            "an integer >= 16",
+        )
+        largest = max(self.sheep_radius, self.herder_radius)
+        _require(
+            largest < self.arena_radius / 2,
+            "sheep_radius/herder_radius",
+            largest,
+            f"a body radius < half the arena radius ({self.arena_radius / 2} m)",
+        )
+
+    @property
+    def arena_radius(self) -> float:
+        """Radius of the arena, D / 2 (m)."""
+        return self.arena_diameter / 2.0
+
+
+@dataclass(frozen=True)
+class ActionParams:
+    """Geometry of the discrete actions (DESIGN.md, "Decided defaults").
+
+    Attributes:
+        approach_angle: rotation of "approach left/right" from "go toward" (rad).
+        around_radius: r_c, the circle around the reference point that "go around" follows (m).
+        around_gain: gain of the radial pull 2 (d - r_c) / r_c of "go around".
+        concrete_headings: number of headings of the concrete action set (plus one "stop").
+    """
+
+    approach_angle: float = math.pi / 4
+    around_radius: float = 1.5
+    around_gain: float = 2.0
+    concrete_headings: int = 32
+
+    def __post_init__(self) -> None:
+        _require(
+            math.isfinite(self.approach_angle) and 0 < self.approach_angle < math.pi,
+            "approach_angle",
+            self.approach_angle,
+            "an angle in (0, pi) radians",
+        )
+        _positive("around_radius", self.around_radius)
+        _non_negative("around_gain", self.around_gain)
+        _require(
+            isinstance(self.concrete_headings, int) and self.concrete_headings >= 4,
+            "concrete_headings",
+            self.concrete_headings,
+            "an integer >= 4",
+        )
+
+
+@dataclass(frozen=True)
+class HerdingParams:
+    """The herding task: goal, reward, start distribution, observation size.
+
+    Attributes:
+        goal_x, goal_y: the goal P_G (m).
+        goal_radius: d_G; success when the flock COM is within it of the goal (m).
+        step_penalty: reward subtracted every step.
+        progress_weight: reward per metre the COM moved toward the goal, w (d2_prev - d2).
+        success_bonus: reward on the step that reaches the goal.
+        start_com_radius: the start COM is uniform in a disc of this radius (m).
+        start_min_goal_distance: minimal start distance from the COM to the goal (m).
+        start_herder_radius: the start herder position is uniform in a disc of this radius (m).
+        start_min_herder_com_distance: minimal start distance from herder to COM (m).
+        start_cone_half_angle: constrained starts put the herder within this angle of the
+            goal-to-COM direction, behind the flock (rad).
+        observed_sheep: how many nearest sheep each herder observes (capped at num_sheep).
+    """
+
+    goal_x: float = 0.0
+    goal_y: float = -2.8
+    goal_radius: float = 0.25
+    step_penalty: float = 0.01
+    progress_weight: float = 10.0
+    success_bonus: float = 10.0
+    start_com_radius: float = 2.5
+    start_min_goal_distance: float = 1.0
+    start_herder_radius: float = 3.4
+    start_min_herder_com_distance: float = 1.0
+    start_cone_half_angle: float = math.pi / 4
+    observed_sheep: int = 5
+
+    def __post_init__(self) -> None:
+        _positive("goal_radius", self.goal_radius)
+        for name in ("step_penalty", "progress_weight", "success_bonus"):
+            value = getattr(self, name)
+            _require(math.isfinite(value), name, value, "a finite number")
+        for name in ("start_com_radius", "start_herder_radius"):
+            _positive(name, getattr(self, name))
+        for name in ("start_min_goal_distance", "start_min_herder_com_distance"):
+            _non_negative(name, getattr(self, name))
+        _require(
+            math.isfinite(self.start_cone_half_angle) and 0 < self.start_cone_half_angle <= math.pi,
+            "start_cone_half_angle",
+            self.start_cone_half_angle,
+            "an angle in (0, pi] radians",
+        )
+        _require(
+            isinstance(self.observed_sheep, int) and self.observed_sheep >= 1,
+            "observed_sheep",
+            self.observed_sheep,
+            "an integer >= 1",
+        )
+
+    @property
+    def goal(self) -> tuple[float, float]:
+        """The goal P_G as (x, y) in metres."""
+        return (self.goal_x, self.goal_y)
+
+
+def _field_names(cls: type) -> list[str]:
+    return [f.name for f in fields(cls)]
+
+
+def split_params(params: Mapping[str, Any], *classes: type) -> dict[type, dict[str, Any]]:
+    """Route flat keyword parameters to the dataclasses that own them.
+
+    Raises:
+        TypeError: a key no class owns; the message names it and lists every valid key.
+    """
+    owners: dict[str, type] = {}
+    for cls in classes:
+        for name in _field_names(cls):
+            owners.setdefault(name, cls)
+    routed: dict[type, dict[str, Any]] = {cls: {} for cls in classes}
+    unknown = [key for key in params if key not in owners]
+    if unknown:
+        valid = ", ".join(sorted(owners))
+        raise TypeError(f"unknown parameter(s) {', '.join(map(repr, unknown))}; valid: {valid}")
+    for key, value in params.items():
+        routed[owners[key]][key] = value
+    return routed
+
+
+def build(cls: type[T], values: Mapping[str, Any] | None = None) -> T:
+    """Build dataclass ``cls`` from a mapping, rejecting unknown keys with the valid list."""
+    values = dict(values or {})
+    split_params(values, cls)
+    return cls(**values)
+
+
+def as_dict(obj: object) -> dict[str, Any]:
+    """A dataclass instance as a plain dict (for config.json files)."""
+    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        raise TypeError(f"expected a dataclass instance, got {type(obj).__name__}")
+    return dataclasses.asdict(obj)

@@ -1,0 +1,236 @@
+"""One generic PettingZoo ``ParallelEnv`` that runs any :class:`~herd_marl.tasks.base.Task`.
+
+The env owns the PettingZoo contract (agents, spaces, seeding, validation, truncation,
+rendering) and the world; the task owns the rules. Versioned public modules under
+``herd_marl.envs`` build it for one task each.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from numpy.typing import NDArray
+from pettingzoo import ParallelEnv
+
+from herd_marl.actions import ActionType, make_action_type
+from herd_marl.render import Renderer
+from herd_marl.tasks.base import Role, Task
+from herd_marl.world import World
+
+__all__ = ["RENDER_MODES", "HerdMarlEnv"]
+
+RENDER_MODES = ("human", "rgb_array")
+
+
+class HerdMarlEnv(ParallelEnv):
+    """Runs ``task`` on a pymunk :class:`~herd_marl.world.World` as a PettingZoo ParallelEnv.
+
+    Args:
+        task: the task (body groups, roles, rules).
+        action_type: "continuous", "concrete" or "abstract", for every role.
+        max_cycles: steps after which every live agent is truncated; None never truncates (for
+            wrappers whose time limit lives elsewhere, e.g. a Gymnasium registration).
+        render_mode: None, "human" or "rgb_array".
+        name: the env's versioned name, e.g. "herding_v0" (``metadata["name"]``).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "herd_marl",
+        "render_modes": list(RENDER_MODES),
+        "is_parallelizable": True,
+        "render_fps": 20,
+    }
+
+    def __init__(
+        self,
+        task: Task,
+        action_type: str = "abstract",
+        max_cycles: int | None = 400,
+        render_mode: str | None = None,
+        name: str = "herd_marl",
+    ) -> None:
+        if max_cycles is not None and (
+            isinstance(max_cycles, bool)
+            or not isinstance(max_cycles, (int, np.integer))
+            or max_cycles < 1
+        ):
+            raise ValueError(
+                f"max_cycles={max_cycles!r} is invalid: expected an integer >= 1 or None"
+            )
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode={render_mode!r} is invalid: expected None or one of "
+                f"{list(RENDER_MODES)}"
+            )
+        self.metadata = {**type(self).metadata, "name": name}
+        self.task = task
+        self.max_cycles = max_cycles
+        self.render_mode = render_mode
+        self.world = World(task.world_params, task.body_groups())
+        task.configure_world(self.world)
+        self._roles: list[Role] = task.roles()
+        self.possible_agents: list[str] = [a for role in self._roles for a in role.agents]
+        self.agents: list[str] = []
+        self._role_of: dict[str, Role] = {a: role for role in self._roles for a in role.agents}
+        self._action_types: dict[str, ActionType] = {
+            role.prefix: make_action_type(action_type, role.max_speed, task.action_params)
+            for role in self._roles
+        }
+        self.action_type = action_type
+        self.observation_spaces: dict[str, spaces.Space] = {
+            a: task.observation_space(self._role_of[a]) for a in self.possible_agents
+        }
+        self.action_spaces: dict[str, spaces.Space] = {
+            a: self._action_types[self._role_of[a].prefix].space for a in self.possible_agents
+        }
+        self.state_space: spaces.Box = task.state_space()
+        self.np_random, self.np_random_seed = seeding.np_random(None)
+        self._renderer: Renderer | None = None
+        self._cycles = 0
+        self._was_reset = False
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Space:
+        """The observation space of ``agent`` (the same object on every call)."""
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        """The action space of ``agent`` (the same object on every call)."""
+        return self.action_spaces[agent]
+
+    # ------------------------------------------------------------------ episode
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, NDArray[np.float32]], dict[str, dict[str, Any]]]:
+        """Start an episode; ``seed`` re-seeds the env's one Generator.
+
+        ``options`` may hold the task's placement keys (``task.option_keys``); other keys are
+        ignored with a warning that names them.
+        """
+        if seed is not None:
+            self.np_random, self.np_random_seed = seeding.np_random(seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - self.task.option_keys)
+        if unknown:
+            warnings.warn(
+                f"reset(options=...) ignores unknown key(s) {unknown}; known keys: "
+                f"{sorted(self.task.option_keys)}",
+                stacklevel=2,
+            )
+        positions = self.task.start_positions(self.np_random, options)
+        self.world.reset(positions)
+        self.task.on_reset(self.world, self.np_random)
+        self.agents = self.possible_agents[:]
+        self._cycles = 0
+        self._was_reset = True
+        outcome = self.task.evaluate(self.world, self.agents, first=True)
+        return outcome.observations, outcome.infos
+
+    def step(
+        self, actions: Mapping[str, Any]
+    ) -> tuple[
+        dict[str, NDArray[np.float32]],
+        dict[str, float],
+        dict[str, bool],
+        dict[str, bool],
+        dict[str, dict[str, Any]],
+    ]:
+        """Advance every live agent by one control step (1/f s).
+
+        Raises:
+            ValueError: an unknown, dead or missing agent, or an action outside its space;
+                raised before the world changes.
+            RuntimeError: ``step`` before the first ``reset``.
+        """
+        if not self._was_reset:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        canonical = self._validate(actions)
+        if not self.agents:
+            return {}, {}, {}, {}, {}
+        world = self.world
+        task = self.task
+        velocities = task.scripted_velocities(world, self.np_random)
+        for role in self._roles:
+            live = [a for a in self.agents if self._role_of[a] is role]
+            if not live:
+                continue
+            indices = [task.agent_body(a)[1] for a in live]
+            moved = self._action_types[role.prefix].velocities(
+                [canonical[a] for a in live],
+                world.positions(role.group)[indices],
+                task.reference_points(world, live),
+            )
+            if role.group in velocities or len(indices) != world.count(role.group):
+                group_velocities = np.zeros((world.count(role.group), 2))
+                if role.group in velocities:
+                    group_velocities[:] = velocities[role.group]
+                group_velocities[indices] = moved
+                moved = group_velocities
+            velocities[role.group] = moved
+        world.step(velocities)
+        self.task.after_step(world, self.np_random)
+        self._cycles += 1
+        outcome = self.task.evaluate(world, self.agents, first=False)
+        truncated = self.max_cycles is not None and self._cycles >= self.max_cycles
+        truncations = dict.fromkeys(self.agents, truncated)
+        self.agents = [a for a in self.agents if not (outcome.terminations[a] or truncations[a])]
+        if self.render_mode == "human":
+            self.render()
+        return (
+            outcome.observations,
+            outcome.rewards,
+            outcome.terminations,
+            truncations,
+            outcome.infos,
+        )
+
+    def _validate(self, actions: Mapping[str, Any]) -> dict[str, Any]:
+        if not isinstance(actions, Mapping):
+            raise ValueError(
+                f"actions must be a dict keyed by agent name, got {type(actions).__name__}"
+            )
+        live = set(self.agents)
+        for agent in actions:
+            if agent not in live:
+                if agent in self._role_of:
+                    raise ValueError(
+                        f"action given for agent {agent!r}, which is not live (terminated, "
+                        f"truncated or episode over; call reset()); live agents: {self.agents}"
+                    )
+                raise ValueError(
+                    f"unknown agent {agent!r}; possible agents: {self.possible_agents}"
+                )
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(
+                f"no action for live agent(s) {missing}; step() needs one action per live agent"
+            )
+        return {
+            agent: self._action_types[self._role_of[agent].prefix].validate(agent, action)
+            for agent, action in actions.items()
+        }
+
+    # ------------------------------------------------------------------ extras
+    def state(self) -> NDArray[np.float32]:
+        """The global state (an element of ``state_space``), documented by the task."""
+        return self.task.state(self.world)
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """Draw the world: an H x W x 3 uint8 frame ("rgb_array"), a window ("human")."""
+        if self.render_mode is None:
+            warnings.warn("render() called with render_mode=None; nothing drawn", stacklevel=2)
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.render_mode)
+        return self._renderer.draw(self.world, self.task)
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,119 @@
+"""herding_v0: M herders drive a flock of N scripted sheep to a goal in a circular arena.
+
+## Description
+The task of Mao & Ray, *Hierarchical State Representation and Action Abstractions in
+Q-Learning for Agent-Based Herding*. A circular arena of diameter D = 7 m is centred at the
+origin; the goal P_G = (0, -2.8) m. Sheep are scripted: every control step each sheep takes the
+velocity of the potential field of eq. 1-4 (attraction/repulsion among sheep, repulsion from
+every herder and from the wall, speed capped at v_m = 0.5 m/s). Herders are the learnable
+agents `herder_0 ... herder_{M-1}` (top speed 1.5 m/s). pymunk resolves contacts between
+sheep (radius 0.1 m), herders (radius 0.15 m) and the wall. Control runs at f = 20 Hz.
+
+## Action Space
+`action_type` chooses, for every herder:
+- `"abstract"` (default): `Discrete(6)`, the paper's sheepdog commands: 0 go toward the flock
+  COM, 1 approach from the left (+45 deg), 2 approach from the right (-45 deg), 3 go around
+  from the left, 4 go around from the right (along the circle of radius 1.5 m about the COM),
+  5 stop.
+- `"concrete"`: `Discrete(33)`: action k < 32 heads at top speed along the herder-to-COM
+  bearing rotated by 2 pi k / 32 counter-clockwise; 32 stops.
+- `"continuous"`: `Box(-1, 1, (2,), float32)`: velocity as a fraction of the top speed
+  (clipped to the box, norm capped at 1).
+
+## Observation Space
+Each herder observes a `Box(float32)` vector of length 12 + 2 (M - 1) + 2 K, with
+K = min(observed_sheep, N) (observed_sheep = 5). Positions in metres, velocities in m/s,
+angles in radians; R = D / 2. Values are clipped to the bounds.
+
+| index | observation | min | max |
+|---|---|---|---|
+| 0, 1 | own position x, y | -R | R |
+| 2, 3 | own velocity x, y | -3 | 3 |
+| 4, 5 | goal minus own position | -D | D |
+| 6, 7 | flock COM minus own position | -D | D |
+| 8 | flock spread (mean sheep distance to the COM) | 0 | R |
+| 9 | d1, herder-to-goal distance | 0 | D |
+| 10 | d2, COM-to-goal distance | 0 | D |
+| 11 | theta, signed angle from (goal - herder) to (goal - COM), [-pi, pi) | -pi | pi |
+| 12 ... 12 + 2(M-1) - 1 | other herders minus own position, in agent order, self skipped | -D | D |
+| then 2 K | the K nearest sheep minus own position, nearest first | -D | D |
+
+All herders have identical observation and action spaces (parameter sharing works as is).
+
+## Rewards
+One shared team reward per step, the same for every herder:
+`-0.01 + 10 (d2_prev - d2) + 10 [success]` (step penalty, progress of the COM toward the
+goal, success bonus; DESIGN.md defaults `step_penalty`, `progress_weight`, `success_bonus`).
+
+## Starting State
+`start="constrained"` (training, as in the paper): the flock is a settled formation (eq. 1-2 at
+rest), randomly rotated, with its COM uniform in a disc of radius 2.5 m and >= 1 m from the
+goal; each herder is uniform in a disc of radius 3.4 m, >= 1 m from the COM and within +/-45 deg
+of the goal-to-COM direction behind the flock, so the flock lies between herder and goal.
+`start="unconstrained"`: the same without the cone. `reset(options=...)` may fix
+`"herder_positions"` (M x 2) and `"sheep_positions"` (N x 2) in metres and override `"start"`;
+a wrong shape or a point outside the arena raises `ValueError`; unknown keys give a warning.
+
+## Episode End
+All herders terminate when the COM is within d_G = 0.25 m of the goal (success). All are
+truncated after `max_cycles` steps (400 = T_f of 20 s).
+
+## Info
+`infos[agent]`: `d1`, `d2`, `theta` (that herder's paper state), `success` (bool) and `escapes`
+(bodies found outside the wall and projected back so far this episode; 0 in normal runs).
+
+## Arguments
+`herding_v0.parallel_env(num_herders=1, num_sheep=5, action_type="abstract", max_cycles=400,
+start="constrained", render_mode=None, behaviour=None, **params)`; `env(...)` and `raw_env(...)`
+take the same arguments and give the AEC API. `params` overrides any field of
+`herd_marl.config.WorldParams`, `FlockParams`, `ActionParams` or `HerdingParams` (for example
+`sheep_max_speed=0.4`, `goal_radius=0.3`, `around_radius=1.0`); an unknown key raises
+`TypeError` listing the valid ones, a bad value raises `ValueError`. `behaviour` replaces the
+sheep's potential field with any `herd_marl.flock.SheepBehaviour`. The world is
+`env.unwrapped.world` (`sheep_positions` N x 2, `herder_positions` M x 2).
+
+## Version History
+- v0: initial release (herd_marl 0.1.0).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams, split_params
+from herd_marl.env import HerdMarlEnv
+from herd_marl.envs._factory import aec_factories
+from herd_marl.flock import SheepBehaviour
+from herd_marl.tasks.herding import HerdingTask
+
+__all__ = ["env", "parallel_env", "raw_env"]
+
+NAME = "herding_v0"
+
+
+def parallel_env(
+    num_herders: int = 1,
+    num_sheep: int = 5,
+    action_type: str = "abstract",
+    max_cycles: int | None = 400,
+    start: str = "constrained",
+    render_mode: str | None = None,
+    behaviour: SheepBehaviour | None = None,
+    **params: Any,
+) -> HerdMarlEnv:
+    """The herding task as a PettingZoo ``ParallelEnv`` (specification: module docstring)."""
+    routed = split_params(params, WorldParams, FlockParams, ActionParams, HerdingParams)
+    task = HerdingTask(
+        num_herders=num_herders,
+        num_sheep=num_sheep,
+        start=start,
+        world_params=WorldParams(**routed[WorldParams]),
+        flock_params=FlockParams(**routed[FlockParams]),
+        action_params=ActionParams(**routed[ActionParams]),
+        params=HerdingParams(**routed[HerdingParams]),
+        behaviour=behaviour,
+    )
+    return HerdMarlEnv(task, action_type, max_cycles, render_mode, name=NAME)
+
+
+raw_env, env = aec_factories(parallel_env, __doc__)

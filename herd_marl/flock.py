@@ -1,0 +1,234 @@
+"""The sheep's potential field (paper eq. 1-4) and the pluggable sheep-behaviour protocol.
+
+For sheep k (DESIGN.md, "The flock model")::
+
+    v_k = c1 - c2 - c3                                                        (eq. 1)
+    c1  = sum_i [K1 / (|d_Ai| + shift)^2 - K2 / |d_Ai|^2] * unit(d_Ai)          (eq. 2)
+    c2  = sum_j  K3 / |d_Hj|^2 * unit(d_Hj)                                     (eq. 3)
+    c3  = K4 / |d_B|^2 * unit(d_B)                                              (eq. 4)
+
+with ``d_Ai`` from sheep k to neighbour i, ``d_Hj`` from sheep k to herder j (summed over
+herders) and ``d_B`` from sheep k to the nearest wall point, whose direction is the outward
+radial ``unit(p_k)`` and whose length is the gap ``R - |p_k|``. The speed is then capped at
+``v_m``. The bracket of eq. 2 vanishes at ~0.42 m for the paper's constants: closer sheep repel,
+farther ones attract.
+
+Coincident points never produce NaN: distances are floored at ``EPS`` before any division,
+and the unit vector of a zero vector is defined as zero, so a neighbour (or herder) exactly on
+top of a sheep contributes nothing (pymunk's contact solver separates overlapping bodies
+anyway). A sheep at the centre feels no wall term (every wall point is equally far); a sheep
+on or outside the wall is pushed inward with the gap floored at ``EPS``. The sum is finite, so
+the speed cap maps it to a finite velocity.
+
+:func:`potential_field` is the pure, batched numpy reference over arrays shaped
+``(..., n, 2)``; :func:`potential_field_single` is a compiled (numba) kernel for one world that
+the simulation uses every step and that a test pins to the reference.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from herd_marl.config import FlockParams
+
+__all__ = [
+    "EPS",
+    "PotentialField",
+    "SheepBehaviour",
+    "cap_speed",
+    "potential_field",
+    "potential_field_single",
+]
+
+EPS = 1e-6
+"""Floor on every distance used as a divisor (m)."""
+
+FloatArray = NDArray[np.float64]
+
+
+def _unit_and_norm(vectors: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Unit vectors (zero for zero vectors) and their norms, over the last axis."""
+    norm = np.sqrt(np.sum(vectors * vectors, axis=-1))
+    safe = np.where(norm > 0.0, norm, 1.0)
+    return vectors / safe[..., None], norm
+
+
+def cap_speed(velocities: FloatArray, max_speed: float) -> FloatArray:
+    """Scale every velocity whose norm exceeds ``max_speed`` down to it (over the last axis)."""
+    speed = np.sqrt(np.sum(velocities * velocities, axis=-1))
+    scale = np.where(speed > max_speed, max_speed / np.maximum(speed, EPS), 1.0)
+    return velocities * scale[..., None]
+
+
+def potential_field(
+    sheep: FloatArray,
+    herders: FloatArray,
+    params: FlockParams,
+    arena_radius: float,
+) -> FloatArray:
+    """Desired sheep velocities of eq. 1-4, capped at ``params.sheep_max_speed``.
+
+    Args:
+        sheep: positions, shape ``(..., n, 2)`` (m).
+        herders: positions, shape ``(..., m, 2)`` (m); ``m`` may be 0.
+        params: the field's gains and the speed cap.
+        arena_radius: radius R of the circular wall centred at the origin (m).
+
+    Returns:
+        Velocities, shape ``(..., n, 2)`` (m/s), never NaN.
+    """
+    sheep = np.asarray(sheep, dtype=np.float64)
+    herders = np.asarray(herders, dtype=np.float64)
+    # eq. 2: d_Ai from sheep k (axis -3) to neighbour i (axis -2)
+    d_a = sheep[..., None, :, :] - sheep[..., :, None, :]
+    unit_a, dist_a = _unit_and_norm(d_a)
+    dist_a = np.maximum(dist_a, EPS)
+    bracket = params.k1 / (dist_a + params.shift) ** 2 - params.k2 / dist_a**2
+    n = sheep.shape[-2]
+    bracket = bracket * (1.0 - np.eye(n))  # i != k
+    c1 = np.sum(bracket[..., None] * unit_a, axis=-2)
+    # eq. 3: d_H from sheep k to each herder, summed over herders
+    d_h = herders[..., None, :, :] - sheep[..., :, None, :]
+    unit_h, dist_h = _unit_and_norm(d_h)
+    c2 = np.sum((params.k3 / np.maximum(dist_h, EPS) ** 2)[..., None] * unit_h, axis=-2)
+    # eq. 4: the nearest wall point lies along the outward radial
+    unit_r, radius = _unit_and_norm(sheep)
+    gap = np.maximum(arena_radius - radius, EPS)
+    c3 = (params.k4 / gap**2)[..., None] * unit_r
+    return cap_speed(c1 - c2 - c3, params.sheep_max_speed)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _field_kernel(
+    sheep: FloatArray,
+    herders: FloatArray,
+    k1: float,
+    k2: float,
+    k3: float,
+    k4: float,
+    shift: float,
+    max_speed: float,
+    arena_radius: float,
+    eps: float,
+) -> FloatArray:  # pragma: no cover - compiled; pinned to potential_field by a test
+    n = sheep.shape[0]
+    m = herders.shape[0]
+    out = np.zeros((n, 2))
+    for k in range(n):
+        xk = sheep[k, 0]
+        yk = sheep[k, 1]
+        vx = 0.0
+        vy = 0.0
+        for i in range(n):
+            if i == k:
+                continue
+            dx = sheep[i, 0] - xk
+            dy = sheep[i, 1] - yk
+            d = np.sqrt(dx * dx + dy * dy)
+            if d > 0.0:
+                ux = dx / d
+                uy = dy / d
+            else:
+                ux = 0.0
+                uy = 0.0
+            d = max(d, eps)
+            b = k1 / (d + shift) ** 2 - k2 / (d * d)
+            vx += b * ux
+            vy += b * uy
+        for j in range(m):
+            dx = herders[j, 0] - xk
+            dy = herders[j, 1] - yk
+            d = np.sqrt(dx * dx + dy * dy)
+            if d > 0.0:
+                ux = dx / d
+                uy = dy / d
+            else:
+                ux = 0.0
+                uy = 0.0
+            d = max(d, eps)
+            c = k3 / (d * d)
+            vx -= c * ux
+            vy -= c * uy
+        r = np.sqrt(xk * xk + yk * yk)
+        if r > 0.0:
+            ux = xk / r
+            uy = yk / r
+        else:
+            ux = 0.0
+            uy = 0.0
+        gap = max(arena_radius - r, eps)
+        c = k4 / (gap * gap)
+        vx -= c * ux
+        vy -= c * uy
+        speed = np.sqrt(vx * vx + vy * vy)
+        if speed > max_speed:
+            s = max_speed / max(speed, eps)
+            vx *= s
+            vy *= s
+        out[k, 0] = vx
+        out[k, 1] = vy
+    return out
+
+
+def potential_field_single(
+    sheep: FloatArray, herders: FloatArray, params: FlockParams, arena_radius: float
+) -> FloatArray:
+    """Compiled eq. 1-4 for one world: ``sheep`` (n, 2), ``herders`` (m, 2) -> (n, 2) m/s.
+
+    Identical (to rounding) to :func:`potential_field` on unbatched input; about 50x faster
+    for 10 sheep, which is what lets one env step stay in the tens of microseconds.
+    """
+    if sheep.dtype != np.float64 or herders.dtype != np.float64:
+        sheep = np.asarray(sheep, dtype=np.float64)
+        herders = np.asarray(herders, dtype=np.float64)
+    return _field_kernel(
+        sheep,
+        herders,
+        params.k1,
+        params.k2,
+        params.k3,
+        params.k4,
+        params.shift,
+        params.sheep_max_speed,
+        arena_radius,
+        EPS,
+    )
+
+
+@runtime_checkable
+class SheepBehaviour(Protocol):
+    """How scripted sheep choose their desired velocity each control step.
+
+    A behaviour is called with the sheep positions and velocities ``(n, 2)``, the positions of
+    the bodies they react to ("herders": herders, trackers or hunters) ``(m, 2)`` and the env's
+    Generator (the only source of randomness allowed), and returns velocities ``(n, 2)`` in m/s.
+    """
+
+    def __call__(
+        self,
+        sheep: FloatArray,
+        sheep_velocities: FloatArray,
+        herders: FloatArray,
+        rng: np.random.Generator,
+    ) -> FloatArray: ...
+
+
+class PotentialField:
+    """The paper's flock (eq. 1-4) as a :class:`SheepBehaviour`; deterministic, ignores rng."""
+
+    def __init__(self, params: FlockParams, arena_radius: float) -> None:
+        self.params = params
+        self.arena_radius = float(arena_radius)
+
+    def __call__(
+        self,
+        sheep: FloatArray,
+        sheep_velocities: FloatArray,
+        herders: FloatArray,
+        rng: np.random.Generator,
+    ) -> FloatArray:
+        return potential_field_single(sheep, herders, self.params, self.arena_radius)

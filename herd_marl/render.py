@@ -1,0 +1,81 @@
+"""Matplotlib drawing of a world: "rgb_array" frames and a "human" window.
+
+Never used to compute observations: the env renders only when ``render()`` is called.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from herd_marl.world import World
+
+__all__ = ["GROUP_COLOURS", "Renderer"]
+
+GROUP_COLOURS = {
+    "herder": "tab:red",
+    "sheep": "tab:gray",
+    "target": "tab:blue",
+    "prey": "tab:gray",
+}
+"""Face colour of each body group; other groups get matplotlib's default cycle."""
+
+
+class Renderer:
+    """Draws a world (and the task's overlay) with matplotlib.
+
+    Args:
+        mode: "rgb_array" (returns H x W x 3 uint8 frames) or "human" (an interactive window).
+        size: figure side in pixels.
+    """
+
+    def __init__(self, mode: str, size: int = 400) -> None:
+        import matplotlib
+
+        if mode == "rgb_array":
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            self.figure = Figure(figsize=(size / 100, size / 100), dpi=100)
+            FigureCanvasAgg(self.figure)
+        else:
+            import matplotlib.pyplot as plt
+
+            self.figure = plt.figure(figsize=(size / 100, size / 100), dpi=100)
+            if matplotlib.get_backend().lower() != "agg":
+                plt.show(block=False)
+        self.mode = mode
+        self.ax = self.figure.add_axes((0, 0, 1, 1))
+
+    def draw(self, world: World, task: Any) -> NDArray[np.uint8] | None:
+        """Draw the current frame; return it for "rgb_array", None for "human"."""
+        import matplotlib.patches as mpatches
+
+        ax = self.ax
+        ax.clear()
+        r = world.arena_radius
+        ax.set_xlim(-r * 1.05, r * 1.05)
+        ax.set_ylim(-r * 1.05, r * 1.05)
+        ax.set_aspect("equal")
+        ax.set_axis_off()
+        ax.add_patch(mpatches.Circle((0, 0), r, fill=False, linewidth=2, color="black"))
+        task.draw(ax, world)
+        for k, (name, group) in enumerate(world.groups.items()):
+            colour = GROUP_COLOURS.get(name, f"C{k}")
+            for x, y in world.positions(name):
+                ax.add_patch(mpatches.Circle((x, y), group.radius, color=colour))
+        self.figure.canvas.draw()
+        if self.mode == "rgb_array":
+            buffer = np.asarray(self.figure.canvas.buffer_rgba())
+            return np.ascontiguousarray(buffer[:, :, :3])
+        # an interactive backend repaints on flush; under Agg (no display) this is a no-op
+        self.figure.canvas.flush_events()
+        return None
+
+    def close(self) -> None:
+        """Release the figure."""
+        import matplotlib.pyplot as plt
+
+        plt.close(self.figure)

@@ -1,0 +1,164 @@
+"""The task protocol: everything that makes one task differ from another on the shared world.
+
+A task (like an MPE scenario or a VMAS ``BaseScenario``) declares its body groups and its roles of
+learnable agents, samples start states, scripts the bodies no learner drives, and turns the world
+into observations, rewards, terminations and infos. The generic :class:`herd_marl.env.HerdMarlEnv`
+runs any task; a new task is a file under ``tasks/`` plus a versioned module under ``envs/``.
+
+Hooks, in the order the env calls them:
+
+1. :meth:`Task.start_positions` at every reset: body positions for the world (uses the env's
+   Generator and the reset options).
+2. :meth:`Task.on_reset`, after the world is rebuilt: per-episode bookkeeping.
+3. Every step: :meth:`Task.reference_points` (where each agent's discrete actions point),
+   :meth:`Task.scripted_velocities` (sheep, targets, scripted prey), the world step, then
+   :meth:`Task.after_step` (captures, removals: may change the world and the live agents).
+4. :meth:`Task.evaluate` after reset and after every step: observations, rewards,
+   terminations and infos of the live agents, computed once from the world.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from herd_marl.config import ActionParams, FlockParams, WorldParams
+from herd_marl.world import BodyGroup, World
+
+__all__ = ["Outcome", "Role", "Task", "check_positions"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Role:
+    """A kind of learnable agent: ``count`` agents named ``{prefix}_0 ...`` driving bodies of
+    ``group`` at up to ``max_speed`` m/s. Agents of one role share identical spaces."""
+
+    prefix: str
+    group: str
+    count: int
+    max_speed: float
+
+    @property
+    def agents(self) -> list[str]:
+        """The agent names of this role, in order."""
+        return [f"{self.prefix}_{i}" for i in range(self.count)]
+
+
+@dataclass
+class Outcome:
+    """What the env returns for the live agents after a reset or a step."""
+
+    observations: dict[str, NDArray[np.float32]]
+    rewards: dict[str, float]
+    terminations: dict[str, bool]
+    infos: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def check_positions(
+    name: str, value: Any, count: int, arena_radius: float, body_radius: float
+) -> FloatArray:
+    """Validate a reset option of body positions: shape (count, 2), finite, inside the arena."""
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != (count, 2):
+        raise ValueError(f"options[{name!r}] has shape {array.shape}, expected ({count}, 2)")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"options[{name!r}] contains NaN or inf")
+    limit = arena_radius - body_radius
+    radius = np.sqrt(np.sum(array * array, axis=1))
+    outside = np.flatnonzero(radius > limit)
+    if outside.size:
+        k = int(outside[0])
+        raise ValueError(
+            f"options[{name!r}][{k}] = {array[k].tolist()} lies outside the arena: expected a "
+            f"distance from the origin <= {limit:.3f} m (arena radius minus body radius)"
+        )
+    return array
+
+
+class Task(ABC):
+    """Base class of tasks; see the module docstring for the order of the hooks.
+
+    Args:
+        world_params, flock_params, action_params: the shared parameters.
+    """
+
+    name: str = "task"
+    option_keys: frozenset[str] = frozenset()
+
+    def __init__(
+        self, world_params: WorldParams, flock_params: FlockParams, action_params: ActionParams
+    ) -> None:
+        self.world_params = world_params
+        self.flock_params = flock_params
+        self.action_params = action_params
+
+    # --------------------------------------------------------------- declarations
+    @abstractmethod
+    def body_groups(self) -> list[BodyGroup]:
+        """The world's body groups, in state order."""
+
+    @abstractmethod
+    def roles(self) -> list[Role]:
+        """The roles of learnable agents, in agent order."""
+
+    @abstractmethod
+    def observation_space(self, role: Role) -> spaces.Box:
+        """The observation space shared by every agent of ``role`` (one object per role)."""
+
+    @abstractmethod
+    def state_space(self) -> spaces.Box:
+        """The space of :meth:`state`."""
+
+    def configure_world(self, world: World) -> None:  # noqa: B027
+        """Called once after the world is built (e.g. to record contacts)."""
+
+    # --------------------------------------------------------------- episode
+    @abstractmethod
+    def start_positions(
+        self, rng: np.random.Generator, options: Mapping[str, Any]
+    ) -> dict[str, FloatArray]:
+        """Positions (n, 2) per body group for a new episode."""
+
+    def on_reset(self, world: World, rng: np.random.Generator) -> None:  # noqa: B027
+        """Per-episode bookkeeping after the world was rebuilt (optional)."""
+
+    def agent_body(self, agent: str) -> tuple[str, int]:
+        """The (group, current index) of the body that ``agent`` drives."""
+        prefix, _, index = agent.rpartition("_")
+        for role in self.roles():
+            if role.prefix == prefix:
+                return role.group, int(index)
+        raise KeyError(agent)
+
+    @abstractmethod
+    def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
+        """Reference point (k, 2) of each agent's discrete actions (flock COM, target, prey)."""
+
+    @abstractmethod
+    def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
+        """Desired velocities of the bodies no learner drives, per group."""
+
+    def after_step(self, world: World, rng: np.random.Generator) -> None:  # noqa: B027
+        """Rules applied after physics (captures, removals); optional."""
+
+    @abstractmethod
+    def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
+        """Observations, rewards, terminations and infos of ``agents``.
+
+        ``first`` is True right after reset (rewards then are ignored by the env).
+        """
+
+    @abstractmethod
+    def state(self, world: World) -> NDArray[np.float32]:
+        """The global state vector (an element of :meth:`state_space`)."""
+
+    def draw(self, ax: Any, world: World) -> None:  # noqa: B027
+        """Task-specific drawing (goal, radius) on a matplotlib axis; optional."""

@@ -1,0 +1,388 @@
+"""The herding task of Mao & Ray: M herders drive a flock of N scripted sheep to a goal.
+
+See :mod:`herd_marl.envs.herding_v0` for the user-facing specification (observation indices,
+actions, rewards, starts, episode end); this module implements it on the shared world.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numba
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
+from herd_marl.features import com_rows, signed_angle
+from herd_marl.flock import PotentialField, SheepBehaviour
+from herd_marl.starts import place_formation, sample_in_disc, settled_formation
+from herd_marl.tasks.base import Outcome, Role, Task, check_positions
+from herd_marl.world import BodyGroup, World
+
+__all__ = ["START_DISTRIBUTIONS", "HerdingTask"]
+
+FloatArray = NDArray[np.float64]
+
+START_DISTRIBUTIONS = ("constrained", "unconstrained")
+"""``"constrained"``: the flock lies between herder and goal (training, as in the paper);
+``"unconstrained"``: the same without the cone behind the flock (generalisation)."""
+
+_MAX_START_TRIES = 2000
+_HERDER_TRIES = 200
+
+
+class HerdingTask(Task):
+    """M herders (learnable) and N sheep (scripted by ``behaviour``, eq. 1-4 by default).
+
+    Args:
+        num_herders: M >= 1.
+        num_sheep: N >= 1.
+        start: the start distribution, one of :data:`START_DISTRIBUTIONS`.
+        world_params, flock_params, action_params, params: the parameters.
+        behaviour: how sheep move; the paper's potential field if None.
+    """
+
+    name = "herding"
+    option_keys = frozenset({"herder_positions", "sheep_positions", "start"})
+
+    def __init__(
+        self,
+        num_herders: int,
+        num_sheep: int,
+        start: str,
+        world_params: WorldParams,
+        flock_params: FlockParams,
+        action_params: ActionParams,
+        params: HerdingParams,
+        behaviour: SheepBehaviour | None = None,
+    ) -> None:
+        super().__init__(world_params, flock_params, action_params)
+        _check_count("num_herders", num_herders)
+        _check_count("num_sheep", num_sheep)
+        _check_start(start)
+        goal_distance = math.hypot(*params.goal)
+        if goal_distance > world_params.arena_radius - params.goal_radius:
+            raise ValueError(
+                f"goal=({params.goal_x}, {params.goal_y}) is invalid: expected a goal whose "
+                f"circle of radius goal_radius={params.goal_radius} lies inside the arena "
+                f"(distance from the origin <= {world_params.arena_radius - params.goal_radius})"
+            )
+        self.num_herders = num_herders
+        self.num_sheep = num_sheep
+        self.start = start
+        self.params = params
+        self.behaviour: SheepBehaviour = behaviour or PotentialField(
+            flock_params, world_params.arena_radius
+        )
+        self.goal = np.array(params.goal, dtype=np.float64)
+        self.observed_sheep = min(params.observed_sheep, num_sheep)
+        self._role = Role("herder", "herder", num_herders, world_params.herder_max_speed)
+        self._obs_space = self._make_observation_space()
+        self._state_space = self._make_state_space()
+        self._prev_d2 = 0.0
+        self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
+
+    # --------------------------------------------------------------- declarations
+    def body_groups(self) -> list[BodyGroup]:
+        wp = self.world_params
+        return [
+            BodyGroup("herder", wp.herder_radius, wp.herder_mass),
+            BodyGroup("sheep", wp.sheep_radius, wp.sheep_mass),
+        ]
+
+    def roles(self) -> list[Role]:
+        return [self._role]
+
+    @property
+    def obs_size(self) -> int:
+        """Length of a herder's observation vector."""
+        return 12 + 2 * (self.num_herders - 1) + 2 * self.observed_sheep
+
+    def observation_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Per-index (low, high) of the observation, in the documented layout."""
+        r = self.world_params.arena_radius
+        d = 2.0 * r
+        v = 2.0 * self.world_params.herder_max_speed
+        low = [-r, -r, -v, -v, -d, -d, -d, -d, 0.0, 0.0, 0.0, -math.pi]
+        high = [r, r, v, v, d, d, d, d, r, d, d, math.pi]
+        rest = 2 * (self.num_herders - 1) + 2 * self.observed_sheep
+        return (
+            np.array(low + [-d] * rest, dtype=np.float64),
+            np.array(high + [d] * rest, dtype=np.float64),
+        )
+
+    def _make_observation_space(self) -> spaces.Box:
+        low, high = self.observation_bounds()
+        self._obs_low, self._obs_high = low, high
+        return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+    def observation_space(self, role: Role) -> spaces.Box:
+        return self._obs_space
+
+    def _make_state_space(self) -> spaces.Box:
+        r = self.world_params.arena_radius
+        vh = 2.0 * self.world_params.herder_max_speed
+        vs = 2.0 * max(self.flock_params.sheep_max_speed, self.world_params.herder_max_speed)
+        m, n = self.num_herders, self.num_sheep
+        high = np.concatenate(
+            [np.full(2 * m, r), np.full(2 * m, vh), np.full(2 * n, r), np.full(2 * n, vs), [r, r]]
+        )
+        self._state_high = high
+        return spaces.Box(-high.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+    def state_space(self) -> spaces.Box:
+        return self._state_space
+
+    # --------------------------------------------------------------- starts
+    def start_positions(
+        self, rng: np.random.Generator, options: Mapping[str, Any]
+    ) -> dict[str, FloatArray]:
+        start = options.get("start", self.start)
+        _check_start(start, "options['start']")
+        r = self.world_params.arena_radius
+        herders = sheep = None
+        if "herder_positions" in options:
+            herders = check_positions(
+                "herder_positions",
+                options["herder_positions"],
+                self.num_herders,
+                r,
+                self.world_params.herder_radius,
+            )
+        if "sheep_positions" in options:
+            sheep = check_positions(
+                "sheep_positions",
+                options["sheep_positions"],
+                self.num_sheep,
+                r,
+                self.world_params.sheep_radius,
+            )
+        for _ in range(_MAX_START_TRIES):
+            flock = sheep if sheep is not None else self._sample_flock(rng)
+            placed = herders if herders is not None else self._sample_herders(rng, flock, start)
+            if placed is not None:
+                return {"herder": placed, "sheep": flock}
+        raise RuntimeError(
+            f"could not sample a {start!r} start in {_MAX_START_TRIES} tries; the start "
+            "parameters leave no room (check start_* parameters and num_sheep)"
+        )
+
+    def _sample_flock(self, rng: np.random.Generator) -> FloatArray:
+        p = self.params
+        offsets = settled_formation(self.num_sheep, self.flock_params)
+        extent = float(np.max(np.sqrt(np.sum(offsets * offsets, axis=1))))
+        limit = min(
+            p.start_com_radius,
+            self.world_params.arena_radius - self.world_params.sheep_radius - extent - 0.05,
+        )
+        if limit <= 0:
+            raise ValueError(
+                f"num_sheep={self.num_sheep} is invalid: the settled flock ({extent:.2f} m "
+                f"radius) does not fit in the arena of radius {self.world_params.arena_radius} m"
+            )
+        for _ in range(_MAX_START_TRIES):
+            centre = sample_in_disc(rng, limit)
+            if np.hypot(*(centre - self.goal)) >= p.start_min_goal_distance:
+                return place_formation(offsets, centre, 2.0 * math.pi * rng.random())
+        raise RuntimeError("could not place the flock's COM away from the goal")
+
+    def _sample_herders(
+        self, rng: np.random.Generator, flock: FloatArray, start: str
+    ) -> FloatArray | None:
+        p = self.params
+        wp = self.world_params
+        centre = flock.mean(axis=0)
+        behind = centre - self.goal
+        limit = min(p.start_herder_radius, wp.arena_radius - wp.herder_radius)
+        placed: list[FloatArray] = []
+        for _ in range(self.num_herders):
+            for _ in range(_HERDER_TRIES):
+                h = sample_in_disc(rng, limit)
+                away = h - centre
+                if np.hypot(*away) < p.start_min_herder_com_distance:
+                    continue
+                if start == "constrained":
+                    angle = abs(float(signed_angle(behind, away)))
+                    if angle > p.start_cone_half_angle:
+                        continue
+                if np.min(np.hypot(*(flock - h).T)) < wp.sheep_radius + wp.herder_radius:
+                    continue
+                if any(np.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed):
+                    continue
+                placed.append(h)
+                break
+            else:
+                return None
+        return np.array(placed)
+
+    def agent_body(self, agent: str) -> tuple[str, int]:
+        return "herder", self._agent_index[agent]
+
+    def on_reset(self, world: World, rng: np.random.Generator) -> None:
+        self._prev_d2 = float(np.hypot(*(world.sheep_positions.mean(axis=0) - self.goal)))
+
+    # --------------------------------------------------------------- stepping
+    def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
+        return com_rows(world.sheep_positions, len(agents))
+
+    def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
+        sheep = world.sheep_positions
+        return {"sheep": self.behaviour(sheep, world.sheep_velocities, world.herder_positions, rng)}
+
+    def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
+        p = self.params
+        obs = np.empty((self.num_herders, self.obs_size))
+        d2, _ = _herding_observation(
+            world.herder_positions,
+            world.herder_velocities,
+            world.sheep_positions,
+            p.goal_x,
+            p.goal_y,
+            self.observed_sheep,
+            self._obs_low,
+            self._obs_high,
+            obs,
+        )
+        success = d2 < p.goal_radius
+        reward = 0.0
+        if not first:
+            reward = -p.step_penalty + p.progress_weight * (self._prev_d2 - d2)
+            if success:
+                reward += p.success_bonus
+        self._prev_d2 = d2
+        # d1 and theta are the observation's indices 9 and 11 (their bounds never clip them)
+        d1 = obs[:, 9].tolist()
+        theta = obs[:, 11].tolist()
+        obs32 = obs.astype(np.float32)
+        escapes = world.escapes
+        observations: dict[str, NDArray[np.float32]] = {}
+        infos: dict[str, dict[str, Any]] = {}
+        for agent in agents:
+            i = self._agent_index[agent]
+            observations[agent] = obs32[i]
+            infos[agent] = {
+                "d1": d1[i],
+                "d2": d2,
+                "theta": theta[i],
+                "success": success,
+                "escapes": escapes,
+            }
+        return Outcome(
+            observations, dict.fromkeys(agents, reward), dict.fromkeys(agents, success), infos
+        )
+
+    def state(self, world: World) -> NDArray[np.float32]:
+        state = np.concatenate(
+            [
+                world.herder_positions.ravel(),
+                world.herder_velocities.ravel(),
+                world.sheep_positions.ravel(),
+                world.sheep_velocities.ravel(),
+                self.goal,
+            ]
+        )
+        return np.clip(state, -self._state_high, self._state_high).astype(np.float32)
+
+    def draw(self, ax: Any, world: World) -> None:
+        import matplotlib.patches as mpatches
+
+        ax.add_patch(
+            mpatches.Circle(tuple(self.goal), self.params.goal_radius, color="tab:green", alpha=0.4)
+        )
+        ax.plot(*self.goal, marker="s", color="tab:green", markersize=6)
+        centre = world.sheep_positions.mean(axis=0)
+        ax.plot(*centre, marker="^", color="black", markersize=6)
+
+
+@numba.njit(cache=True)
+def _herding_observation(
+    herders: FloatArray,
+    herder_velocities: FloatArray,
+    sheep: FloatArray,
+    goal_x: float,
+    goal_y: float,
+    k: int,
+    low: FloatArray,
+    high: FloatArray,
+    out: FloatArray,
+) -> tuple[float, float]:  # pragma: no cover - compiled; checked against numpy in the tests
+    """Fill ``out`` (M, obs_size) with the documented observation; return (d2, spread).
+
+    One compiled pass instead of ~40 numpy calls: the observation is most of a step's cost.
+    Nearest sheep are chosen by repeated minimum (ties: lower index first), O(k N).
+    """
+    m = herders.shape[0]
+    n = sheep.shape[0]
+    cx = 0.0
+    cy = 0.0
+    for j in range(n):
+        cx += sheep[j, 0]
+        cy += sheep[j, 1]
+    cx /= n
+    cy /= n
+    spread = 0.0
+    for j in range(n):
+        spread += np.sqrt((sheep[j, 0] - cx) ** 2 + (sheep[j, 1] - cy) ** 2)
+    spread /= n
+    gcx = goal_x - cx
+    gcy = goal_y - cy
+    d2 = np.sqrt(gcx * gcx + gcy * gcy)
+    dist = np.empty(n)
+    taken = np.zeros(n, dtype=np.bool_)
+    for i in range(m):
+        hx = herders[i, 0]
+        hy = herders[i, 1]
+        ghx = goal_x - hx
+        ghy = goal_y - hy
+        theta = np.arctan2(ghx * gcy - ghy * gcx, ghx * gcx + ghy * gcy)
+        if theta >= np.pi:
+            theta -= 2.0 * np.pi
+        row = out[i]
+        row[0] = hx
+        row[1] = hy
+        row[2] = herder_velocities[i, 0]
+        row[3] = herder_velocities[i, 1]
+        row[4] = ghx
+        row[5] = ghy
+        row[6] = cx - hx
+        row[7] = cy - hy
+        row[8] = spread
+        row[9] = np.sqrt(ghx * ghx + ghy * ghy)
+        row[10] = d2
+        row[11] = theta
+        c = 12
+        for j in range(m):
+            if j != i:
+                row[c] = herders[j, 0] - hx
+                row[c + 1] = herders[j, 1] - hy
+                c += 2
+        for j in range(n):
+            dist[j] = (sheep[j, 0] - hx) ** 2 + (sheep[j, 1] - hy) ** 2
+            taken[j] = False
+        for _ in range(k):
+            best = -1
+            for j in range(n):
+                if not taken[j] and (best < 0 or dist[j] < dist[best]):
+                    best = j
+            taken[best] = True
+            row[c] = sheep[best, 0] - hx
+            row[c + 1] = sheep[best, 1] - hy
+            c += 2
+        for c in range(row.shape[0]):
+            row[c] = min(max(row[c], low[c]), high[c])
+    return d2, spread
+
+
+def _check_count(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name}={value!r} is invalid: expected an integer >= 1")
+
+
+def _check_start(start: Any, name: str = "start") -> None:
+    if start not in START_DISTRIBUTIONS:
+        raise ValueError(
+            f"{name}={start!r} is invalid: expected one of {list(START_DISTRIBUTIONS)}"
+        )

@@ -1,0 +1,313 @@
+"""The pymunk world: a circular wall and named groups of velocity-controlled circle bodies.
+
+A task declares its body groups (``"herder"`` and ``"sheep"`` for herding; trackers, a target,
+hunters, prey for the other tasks) and the world simulates them: every control step the caller
+gives a desired velocity per body, the world applies it before each of ``substeps`` pymunk steps
+(pymunk keeps velocities but contacts change them, so they are re-applied) and reads positions and
+velocities back as numpy arrays. The whole ``pymunk.Space`` is rebuilt at every :meth:`World.reset`
+so no state leaks between episodes.
+
+Reads and writes go through ``pymunk.batch`` (one C call for all bodies instead of ~3 us of
+Python per body). The batch API iterates bodies in Chipmunk's own order and also reports
+``space.static_body`` (the wall's body), so records are mapped to our bodies by id once per
+reset or removal, never by position in the list.
+
+pymunk has no continuous collision detection. Thick wall segments and small substeps make
+tunnelling unlikely; a body whose centre is found beyond the wall after a step anyway is projected
+back inside, its outward velocity removed, and counted in :attr:`World.escapes`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import pymunk
+import pymunk.batch as pb
+from numpy.typing import NDArray
+
+from herd_marl.config import WorldParams
+
+__all__ = ["BodyGroup", "World"]
+
+FloatArray = NDArray[np.float64]
+
+_COLLISION_SLOP = 0.002
+"""Allowed overlap of shapes (m); pymunk's default of 0.1 is meant for pixels, not metres."""
+
+
+@numba.njit(cache=True)
+def _max_norm(points: FloatArray) -> float:  # pragma: no cover - compiled
+    """Largest distance from the origin among ``points`` (n, 2); one compiled pass."""
+    best = 0.0
+    for k in range(points.shape[0]):
+        best = max(best, points[k, 0] * points[k, 0] + points[k, 1] * points[k, 1])
+    return math.sqrt(best)
+
+
+@dataclass(frozen=True)
+class BodyGroup:
+    """A named group of identical circle bodies.
+
+    Attributes:
+        name: the group's name, used as the key of positions and velocities.
+        radius: radius of each body (m).
+        mass: mass of each body (kg); bodies never rotate.
+    """
+
+    name: str
+    radius: float
+    mass: float
+
+
+class World:
+    """Circular arena of radius ``params.arena_radius`` at the origin holding body groups.
+
+    Args:
+        params: arena, integration and wall parameters.
+        groups: the body groups, in a fixed order (it is the order of the state vector).
+    """
+
+    def __init__(self, params: WorldParams, groups: Sequence[BodyGroup]) -> None:
+        names = [group.name for group in groups]
+        if len(set(names)) != len(names):
+            raise ValueError(f"groups must have distinct names, got {names}")
+        self.params = params
+        self.groups: dict[str, BodyGroup] = {group.name: group for group in groups}
+        self.arena_radius = params.arena_radius
+        self._substep_dt = params.dt / params.substeps
+        self._contact_pairs: set[tuple[str, str]] = set()
+        self._contacts: dict[tuple[str, str], set[tuple[int, int]]] = {}
+        self.space: pymunk.Space = pymunk.Space()
+        self._bodies: dict[str, list[pymunk.Body]] = {name: [] for name in names}
+        self._slices: dict[str, slice] = {n: slice(0, 0) for n in names}
+        self._pos_all: FloatArray = np.zeros((0, 2))
+        self._vel_all: FloatArray = np.zeros((0, 2))
+        self.escapes = 0
+        self.time = 0.0
+
+    # ------------------------------------------------------------------ building
+    def record_contacts(self, group_a: str, group_b: str) -> None:
+        """Record, at every step, which bodies of ``group_a`` touched bodies of ``group_b``.
+
+        Uses a pymunk collision handler (``pre_solve`` fires for every touching pair in every
+        substep). Takes effect from the next :meth:`reset`.
+        """
+        for name in (group_a, group_b):
+            if name not in self.groups:
+                raise ValueError(f"unknown body group {name!r}; groups: {list(self.groups)}")
+        self._contact_pairs.add((group_a, group_b))
+
+    def reset(self, positions: Mapping[str, FloatArray]) -> None:
+        """Rebuild the space with bodies at ``positions[group]`` (shape (n, 2), metres), at rest."""
+        missing = set(self.groups) - set(positions)
+        if missing:
+            raise ValueError(f"reset needs positions for groups {sorted(missing)}")
+        space = pymunk.Space()
+        space.collision_slop = _COLLISION_SLOP
+        self._add_wall(space)
+        self._shape_owner: dict[pymunk.Shape, tuple[str, int]] = {}
+        types = {name: k + 1 for k, name in enumerate(self.groups)}
+        for name, group in self.groups.items():
+            xy = np.asarray(positions[name], dtype=np.float64).reshape(-1, 2)
+            bodies = []
+            for x, y in xy:
+                body = pymunk.Body(group.mass, math.inf)
+                body.position = (float(x), float(y))
+                shape = pymunk.Circle(body, group.radius)
+                shape.collision_type = types[name]
+                shape.friction = 0.0
+                shape.elasticity = 0.0
+                space.add(body, shape)
+                bodies.append(body)
+            self._bodies[name] = bodies
+        self._contacts = {pair: set() for pair in self._contact_pairs}
+        for group_a, group_b in self._contact_pairs:
+            space.on_collision(
+                types[group_a], types[group_b], pre_solve=self._on_contact, data=(group_a, group_b)
+            )
+        self.space = space
+        self.escapes = 0
+        self.time = 0.0
+        self._index_bodies()
+        self._read_back()
+
+    def _add_wall(self, space: pymunk.Space) -> None:
+        """A closed polygon of thick segments whose inner surface is the circle of radius R."""
+        n = self.params.wall_segments
+        thickness = self.params.wall_thickness
+        # the inner surface of a chord of radius rv with thickness t lies at rv cos(pi/n) - t
+        rv = (self.arena_radius + thickness) / math.cos(math.pi / n)
+        angles = np.linspace(0.0, 2.0 * math.pi, n + 1)
+        corners = [(rv * math.cos(a), rv * math.sin(a)) for a in angles]
+        for a, b in itertools.pairwise(corners):
+            segment = pymunk.Segment(space.static_body, a, b, thickness)
+            segment.friction = 0.0
+            segment.elasticity = 0.0
+            space.add(segment)
+
+    def _index_bodies(self) -> None:
+        """Map the batch API's record order to our (group, index) order, by body id."""
+        ordered = [body for name in self.groups for body in self._bodies[name]]
+        self._slices: dict[str, slice] = {}
+        start = 0
+        for name in self.groups:
+            count = len(self._bodies[name])
+            self._slices[name] = slice(start, start + count)
+            start += count
+        for name, bodies in self._bodies.items():
+            for k, body in enumerate(bodies):
+                for shape in body.shapes:
+                    self._shape_owner[shape] = (name, k)
+        buffer = pb.Buffer()
+        pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, buffer)
+        ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
+        position_of = {int(body_id): k for k, body_id in enumerate(ids)}
+        self._perm = np.array([position_of[body.id] for body in ordered], dtype=np.intp)
+        self._group_perm = {name: self._perm[part] for name, part in self._slices.items()}
+        self._n_records = len(ids)
+        # records for setting velocities, in batch order; the static body's record stays 0
+        self._vel_records = np.zeros((self._n_records, 2))
+        self._set_buffer = pb.Buffer()
+        self._set_buffer.set_float_buf(self._vel_records)
+        self._get_buffer = pb.Buffer()
+        self._get_fields = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
+        layout = pb.get_body_layout(self._get_fields)
+        self._pos_col = layout[pb.BodyFields.POSITION][0]
+        self._vel_col = layout[pb.BodyFields.VELOCITY][0]
+        self._stride = layout.float_stride
+
+    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        group_a, group_b = data  # type: ignore[misc]
+        shape_a, shape_b = arbiter.shapes
+        owner_a = self._shape_owner.get(shape_a)
+        owner_b = self._shape_owner.get(shape_b)
+        if owner_a is None or owner_b is None:
+            return
+        if owner_a[0] != group_a:
+            owner_a, owner_b = owner_b, owner_a
+        self._contacts[(group_a, group_b)].add((owner_a[1], owner_b[1]))
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, velocities: Mapping[str, FloatArray]) -> int:
+        """Advance one control step ``params.dt`` with the desired velocity of every body.
+
+        Args:
+            velocities: ``velocities[group]`` of shape (n, 2) in m/s; a group left out is held
+                at rest.
+
+        Returns:
+            The number of bodies found outside the wall and projected back in this step.
+        """
+        records = self._vel_records
+        if len(velocities) < len(self.groups):
+            records.fill(0.0)
+        for name, value in velocities.items():
+            records[self._group_perm[name]] = value
+        for contacts in self._contacts.values():
+            contacts.clear()
+        for _ in range(self.params.substeps):
+            pb.set_space_bodies(self.space, pb.BodyFields.VELOCITY, self._set_buffer)
+            self.space.step(self._substep_dt)
+        self.time += self.params.dt
+        self._read_back()
+        escaped = self._contain()
+        self.escapes += escaped
+        return escaped
+
+    def _read_back(self) -> None:
+        buffer = self._get_buffer
+        buffer.clear()
+        pb.get_space_bodies(self.space, self._get_fields, buffer)
+        records = np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, self._stride)
+        # fancy indexing copies, so containment may correct the arrays in place
+        records = records[self._perm]
+        self._pos_all = records[:, self._pos_col : self._pos_col + 2]
+        self._vel_all = records[:, self._vel_col : self._vel_col + 2]
+
+    def _contain(self) -> int:
+        """Project bodies whose centre crossed the wall back inside; return how many."""
+        pos = self._pos_all
+        if pos.shape[0] == 0:
+            return 0
+        if _max_norm(pos) <= self.arena_radius:
+            return 0
+        radius_sq = pos[:, 0] * pos[:, 0] + pos[:, 1] * pos[:, 1]
+        escaped = 0
+        for name, part in self._slices.items():
+            bodies = self._bodies[name]
+            radius = np.sqrt(radius_sq[part])
+            limit = self.arena_radius - self.groups[name].radius
+            for k in np.flatnonzero(radius > self.arena_radius).tolist():
+                row = part.start + k
+                unit = pos[row] / radius[k]
+                pos[row] = unit * limit
+                outward = float(self._vel_all[row] @ unit)
+                if outward > 0.0:
+                    self._vel_all[row] -= outward * unit
+                bodies[k].position = (float(pos[row, 0]), float(pos[row, 1]))
+                bodies[k].velocity = (float(self._vel_all[row, 0]), float(self._vel_all[row, 1]))
+                escaped += 1
+        return escaped
+
+    def remove(self, group: str, indices: Sequence[int]) -> None:
+        """Take bodies ``indices`` of ``group`` out of the world (e.g. captured prey)."""
+        doomed = set(int(k) for k in indices)
+        bodies = self._bodies[group]
+        for k in doomed:
+            if not 0 <= k < len(bodies):
+                raise IndexError(f"{group} has {len(bodies)} bodies, no index {k}")
+        for k in sorted(doomed):
+            body = bodies[k]
+            for shape in list(body.shapes):
+                self._shape_owner.pop(shape, None)
+            self.space.remove(body, *body.shapes)
+        self._bodies[group] = [b for k, b in enumerate(bodies) if k not in doomed]
+        self._shape_owner = {}
+        self._index_bodies()
+        self._read_back()
+
+    # ------------------------------------------------------------------ reading
+    def positions(self, group: str) -> FloatArray:
+        """Positions of ``group``'s bodies, shape (n, 2), metres (a view: do not modify)."""
+        return self._pos_all[self._slices[group]]
+
+    def velocities(self, group: str) -> FloatArray:
+        """Velocities of ``group``'s bodies, shape (n, 2), m/s (a view: do not modify)."""
+        return self._vel_all[self._slices[group]]
+
+    def count(self, group: str) -> int:
+        """Number of bodies currently in ``group``."""
+        return len(self._bodies[group])
+
+    def contacts(self, group_a: str, group_b: str) -> set[tuple[int, int]]:
+        """Pairs (index in group_a, index in group_b) that touched during the last step."""
+        return self._contacts[(group_a, group_b)]
+
+    def _group_view(self, array: FloatArray, group: str) -> FloatArray:
+        part = self._slices.get(group)
+        return array[part] if part is not None else np.zeros((0, 2))
+
+    @property
+    def sheep_positions(self) -> FloatArray:
+        """Positions of the ``"sheep"`` group (N x 2, metres); empty if there is none."""
+        return self._group_view(self._pos_all, "sheep")
+
+    @property
+    def herder_positions(self) -> FloatArray:
+        """Positions of the ``"herder"`` group (M x 2, metres); empty if there is none."""
+        return self._group_view(self._pos_all, "herder")
+
+    @property
+    def sheep_velocities(self) -> FloatArray:
+        """Velocities of the ``"sheep"`` group (N x 2, m/s); empty if there is none."""
+        return self._group_view(self._vel_all, "sheep")
+
+    @property
+    def herder_velocities(self) -> FloatArray:
+        """Velocities of the ``"herder"`` group (M x 2, m/s); empty if there is none."""
+        return self._group_view(self._vel_all, "herder")
