@@ -6,3 +6,11 @@ from herd_marl.envs import herding_v0
 __version__ = "0.1.0"
 
 __all__ = ["HerdMarlEnv", "__version__", "herding_v0"]
+
+import gymnasium as _gymnasium
+
+_gymnasium.register(
+    id="herd_marl/SingleHerding-v0",
+    entry_point="herd_marl.wrappers.single_agent:SingleHerdingEnv",
+    max_episode_steps=400,
+)

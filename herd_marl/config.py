@@ -22,6 +22,8 @@ __all__ = [
     "ActionParams",
     "FlockParams",
     "HerdingParams",
+    "HuntingParams",
+    "TrackingParams",
     "WorldParams",
     "build",
     "split_params",
@@ -265,3 +267,97 @@ def as_dict(obj: object) -> dict[str, Any]:
     if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
         raise TypeError(f"expected a dataclass instance, got {type(obj).__name__}")
     return dataclasses.asdict(obj)
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    """The tracking task: the scripted target, the reward and the start distribution.
+
+    The target flees the trackers with the repulsion of eq. 3 (gain ``flee_gain``), is pushed
+    off the wall by eq. 4 (the flock's K4), and wanders along a heading that turns at an
+    Ornstein-Uhlenbeck angular rate; the sum is capped at ``target_max_speed``.
+
+    Attributes:
+        tracking_radius: the target is tracked while a tracker's centre is within this
+            distance of the target's centre (m).
+        target_max_speed: speed cap of the target (m/s).
+        flee_gain: K3 of the target's eq. 3 repulsion from every tracker (m^3/s).
+        wander_speed: speed of the random wander term (m/s).
+        wander_tau: time constant of the Ornstein-Uhlenbeck turn rate (s).
+        wander_turn_std: stationary standard deviation of the turn rate (rad/s).
+        tracked_reward: shared reward of a step on which the target is tracked.
+        distance_penalty: shaping, subtracted per metre that the nearest tracker is beyond
+            the tracking radius, every step.
+        start_target_radius: the start target position is uniform in a disc of this radius (m).
+        start_tracker_radius: start tracker positions are uniform in a disc of this radius (m).
+        start_min_distance: minimal start distance from every tracker to the target (m).
+        observed_sheep: how many nearest distractor sheep each tracker observes (capped at
+            num_sheep).
+    """
+
+    tracking_radius: float = 1.0
+    target_max_speed: float = 1.5
+    flee_gain: float = 1.0
+    wander_speed: float = 0.5
+    wander_tau: float = 1.0
+    wander_turn_std: float = 1.5
+    tracked_reward: float = 1.0
+    distance_penalty: float = 0.01
+    start_target_radius: float = 2.5
+    start_tracker_radius: float = 3.4
+    start_min_distance: float = 1.5
+    observed_sheep: int = 5
+
+    def __post_init__(self) -> None:
+        for name in (
+            "tracking_radius",
+            "target_max_speed",
+            "wander_tau",
+            "start_target_radius",
+            "start_tracker_radius",
+        ):
+            _positive(name, getattr(self, name))
+        for name in ("flee_gain", "wander_speed", "wander_turn_std", "start_min_distance"):
+            _non_negative(name, getattr(self, name))
+        for name in ("tracked_reward", "distance_penalty"):
+            value = getattr(self, name)
+            _require(math.isfinite(value), name, value, "a finite number")
+        _require(
+            isinstance(self.observed_sheep, int) and self.observed_sheep >= 1,
+            "observed_sheep",
+            self.observed_sheep,
+            "an integer >= 1",
+        )
+
+
+@dataclass(frozen=True)
+class HuntingParams:
+    """The hunting task: the capture reward and the start distribution.
+
+    Prey move with the flock's own parameters (:class:`FlockParams`, speed cap ``v_m``), so
+    they are not repeated here.
+
+    Attributes:
+        capture_reward: reward to every hunter per prey captured on a step; a learnable prey
+            receives minus this on the step it is captured.
+        start_prey_radius: the start flock COM of the prey is uniform in a disc of this
+            radius (m).
+        start_hunter_radius: start hunter positions are uniform in a disc of this radius (m).
+        start_min_distance: minimal start distance from every hunter to every prey (m).
+    """
+
+    capture_reward: float = 1.0
+    start_prey_radius: float = 2.0
+    start_hunter_radius: float = 3.4
+    start_min_distance: float = 1.5
+
+    def __post_init__(self) -> None:
+        _require(
+            math.isfinite(self.capture_reward),
+            "capture_reward",
+            self.capture_reward,
+            "a finite number",
+        )
+        for name in ("start_prey_radius", "start_hunter_radius"):
+            _positive(name, getattr(self, name))
+        _non_negative("start_min_distance", self.start_min_distance)

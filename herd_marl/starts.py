@@ -18,8 +18,10 @@ __all__ = ["place_formation", "sample_in_disc", "settled_formation"]
 
 FloatArray = NDArray[np.float64]
 
-_SETTLE_STEPS = 3000
-_SETTLE_DT = 0.05
+_SETTLE_SCHEDULE = (0.05, 0.02, 0.01, 0.005, 0.002, 0.001, 0.0005)
+"""Euler step sizes (s), 2,000 steps each: the capped field chatters at large steps in big flocks."""
+_SETTLE_STEPS = 2000
+_SETTLED_SPEED = 1e-3
 
 
 @lru_cache(maxsize=64)
@@ -30,9 +32,13 @@ def _settled(n: int, params: FlockParams) -> FloatArray:
     angle = k * math.pi * (3.0 - math.sqrt(5.0))
     pos = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
     no_herders = np.zeros((0, 2))
-    for _ in range(_SETTLE_STEPS):
-        # no wall: a huge arena radius makes eq. 4 vanish
-        pos = pos + _SETTLE_DT * potential_field_single(pos, no_herders, params, 1e9)
+    for dt in _SETTLE_SCHEDULE:
+        for _ in range(_SETTLE_STEPS):
+            # no wall: a huge arena radius makes eq. 4 vanish
+            velocity = potential_field_single(pos, no_herders, params, 1e9)
+            pos = pos + dt * velocity
+        if np.max(np.sqrt(np.sum(velocity * velocity, axis=1))) < _SETTLED_SPEED:
+            break
     pos = pos - pos.mean(axis=0)
     pos.setflags(write=False)
     return pos

@@ -170,10 +170,15 @@ class World:
         self._perm = np.array([position_of[body.id] for body in ordered], dtype=np.intp)
         self._group_perm = {name: self._perm[part] for name, part in self._slices.items()}
         self._n_records = len(ids)
-        # records for setting velocities, in batch order; the static body's record stays 0
+        # desired velocities and the forces that reach them, in batch order; the static
+        # body's records stay 0 (its mass is 0, so it never gets a force)
         self._vel_records = np.zeros((self._n_records, 2))
+        self._mass_records = np.zeros((self._n_records, 1))
+        self._mass_records[self._perm, 0] = [body.mass for body in ordered]
+        self._force_records = np.zeros((self._n_records, 2))
         self._set_buffer = pb.Buffer()
-        self._set_buffer.set_float_buf(self._vel_records)
+        self._set_buffer.set_float_buf(self._force_records)
+        self._vel_buffer = pb.Buffer()
         self._get_buffer = pb.Buffer()
         self._get_fields = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
         layout = pb.get_body_layout(self._get_fields)
@@ -210,8 +215,18 @@ class World:
             records[self._group_perm[name]] = value
         for contacts in self._contacts.values():
             contacts.clear()
+        gain = self._mass_records / self._substep_dt
         for _ in range(self.params.substeps):
-            pb.set_space_bodies(self.space, pb.BodyFields.VELOCITY, self._set_buffer)
+            # Chipmunk integrates positions *before* it solves contacts, so a velocity written
+            # straight into a body would drive it into the wall unopposed. A force that brings
+            # the velocity to the desired one is integrated *before* the contact solver instead,
+            # so contacts still correct it (forces are cleared after every pymunk step).
+            buffer = self._vel_buffer
+            buffer.clear()
+            pb.get_space_bodies(self.space, pb.BodyFields.VELOCITY, buffer)
+            current = np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, 2)
+            np.multiply(gain, records - current, out=self._force_records)
+            pb.set_space_bodies(self.space, pb.BodyFields.FORCE, self._set_buffer)
             self.space.step(self._substep_dt)
         self.time += self.params.dt
         self._read_back()

@@ -1,0 +1,5 @@
+"""Shared fixtures: headless matplotlib for every test."""
+
+import matplotlib
+
+matplotlib.use("Agg")

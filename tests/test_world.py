@@ -1,0 +1,118 @@
+"""The pymunk world: batch bookkeeping, containment, contacts, removal."""
+
+import math
+
+import numpy as np
+import pymunk
+
+from herd_marl.config import WorldParams
+from herd_marl.envs import herding_v0
+from herd_marl.world import BodyGroup, World
+
+PARAMS = WorldParams()
+GROUPS = [BodyGroup("herder", 0.15, 5.0), BodyGroup("sheep", 0.1, 1.0)]
+
+
+def _world(herders, sheep):
+    world = World(PARAMS, GROUPS)
+    world.reset({"herder": np.asarray(herders, float), "sheep": np.asarray(sheep, float)})
+    return world
+
+
+def test_batch_records_map_to_the_right_bodies():
+    rng = np.random.default_rng(0)
+    herders = rng.uniform(-1, 1, size=(3, 2))
+    sheep = rng.uniform(-2, 2, size=(7, 2)) + np.array([0, 0.05])
+    world = _world(herders, sheep)
+    assert np.allclose(world.herder_positions, herders)
+    assert np.allclose(world.sheep_positions, sheep)
+    velocities = {"herder": rng.uniform(-1, 1, (3, 2)), "sheep": rng.uniform(-0.5, 0.5, (7, 2))}
+    world.step(velocities)
+    for name, bodies in world._bodies.items():
+        per_body = np.array([tuple(b.position) for b in bodies])
+        assert np.allclose(world.positions(name), per_body)
+
+
+def test_free_bodies_move_with_their_desired_velocity():
+    world = _world([[0.0, 0.0]], [[2.0, 0.0]])
+    velocities = {"herder": np.array([[1.0, 0.0]]), "sheep": np.array([[0.0, 0.5]])}
+    world.step(velocities)
+    # the force reaching the desired velocity acts after the first substep's position update
+    lag = (PARAMS.substeps - 1) / PARAMS.substeps
+    assert np.allclose(world.herder_positions, [[PARAMS.dt * lag, 0.0]])
+    assert np.allclose(world.sheep_velocities, [[0.0, 0.5]])
+    before = world.sheep_positions.copy()
+    world.step(velocities)
+    assert np.allclose(world.sheep_positions - before, [[0.0, 0.5 * PARAMS.dt]])
+    assert np.allclose(world.herder_velocities, [[1.0, 0.0]])
+
+
+def test_a_group_left_out_is_held_at_rest():
+    world = _world([[0.0, 0.0]], [[2.0, 0.0]])
+    world.step({"herder": np.array([[1.0, 0.0]]), "sheep": np.array([[0.5, 0.0]])})
+    world.step({"herder": np.array([[1.0, 0.0]])})
+    assert np.allclose(world.sheep_velocities, 0.0)
+
+
+def test_contacts_are_recorded_by_collision_handler():
+    world = World(PARAMS, GROUPS)
+    world.record_contacts("herder", "sheep")
+    # overlapping by 1 cm (exactly touching circles are no contact for Chipmunk)
+    world.reset({"herder": np.array([[0.0, 0.0], [2.0, 0.0]]), "sheep": np.array([[0.24, 0.0]])})
+    world.step({})
+    assert world.contacts("herder", "sheep") == {(0, 0)}
+
+
+def test_remove_keeps_the_mapping_consistent():
+    world = _world([[0.0, 0.0]], [[1.0, 0.0], [2.0, 0.0], [-1.0, 1.0]])
+    world.remove("sheep", [1])
+    assert world.count("sheep") == 2
+    assert np.allclose(world.sheep_positions, [[1.0, 0.0], [-1.0, 1.0]])
+    world.step({"sheep": np.array([[0.0, 1.0], [1.0, 0.0]])})
+    assert np.allclose(world.sheep_velocities, [[0.0, 1.0], [1.0, 0.0]])
+    moved = world.sheep_positions - np.array([[1.0, 0.0], [-1.0, 1.0]])
+    assert moved[0, 0] == 0 and moved[0, 1] > 0 and moved[1, 0] > 0 and moved[1, 1] == 0
+
+
+def test_escaped_body_is_projected_back_and_counted():
+    world = _world([[0.0, 0.0]], [[1.0, 0.0]])
+    body = world._bodies["sheep"][0]
+    body.position = (4.0, 0.0)  # teleport outside, as a tunnelling body would end up
+    escaped = world.step({})
+    assert escaped == 1 and world.escapes == 1
+    r = math.hypot(*world.sheep_positions[0])
+    assert np.isclose(r, PARAMS.arena_radius - 0.1)
+    assert np.isclose(math.hypot(*body.position), PARAMS.arena_radius - 0.1)
+
+
+def test_space_is_rebuilt_on_reset():
+    world = _world([[0.0, 0.0]], [[1.0, 0.0]])
+    first = world.space
+    world.reset({"herder": np.zeros((1, 2)), "sheep": np.ones((1, 2))})
+    assert world.space is not first and isinstance(world.space, pymunk.Space)
+    assert world.escapes == 0 and world.time == 0.0
+
+
+def test_no_escapes_with_herders_driven_into_the_wall():
+    """10^4 steps of three herders at full speed straight into the wall, sheep squeezed."""
+    env = herding_v0.parallel_env(
+        num_herders=3, num_sheep=10, action_type="continuous", max_cycles=None
+    )
+    env.reset(seed=3)
+    world = env.unwrapped.world
+    rng = np.random.default_rng(0)
+    directions = rng.normal(size=(3, 2))
+    for step in range(10_000):
+        if step % 500 == 0:
+            directions = rng.normal(size=(3, 2))
+        unit = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+        _, _, terminations, _, infos = env.step(
+            {f"herder_{i}": unit[i].astype(np.float32) for i in range(3)}
+        )
+        if not env.agents:  # the flock reached the goal by chance: start again
+            env.reset(seed=step)
+            continue
+    assert world.escapes == 0
+    for name in world.groups:
+        radius = np.linalg.norm(world.positions(name), axis=1)
+        assert np.all(radius <= PARAMS.arena_radius)
