@@ -19,7 +19,8 @@ __all__ = ["place_formation", "sample_in_disc", "settled_formation"]
 FloatArray = NDArray[np.float64]
 
 _SETTLE_SCHEDULE = (0.05, 0.02, 0.01, 0.005, 0.002, 0.001, 0.0005)
-"""Euler step sizes (s), 2,000 steps each: the capped field chatters at large steps in big flocks."""
+"""Euler step sizes (s), 2,000 steps each: the capped field chatters at large steps in big
+flocks, so the step shrinks until the flock is at rest."""
 _SETTLE_STEPS = 2000
 _SETTLED_SPEED = 1e-3
 

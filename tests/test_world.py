@@ -106,12 +106,9 @@ def test_no_escapes_with_herders_driven_into_the_wall():
         if step % 500 == 0:
             directions = rng.normal(size=(3, 2))
         unit = directions / np.linalg.norm(directions, axis=1, keepdims=True)
-        _, _, terminations, _, infos = env.step(
-            {f"herder_{i}": unit[i].astype(np.float32) for i in range(3)}
-        )
+        env.step({f"herder_{i}": unit[i].astype(np.float32) for i in range(3)})
         if not env.agents:  # the flock reached the goal by chance: start again
             env.reset(seed=step)
-            continue
     assert world.escapes == 0
     for name in world.groups:
         radius = np.linalg.norm(world.positions(name), axis=1)
