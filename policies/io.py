@@ -1,0 +1,235 @@
+"""Saving and loading learners: one versioned ``.npz`` file holding JSON plus arrays.
+
+File format (``FORMAT_NAME = "herd_marl.policies"``, ``FORMAT_VERSION = 1``)
+---------------------------------------------------------------------------
+A NumPy ``.npz`` archive (a zip, written with ``numpy.savez_compressed``; read with
+``allow_pickle=False``), whatever the file name. Its members:
+
+``meta``
+    UTF-8 JSON as a ``uint8`` array (read it with ``bytes(np.load(path)["meta"]).decode()``)::
+
+        {"format": "herd_marl.policies", "version": 1,
+         "kind": "QLearner" | "IndependentLearners",
+         "learners": {"<key>": <learner>, ...}}      # key "learner" for a single QLearner
+
+    where ``<learner>`` is ``{"params": QLearner.params(), "representation":
+    <representation>.to_dict(), "updates", "episodes", "alpha", "epsilon", "last_td_error",
+    "last_delta_q", "rng_state"}`` and, for a tree, also ``"tree_rng_state"``. Floats are written
+    by Python's ``repr`` and so round-trip exactly; Generator states are PCG64 state dicts.
+
+``<key>/q``
+    float64 ``(states, actions)``: the Q table (for a tree, one row per node ever created).
+``<key>/uniforms``
+    float64: the learner's unconsumed block of uniform variates (exploration continues exactly).
+``<key>/records/<node>``
+    float64 ``(n, n_features + 3)``: a tree leaf's buffered (features, action, delta-Q, target)
+    records (only non-empty leaves).
+
+Errors: a missing file raises ``FileNotFoundError``; a file that is not a readable archive of
+this format, or whose contents are inconsistent, raises :class:`PolicyFileError`; a file of
+another format version raises :class:`PolicyVersionError`. Each message names the file and the
+reason. ``save`` writes to a temporary file and renames it, so an interrupted save never leaves
+a half-written policy behind.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from policies.dtb import TreeRepresentation
+from policies.independent import IndependentLearners
+from policies.qlearner import QLearner
+from policies.representation import QTable
+from policies.schedules import schedule_from_dict
+from policies.tabular import GridRepresentation
+
+FORMAT_NAME = "herd_marl.policies"
+FORMAT_VERSION = 1
+
+
+class PolicyFileError(ValueError):
+    """A policy file is corrupt, not a policy file, or inconsistent."""
+
+
+class PolicyVersionError(PolicyFileError):
+    """A policy file was written in a format version this code does not read."""
+
+
+def _learner_entry(learner: QLearner, key: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    rep = learner.representation
+    if not isinstance(rep, (GridRepresentation, TreeRepresentation)):
+        raise ValueError(
+            f"representation {type(rep).__name__} cannot be saved; expected GridRepresentation "
+            "or TreeRepresentation"
+        )
+    entry: dict[str, Any] = {
+        "params": learner.params(),
+        "representation": rep.to_dict(),
+        "updates": learner.updates,
+        "episodes": learner.episodes,
+        "alpha": learner.alpha,
+        "epsilon": learner.epsilon,
+        "last_td_error": learner.last_td_error,
+        "last_delta_q": learner.last_delta_q,
+        "rng_state": learner._rng.bit_generator.state,
+    }
+    arrays[f"{key}/q"] = learner.table.to_array()
+    arrays[f"{key}/uniforms"] = np.array(learner._uniforms, dtype=np.float64)
+    if isinstance(rep, TreeRepresentation):
+        entry["tree_rng_state"] = rep.rng_state
+        for node in rep.leaf_ids():
+            recs = rep.records(node)
+            if len(recs):
+                arrays[f"{key}/records/{node}"] = recs
+    return entry
+
+
+def save(learner: QLearner | IndependentLearners, path: str | os.PathLike[str]) -> Path:
+    """Write a learner (or independent learners) to ``path``; returns the path.
+
+    Everything needed to continue exactly is written: parameters, Q values, the representation
+    (the whole tree with its buffers), counters and Generator states.
+    """
+    arrays: dict[str, np.ndarray] = {}
+    if isinstance(learner, QLearner):
+        kind = "QLearner"
+        entries = {"learner": _learner_entry(learner, "learner", arrays)}
+    elif isinstance(learner, IndependentLearners):
+        kind = "IndependentLearners"
+        entries = {}
+        for i, (agent, sub) in enumerate(learner.learners.items()):
+            key = f"agent{i}"
+            entries[key] = {"agent": agent, **_learner_entry(sub, key, arrays)}
+    else:
+        raise ValueError(
+            f"learner={learner!r} is not valid; expected a QLearner or IndependentLearners"
+        )
+    meta = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "kind": kind, "learners": entries}
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
+    target = Path(path)
+    tmp = target.with_name(target.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+    os.replace(tmp, target)
+    return target
+
+
+def _rebuild_learner(entry: dict[str, Any], key: str, arrays: Any) -> QLearner:
+    rep_data = entry["representation"]
+    rep_type = rep_data.get("type")
+    if rep_type == "GridRepresentation":
+        rep: GridRepresentation | TreeRepresentation = GridRepresentation.from_dict(rep_data)
+    elif rep_type == "TreeRepresentation":
+        n_nodes = len(rep_data["nodes"])
+        width = len(rep_data["params"]["low"]) + 3
+        records = [
+            arrays[f"{key}/records/{n}"]
+            if f"{key}/records/{n}" in arrays.files
+            else np.zeros((0, width))
+            for n in range(n_nodes)
+        ]
+        rep = TreeRepresentation.from_dict(rep_data, records, entry["tree_rng_state"])
+    else:
+        raise PolicyFileError(f"unknown representation type {rep_type!r}")
+    params = entry["params"]
+    learner = QLearner(
+        rep,
+        params["n_actions"],
+        alpha=schedule_from_dict(params["alpha"]),
+        gamma=params["gamma"],
+        epsilon=schedule_from_dict(params["epsilon"]),
+        seed=params["seed"],
+        initial_q=params["initial_q"],
+    )
+    q = np.asarray(arrays[f"{key}/q"], dtype=np.float64)
+    if q.shape != (rep.size, learner.n_actions):
+        raise PolicyFileError(
+            f"Q table of {key} has shape {q.shape}; expected ({rep.size}, {learner.n_actions})"
+        )
+    learner.table = QTable.from_array(q)
+    learner.updates = int(entry["updates"])
+    learner.episodes = int(entry["episodes"])
+    learner.alpha = float(entry["alpha"])
+    learner.epsilon = float(entry["epsilon"])
+    learner.last_td_error = float(entry["last_td_error"])
+    learner.last_delta_q = float(entry["last_delta_q"])
+    learner._rng.bit_generator.state = entry["rng_state"]
+    learner._uniforms = np.asarray(arrays[f"{key}/uniforms"], dtype=np.float64).tolist()
+    return learner
+
+
+def load(path: str | os.PathLike[str]) -> QLearner | IndependentLearners:
+    """Read a learner written by :func:`save`.
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        PolicyFileError: the file is unreadable, not a policy file, or inconsistent.
+        PolicyVersionError: the file's format version is not :data:`FORMAT_VERSION`.
+    """
+    target = Path(path)
+    if not target.is_file():
+        raise FileNotFoundError(f"policy file {str(target)!r} does not exist")
+    try:
+        raw = target.read_bytes()
+        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in npz.files}
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
+        raise PolicyFileError(
+            f"policy file {str(target)!r} is corrupt or not a policy file: {exc}"
+        ) from exc
+    if "meta" not in arrays:
+        raise PolicyFileError(f"policy file {str(target)!r} has no 'meta' entry")
+    try:
+        meta = json.loads(arrays["meta"].tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise PolicyFileError(
+            f"policy file {str(target)!r} has unreadable metadata: {exc}"
+        ) from exc
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+        raise PolicyFileError(
+            f"policy file {str(target)!r} is not a {FORMAT_NAME} file "
+            f"(format {meta.get('format') if isinstance(meta, dict) else None!r})"
+        )
+    if meta.get("version") != FORMAT_VERSION:
+        raise PolicyVersionError(
+            f"policy file {str(target)!r} has format version {meta.get('version')!r}; this code "
+            f"reads version {FORMAT_VERSION}"
+        )
+    store = _ArrayStore(arrays)
+    try:
+        if meta["kind"] == "QLearner":
+            return _rebuild_learner(meta["learners"]["learner"], "learner", store)
+        if meta["kind"] == "IndependentLearners":
+            learners = {
+                entry["agent"]: _rebuild_learner(entry, key, store)
+                for key, entry in meta["learners"].items()
+            }
+            return IndependentLearners(learners)
+        raise PolicyFileError(f"unknown learner kind {meta['kind']!r}")
+    except PolicyFileError as exc:
+        raise PolicyFileError(f"policy file {str(target)!r}: {exc}") from exc
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise PolicyFileError(
+            f"policy file {str(target)!r} is inconsistent ({type(exc).__name__}: {exc})"
+        ) from exc
+
+
+class _ArrayStore:
+    """Dict-of-arrays with an ``npz``-like ``files`` attribute."""
+
+    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+        self._arrays = arrays
+        self.files = set(arrays)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        try:
+            return self._arrays[key]
+        except KeyError:
+            raise KeyError(f"missing array {key!r}") from None
