@@ -1,6 +1,6 @@
 """herding_v0: M herders drive a flock of N scripted sheep to a goal in a circular arena.
 
-## Description
+### Description
 The task of Mao & Ray, *Hierarchical State Representation and Action Abstractions in
 Q-Learning for Agent-Based Herding*. A circular arena of diameter D = 7 m is centred at the
 origin; the goal P_G = (0, -2.8) m. Sheep are scripted: every control step each sheep takes the
@@ -9,7 +9,7 @@ every herder and from the wall, speed capped at v_m = 0.5 m/s). Herders are the 
 agents `herder_0 ... herder_{M-1}` (top speed 1.5 m/s). pymunk resolves contacts between
 sheep (radius 0.1 m), herders (radius 0.15 m) and the wall. Control runs at f = 20 Hz.
 
-## Action Space
+### Action Space
 `action_type` chooses, for every herder:
 - `"abstract"` (default): `Discrete(6)`, the paper's sheepdog commands: 0 go toward the flock
   COM, 1 approach from the left (+45 deg), 2 approach from the right (-45 deg), 3 go around
@@ -20,7 +20,7 @@ sheep (radius 0.1 m), herders (radius 0.15 m) and the wall. Control runs at f = 
 - `"continuous"`: `Box(-1, 1, (2,), float32)`: velocity as a fraction of the top speed
   (clipped to the box, norm capped at 1).
 
-## Observation Space
+### Observation Space
 Each herder observes a `Box(float32)` vector of length 12 + 2 (M - 1) + 2 K, with
 K = min(observed_sheep, N) (observed_sheep = 5). Positions in metres, velocities in m/s,
 angles in radians; R = D / 2. Values are clipped to the bounds.
@@ -40,12 +40,12 @@ angles in radians; R = D / 2. Values are clipped to the bounds.
 
 All herders have identical observation and action spaces (parameter sharing works as is).
 
-## Rewards
+### Rewards
 One shared team reward per step, the same for every herder:
 `-0.01 + 10 (d2_prev - d2) + 10 [success]` (step penalty, progress of the COM toward the
 goal, success bonus; DESIGN.md defaults `step_penalty`, `progress_weight`, `success_bonus`).
 
-## Starting State
+### Starting State
 `start="constrained"` (training, as in the paper): the flock is a settled formation (eq. 1-2 at
 rest), randomly rotated, with its COM uniform in a disc of radius 2.5 m and >= 1 m from the
 goal; each herder is uniform in a disc of radius 3.4 m, >= 1 m from the COM and within +/-45 deg
@@ -54,15 +54,15 @@ of the goal-to-COM direction behind the flock, so the flock lies between herder 
 `"herder_positions"` (M x 2) and `"sheep_positions"` (N x 2) in metres and override `"start"`;
 a wrong shape or a point outside the arena raises `ValueError`; unknown keys give a warning.
 
-## Episode End
+### Episode End
 All herders terminate when the COM is within d_G = 0.25 m of the goal (success). All are
 truncated after `max_cycles` steps (400 = T_f of 20 s).
 
-## Info
+### Info
 `infos[agent]`: `d1`, `d2`, `theta` (that herder's paper state), `success` (bool) and `escapes`
 (bodies found outside the wall and projected back so far this episode; 0 in normal runs).
 
-## Arguments
+### Arguments
 `herding_v0.parallel_env(num_herders=1, num_sheep=5, action_type="abstract", max_cycles=400,
 start="constrained", render_mode=None, behaviour=None, **params)`; `env(...)` and `raw_env(...)`
 take the same arguments and give the AEC API. `params` overrides any field of
@@ -72,7 +72,7 @@ take the same arguments and give the AEC API. `params` overrides any field of
 sheep's potential field with any `herd_marl.flock.SheepBehaviour`. The world is
 `env.unwrapped.world` (`sheep_positions` N x 2, `herder_positions` M x 2).
 
-## Version History
+### Version History
 - v0: initial release (herd_marl 0.1.0).
 """
 
