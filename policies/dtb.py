@@ -23,8 +23,8 @@ by default:
 - ``policy_gate_z``: the *significant policy gate*. A candidate may split only if each side's own
   greedy action (argmax of the mean TD target over that side's records) beats the other side's
   by a Welch z above ``policy_gate_z``, with at least ``gate_min_records`` records per action and
-  side. M then only picks the location (the passing candidate of lowest M); ``m_o`` is not
-  applied.
+  side. M then only picks the location (the passing candidate of lowest M, among those where
+  M is defined); ``m_o`` is not applied.
 - ``m_o_permutations``: calibrate M_o at every check as the ``m_o_percentile`` percentile of the
   null distribution of the minimum M, obtained by permuting the delta-Q values among the records
   of each action (breaking the link with the features); replaces ``m_o``.
@@ -68,8 +68,10 @@ class SplitEvent:
         node: id of the leaf that split (now an internal node).
         dim: feature dimension of the threshold (0 d1, 1 d2, 2 theta for herding).
         threshold: the threshold, in that feature's unit; left child: ``x[dim] < threshold``.
-        m: the similarity M (eq. 8) of the chosen candidate.
-        m_o: the threshold M had to beat (``m_o``, or the calibrated one; ``nan`` with the gate).
+        m: the similarity M (eq. 8) of the chosen candidate (``None`` for a hand split).
+        m_o: the threshold M had to beat (``m_o``, or the calibrated one; ``None`` with the
+            policy gate and for a hand split). ``None`` rather than NaN keeps the events
+            comparable and strict JSON.
         left, right: ids of the two children.
         depth: depth of the children (root: 0).
     """
@@ -78,8 +80,8 @@ class SplitEvent:
     node: int
     dim: int
     threshold: float
-    m: float
-    m_o: float
+    m: float | None
+    m_o: float | None
     left: int
     right: int
     depth: int
@@ -564,7 +566,7 @@ class TreeRepresentation:
 
         For building fixed trees (tests, benchmarks, hand-designed partitions). The children
         inherit the leaf's range and its Q row in ``table``, as in a Table I split; the event is
-        recorded with ``m = m_o = nan``.
+        recorded with ``m = m_o = None``.
         """
         if not 0 <= leaf < len(self._dim) or self._dim[leaf] != LEAF:
             raise ValueError(f"leaf={leaf!r} is not valid; expected the id of a leaf in use")
@@ -582,7 +584,7 @@ class TreeRepresentation:
                 f"threshold={threshold!r} is not valid; expected a value strictly inside the "
                 f"leaf's range ({lo!r}, {hi!r}) in dimension {dim}"
             )
-        self._split(leaf, int(dim), float(threshold), math.nan, math.nan, table)
+        self._split(leaf, int(dim), float(threshold), None, None, table)
         return self._left[leaf], self._right[leaf]
 
     def _check(self, leaf: int, table: QTable) -> None:
@@ -617,6 +619,7 @@ class TreeRepresentation:
         )
         if not np.isfinite(sim).any():
             return
+        m_o: float | None
         if self.policy_gate_z is not None:
             passes = policy_gate(
                 side, actions, targets, n_actions, self.policy_gate_z, self.gate_min_records
@@ -625,7 +628,7 @@ class TreeRepresentation:
             if not ok.any():
                 return
             best = int(np.flatnonzero(ok)[np.argmin(sim[ok])])
-            m_o = math.nan
+            m_o = None
         else:
             best = int(np.argmin(sim))
             m_o = self._calibrated_m_o(side, actions, delta_q, n_actions)
@@ -659,7 +662,13 @@ class TreeRepresentation:
         return float(np.percentile(minima, self.m_o_percentile))
 
     def _split(
-        self, leaf: int, dim: int, threshold: float, m: float, m_o: float, table: QTable
+        self,
+        leaf: int,
+        dim: int,
+        threshold: float,
+        m: float | None,
+        m_o: float | None,
+        table: QTable,
     ) -> None:
         if len(table) != len(self._dim):
             raise RuntimeError(

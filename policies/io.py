@@ -78,10 +78,11 @@ def _learner_entry(learner: QLearner, key: str, arrays: dict[str, np.ndarray]) -
         "epsilon": learner.epsilon,
         "last_td_error": learner.last_td_error,
         "last_delta_q": learner.last_delta_q,
-        "rng_state": learner._rng.bit_generator.state,
     }
+    rng_state, uniforms = learner.random_state()
+    entry["rng_state"] = rng_state
     arrays[f"{key}/q"] = learner.table.to_array()
-    arrays[f"{key}/uniforms"] = np.array(learner._uniforms, dtype=np.float64)
+    arrays[f"{key}/uniforms"] = np.array(uniforms, dtype=np.float64)
     if isinstance(rep, TreeRepresentation):
         entry["tree_rng_state"] = rep.rng_state
         for node in rep.leaf_ids():
@@ -160,8 +161,9 @@ def _rebuild_learner(entry: dict[str, Any], key: str, arrays: Any) -> QLearner:
     learner.epsilon = float(entry["epsilon"])
     learner.last_td_error = float(entry["last_td_error"])
     learner.last_delta_q = float(entry["last_delta_q"])
-    learner._rng.bit_generator.state = entry["rng_state"]
-    learner._uniforms = np.asarray(arrays[f"{key}/uniforms"], dtype=np.float64).tolist()
+    learner.set_random_state(
+        entry["rng_state"], np.asarray(arrays[f"{key}/uniforms"], dtype=np.float64).tolist()
+    )
     return learner
 
 

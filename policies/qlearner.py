@@ -225,6 +225,17 @@ class QLearner:
         rep.observe(s, features, action, dq, target, self.table)
         return td
 
+    # -- random state ---------------------------------------------------------------------------
+
+    def random_state(self) -> tuple[dict[str, Any], list[float]]:
+        """The Generator's state and the unconsumed uniforms (for exact save/load)."""
+        return self._rng.bit_generator.state, list(self._uniforms)
+
+    def set_random_state(self, state: dict[str, Any], uniforms: Sequence[float]) -> None:
+        """Restore what :meth:`random_state` returned; the learner continues that sequence."""
+        self._rng.bit_generator.state = state
+        self._uniforms = [float(u) for u in uniforms]
+
     # -- reporting ------------------------------------------------------------------------------
 
     @property

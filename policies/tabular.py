@@ -42,6 +42,7 @@ def _index3(axes: tuple[tuple[float, float, int, int], ...]) -> Any:
     (lo0, k0, m0, s0), (lo1, k1, m1, s1), (lo2, k2, m2, _) = axes
 
     def index(features: Sequence[float]) -> int:
+        """The cell id of a feature point ``(d1, d2, theta)`` (clamped at the box edges)."""
         x, y, z = features
         i = int((x - lo0) * k0)
         i = 0 if i < 0 else (m0 if i > m0 else i)

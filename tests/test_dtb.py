@@ -299,7 +299,7 @@ def test_policy_gate_splits_where_the_greedy_action_changes() -> None:
     feed(tree, learner, 1000, 0, lambda f, e: e + (5.0 if f[2] >= 0 else 0.0), target=policy_target)
     (event,) = tree.splits
     assert event.dim == 2 and abs(event.threshold) <= STEP + 1e-12
-    assert math.isnan(event.m_o)
+    assert event.m_o is None
     # with no delta-Q signal the gate alone still finds the dimension (M then picks among the
     # theta thresholds where the two sides' greedy actions differ significantly)
     tree, learner = make(0, policy_gate_z=5.0)

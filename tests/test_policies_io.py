@@ -216,3 +216,23 @@ def test_not_a_policy_file_and_inconsistent_contents(tmp_path: Path) -> None:
 def test_save_rejects_other_objects(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"learner="):
         save("not a learner", tmp_path / "x.npz")  # type: ignore[arg-type]
+
+
+def test_hand_built_tree_round_trips_as_strict_json(tmp_path: Path) -> None:
+    tree = TreeRepresentation(seed=0)
+    learner = QLearner(tree, 6, seed=0)
+    left, _ = tree.split_leaf(0, 2, 0.0, learner.table)
+    tree.split_leaf(left, 1, 2.5, learner.table)
+    learner.table.rows[left][3] = 1.5
+    path = save(learner, tmp_path / "hand.npz")
+    with np.load(path, allow_pickle=False) as npz:
+        text = bytes(npz["meta"]).decode()
+
+    def reject(constant: str) -> None:
+        raise AssertionError(f"non-standard JSON constant {constant}")
+
+    json.loads(text, parse_constant=reject)
+    copy = load(path)
+    assert isinstance(copy, QLearner)
+    assert_same_learner(learner, copy)
+    assert copy.representation.splits[0].m is None
