@@ -1,0 +1,199 @@
+"""``python -m benchmarks.single_herder``: the paper's single-herder benchmark, end to end.
+
+Trains every method x seed job (local process pool, or Ray with ``--ray-address``), evaluates
+the learned policies greedily, and writes into the run folder ``--out``: ``config.json``,
+``trials.csv``, ``summary.json``, ``summary.md``, ``policies/*.npz`` and the figures
+``fig3_learning.png``, ``fig4_colorwheel.png``, ``fig5_trajectories.png``,
+``fig6_state_trajectories.png``. Jobs checkpoint every 500 trials; rerunning with the same
+``--out`` resumes where a killed run stopped and ends with identical results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from herd_marl.envs import herding_v0
+
+from .job import TRIAL_COLUMNS, JobSpec, job_dir, run_job
+from .methods import DEFAULT_METHODS, METHODS, make_learner, parse_methods
+from .settings import parse_overrides
+
+__all__ = ["main"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.single_herder",
+        description="Reproduce Mao & Ray's single-herder result (Fig. 3-6) on herding_v0.",
+    )
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=list(DEFAULT_METHODS),
+        help=f"methods to run (default: {' '.join(DEFAULT_METHODS)}); valid: {' '.join(METHODS)}",
+    )
+    p.add_argument("--trials", type=int, default=15_000, help="training trials per job")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0], help="seeds (one job each)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
+    p.add_argument("--out", type=Path, default=None, help="run folder (default: timestamped)")
+    p.add_argument("--ray-address", default=None, help="run jobs on this Ray cluster ('auto')")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a parameter (env, learner alpha/gamma/epsilon, grid_*, tree_*)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    return p
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in ("herd_marl", "numpy", "pymunk", "pettingzoo", "gymnasium", "numba", "matplotlib"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _git_commit() -> str | None:
+    try:
+        return subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).resolve().parent,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def _validate(args: argparse.Namespace) -> tuple[list[Any], dict[str, Any]]:
+    """Check every argument and parameter before any work (builds each env and learner once)."""
+    methods = parse_methods(args.methods)
+    if args.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {args.trials}")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if any(s < 0 for s in args.seeds) or len(set(args.seeds)) != len(args.seeds):
+        raise ValueError(f"--seeds must be distinct non-negative integers, got {args.seeds}")
+    settings = parse_overrides(args.overrides).to_dict()
+    for method in methods:
+        herding_v0.parallel_env(action_type=method.action_type, **settings["env"])
+        make_learner(method, 0, settings["learner"], settings["grid"], settings["tree"])
+    return methods, settings
+
+
+def _write_config(out: Path, args: argparse.Namespace, settings: dict[str, Any]) -> None:
+    config = {
+        "methods": args.methods,
+        "trials": args.trials,
+        "seeds": args.seeds,
+        "settings": settings,
+        "versions": _versions(),
+        "git_commit": _git_commit(),
+        "command": sys.argv,
+    }
+    path = out / "config.json"
+    if path.exists():
+        previous = json.loads(path.read_text())
+        keys = ("methods", "trials", "seeds", "settings")
+        # compare as JSON would store them (tuples become lists)
+        current = json.loads(json.dumps({k: config[k] for k in keys}))
+        if any(previous[k] != current[k] for k in keys):
+            raise ValueError(
+                f"{out} holds a run with other arguments ({ {k: previous[k] for k in keys} }); "
+                "resume it with the same arguments or choose another --out"
+            )
+        return
+    path.write_text(json.dumps(config, indent=2))
+
+
+def _run_jobs(specs: list[JobSpec], workers: int, ray_address: str | None) -> list[dict[str, Any]]:
+    if ray_address is not None:
+        try:
+            import ray
+        except ImportError as error:
+            raise SystemExit(
+                "--ray-address needs Ray: pip install -e '.[ray]' (or '.[rllib]')"
+            ) from error
+        ray.init(address=ray_address, ignore_reinit_error=True)
+        remote = ray.remote(run_job)
+        return ray.get([remote.remote(spec) for spec in specs])
+    if workers == 1 or len(specs) == 1:
+        return [run_job(spec) for spec in specs]
+    with ProcessPoolExecutor(max_workers=min(workers, len(specs))) as pool:
+        return list(pool.map(run_job, specs))
+
+
+def _merge_trials(out: Path, specs: list[JobSpec]) -> None:
+    with (out / "trials.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(TRIAL_COLUMNS)
+        for spec in specs:
+            with (job_dir(out, spec.method, spec.seed) / "trials.csv").open() as g:
+                rows = csv.reader(g)
+                next(rows)
+                writer.writerows(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        methods, settings = _validate(args)
+    except (ValueError, TypeError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    if args.out is None:
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+        args.out = Path("results/single_herder") / stamp
+    args.out.mkdir(parents=True, exist_ok=True)
+    try:
+        _write_config(args.out, args, settings)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    specs = [
+        JobSpec(
+            m.name,
+            seed,
+            args.trials,
+            settings,
+            str(args.out),
+            position=k,
+            progress=not args.no_progress,
+        )
+        for k, (m, seed) in enumerate((m, s) for m in methods for s in args.seeds)
+    ]
+    started = time.perf_counter()
+    results = _run_jobs(specs, args.workers, args.ray_address)
+    elapsed = time.perf_counter() - started
+    _merge_trials(args.out, specs)
+    from .figures import make_figures
+    from .report import write_summary
+
+    summary = write_summary(args.out, results, elapsed)
+    make_figures(args.out, results)
+    print(summary)
+    print(f"results in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""Greedy evaluation of a learned policy: success rate with a 95% CI, time to goal, cases."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from herd_marl.env import HerdMarlEnv
+from policies import QLearner, info_features
+
+from .cases import CASES, case_options
+
+__all__ = ["case_trajectories", "evaluate_starts", "wilson_interval"]
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The 95% Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _greedy_episode(
+    env: HerdMarlEnv, learner: QLearner, seed: int | None, options: dict[str, Any]
+) -> tuple[bool, int, dict[str, list[Any]]]:
+    _, infos = env.reset(seed=seed, options=options)
+    world = env.world
+    path: dict[str, list[Any]] = {"herder": [], "com": [], "features": [], "state": []}
+    success = False
+    steps = 0
+    while True:
+        feats = info_features(infos["herder_0"])
+        path["herder"].append(world.herder_positions[0].tolist())
+        path["com"].append(world.sheep_positions.mean(axis=0).tolist())
+        path["features"].append(list(feats))
+        path["state"].append(learner.representation.index(feats))
+        if not env.agents:
+            break
+        _, _, _, _, infos = env.step({"herder_0": learner.act(feats, greedy=True)})
+        steps += 1
+        success = bool(infos["herder_0"]["success"])
+    return success, steps, path
+
+
+def evaluate_starts(
+    env: HerdMarlEnv, learner: QLearner, start: str, seeds: list[int]
+) -> dict[str, Any]:
+    """Greedy success rate (with a 95% Wilson CI) and mean time to the goal (s) on ``seeds``."""
+    wins = []
+    times = []
+    for seed in seeds:
+        success, steps, _ = _greedy_episode(env, learner, seed, {"start": start})
+        wins.append(success)
+        if success:
+            times.append(steps * env.task.world_params.dt)
+    n = len(seeds)
+    k = int(sum(wins))
+    low, high = wilson_interval(k, n)
+    return {
+        "episodes": n,
+        "success_rate": k / n if n else float("nan"),
+        "ci95": [low, high],
+        "mean_time_to_goal_s": float(np.mean(times)) if times else None,
+    }
+
+
+def case_trajectories(env: HerdMarlEnv, learner: QLearner) -> list[dict[str, Any]]:
+    """The greedy policy on the six cases: outcome and the herder/COM/state paths."""
+    out = []
+    num_sheep = env.task.num_sheep
+    for case in CASES:
+        options = case_options(case, num_sheep, env.task.flock_params)
+        success, steps, path = _greedy_episode(env, learner, 0, options)
+        out.append(
+            {
+                "case": case.number,
+                "description": case.description,
+                "success": success,
+                "time_s": steps * env.task.world_params.dt,
+                **path,
+            }
+        )
+    return out

@@ -1,0 +1,221 @@
+"""One training job (a method and a seed): trials, checkpoints, resumption, evaluation.
+
+Layout of a job folder ``<out>/jobs/<method>_seed<seed>/``:
+
+- ``trials.csv``: one row per finished trial (method, seed, trial, success, steps, return,
+  distinct_states, leaves, nodes, depth), appended as the job runs;
+- ``checkpoint.json`` + ``checkpoint_<trials>.npz``: every ``checkpoint_every`` trials, the
+  learner (:func:`policies.save`, which keeps Q values, the tree and every Generator state) and
+  the bookkeeping; the JSON names the archive and is replaced atomically *after* the archive is
+  written, so a job killed at any moment restarts from a consistent pair;
+- ``result.json``: written last, with the evaluation; a job that has it is not run again.
+
+Every training trial resets the env with its own seed (:func:`cases.training_seed`), so a
+resumed job replays exactly what an uninterrupted one would have done.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from herd_marl.envs import herding_v0
+from policies import QLearner, TreeRepresentation, load, run_episode, save
+
+from .cases import evaluation_sets, training_seed
+from .evaluation import case_trajectories, evaluate_starts
+from .methods import METHODS, Method, make_learner
+
+__all__ = ["TRIAL_COLUMNS", "JobSpec", "job_dir", "run_job"]
+
+TRIAL_COLUMNS = (
+    "method",
+    "seed",
+    "trial",
+    "success",
+    "steps",
+    "return",
+    "distinct_states",
+    "leaves",
+    "nodes",
+    "depth",
+)
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    """What one job trains and where it writes."""
+
+    method: str
+    seed: int
+    trials: int
+    settings: dict[str, Any]
+    out: str
+    position: int = 0
+    progress: bool = True
+
+
+def job_dir(out: str | Path, method: str, seed: int) -> Path:
+    """The folder of the job ``method`` x ``seed`` inside run folder ``out``."""
+    safe = method.replace("+", "_").replace(":", "-")
+    return Path(out) / "jobs" / f"{safe}_seed{seed}"
+
+
+def _write_json_atomic(path: Path, data: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    os.replace(tmp, path)
+
+
+def _tree_snapshot(tree: TreeRepresentation) -> list[list[list[float]]]:
+    """The leaves in use as [low, high] boxes (for the colourwheel snapshots of Fig. 4)."""
+    return [[list(lo), list(hi)] for lo, hi in (tree.bounds(n) for n in tree.leaf_ids())]
+
+
+def _make_env(method: Method, settings: dict[str, Any]) -> Any:
+    return herding_v0.parallel_env(action_type=method.action_type, **settings["env"])
+
+
+def _new_learner(method: Method, seed: int, settings: dict[str, Any]) -> QLearner:
+    return make_learner(method, seed, settings["learner"], settings["grid"], settings["tree"])
+
+
+def _resume(folder: Path) -> tuple[QLearner, dict[str, Any]] | None:
+    pointer = folder / "checkpoint.json"
+    if not pointer.exists():
+        return None
+    state = json.loads(pointer.read_text())
+    return load(folder / state["archive"]), state
+
+
+def _truncate_trials(path: Path, rows: int) -> None:
+    """Keep the header and the first ``rows`` data rows (rows written after the checkpoint
+    belong to trials that will be replayed)."""
+    with path.open() as f:
+        lines = f.readlines()
+    with path.open("w") as f:
+        f.writelines(lines[: rows + 1])
+
+
+def run_job(spec: JobSpec) -> dict[str, Any]:
+    """Train (or resume, or just read) the job; return its result dict."""
+    folder = job_dir(spec.out, spec.method, spec.seed)
+    result_path = folder / "result.json"
+    if result_path.exists():
+        return json.loads(result_path.read_text())
+    folder.mkdir(parents=True, exist_ok=True)
+    method = METHODS[spec.method]
+    settings = spec.settings
+    env = _make_env(method, settings)
+    trials_path = folder / "trials.csv"
+    resumed = _resume(folder)
+    if resumed is None:
+        learner = _new_learner(method, spec.seed, settings)
+        state: dict[str, Any] = {"trials": 0, "split_trials": [], "snapshots": [], "seconds": 0.0}
+        with trials_path.open("w", newline="") as f:
+            csv.writer(f).writerow(TRIAL_COLUMNS)
+    else:
+        learner, state = resumed
+        _truncate_trials(trials_path, state["trials"])
+    tree = (
+        learner.representation if isinstance(learner.representation, TreeRepresentation) else None
+    )
+    every = int(settings["checkpoint_every"])
+    recent: deque[bool] = deque(maxlen=500)
+    started = time.perf_counter()
+    bar = tqdm(
+        total=spec.trials,
+        initial=state["trials"],
+        desc=f"{spec.method} seed {spec.seed}",
+        position=spec.position,
+        leave=True,
+        disable=not spec.progress,
+        unit="trial",
+    )
+    splits_seen = len(tree.splits) if tree is not None else 0
+    with trials_path.open("a", newline="") as f:
+        writer = csv.writer(f)
+        for trial in range(state["trials"], spec.trials):
+            outcome = run_episode(env, learner, seed=training_seed(spec.seed, trial))
+            recent.append(outcome.success)
+            leaves = nodes = depth = ""
+            if tree is not None:
+                leaves, nodes, depth = tree.leaves, tree.nodes_created, tree.depth
+                if len(tree.splits) != splits_seen:
+                    splits_seen = len(tree.splits)
+                    state["split_trials"].append(trial)
+                    state["snapshots"].append({"trial": trial, "leaves": _tree_snapshot(tree)})
+            writer.writerow(
+                (
+                    spec.method,
+                    spec.seed,
+                    trial,
+                    int(outcome.success),
+                    outcome.steps,
+                    round(outcome.returns["herder_0"], 6),
+                    learner.visited,
+                    leaves,
+                    nodes,
+                    depth,
+                )
+            )
+            bar.update()
+            if trial % 50 == 0:
+                bar.set_postfix(success=f"{sum(recent) / len(recent):.2f}")
+            done = trial + 1
+            if done % every == 0 or done == spec.trials:
+                f.flush()
+                os.fsync(f.fileno())
+                archive = f"checkpoint_{done}.npz"
+                save(learner, folder / archive)
+                previous = state.get("archive")
+                state["trials"] = done
+                state["archive"] = archive
+                state["seconds"] += time.perf_counter() - started
+                started = time.perf_counter()
+                _write_json_atomic(folder / "checkpoint.json", state)
+                if previous and previous != archive:
+                    (folder / previous).unlink(missing_ok=True)
+    bar.close()
+    return _finish(spec, method, env, learner, state, folder)
+
+
+def _finish(
+    spec: JobSpec,
+    method: Method,
+    env: Any,
+    learner: QLearner,
+    state: dict[str, Any],
+    folder: Path,
+) -> dict[str, Any]:
+    policy_dir = Path(spec.out) / "policies"
+    policy_dir.mkdir(parents=True, exist_ok=True)
+    save(learner, policy_dir / f"{folder.name}.npz")
+    evaluation = {
+        name: evaluate_starts(env, learner, start, seeds)
+        for name, (start, seeds) in evaluation_sets(int(spec.settings["eval_episodes"])).items()
+    }
+    stats = learner.representation.stats()
+    result = {
+        "method": spec.method,
+        "seed": spec.seed,
+        "trials": spec.trials,
+        "train_seconds": state["seconds"],
+        "distinct_states": learner.visited,
+        "representation": stats,
+        "split_trials": state["split_trials"],
+        "snapshots": state["snapshots"],
+        "tree": learner.representation.to_dict() if method.representation == "tree" else None,
+        "evaluation": evaluation,
+        "cases": case_trajectories(env, learner),
+    }
+    _write_json_atomic(folder / "result.json", result)
+    return result

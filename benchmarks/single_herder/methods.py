@@ -1,0 +1,108 @@
+"""The benchmark's methods: CA, AA, AA+DTB and the tree variants, as one Q-learner each.
+
+A method is an action type plus a state representation; the Q-learning agent is the same
+:class:`policies.QLearner` for all of them. Tree variants are named ``AA+DTB:<variant>`` and
+switch on one of the options of :class:`policies.TreeRepresentation` (off in the literal
+reading, DESIGN.md "DTB: what the literal reading of Table I does").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from policies import GridRepresentation, QLearner, TreeRepresentation
+
+__all__ = ["DEFAULT_METHODS", "METHODS", "Method", "make_learner", "parse_methods"]
+
+
+@dataclass(frozen=True)
+class Method:
+    """A learner configuration: the env's action type and the state representation."""
+
+    name: str
+    action_type: str
+    n_actions: int
+    representation: str  # "grid" or "tree"
+    tree_options: dict[str, Any] = field(default_factory=dict)
+    description: str = ""
+
+
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("CA", "concrete", 33, "grid", description="16x16x32 grid, 33 concrete actions"),
+        Method("AA", "abstract", 6, "grid", description="16x16x32 grid, 6 abstract actions"),
+        Method("AA+DTB", "abstract", 6, "tree", description="decision tree, literal Table I"),
+        Method(
+            "AA+DTB:policy-gate",
+            "abstract",
+            6,
+            "tree",
+            {"policy_gate_z": 5.0},
+            "significant policy gate, Welch z > 5",
+        ),
+        Method(
+            "AA+DTB:policy-gate-z3",
+            "abstract",
+            6,
+            "tree",
+            {"policy_gate_z": 3.0},
+            "significant policy gate, Welch z > 3",
+        ),
+        Method(
+            "AA+DTB:calibrated",
+            "abstract",
+            6,
+            "tree",
+            {"m_o_permutations": 100},
+            "M_o from a permutation test of the minimum M (5th percentile)",
+        ),
+        Method(
+            "AA+DTB:merge",
+            "abstract",
+            6,
+            "tree",
+            {"merge_siblings": True},
+            "literal, plus merging sibling leaves whose greedy actions agree",
+        ),
+        Method(
+            "AA+DTB:no-d1",
+            "abstract",
+            6,
+            "tree",
+            {"split_dims": (1, 2)},
+            "literal, splits on d2 and theta only",
+        ),
+    )
+}
+"""Every method ``--methods`` accepts, by name."""
+
+DEFAULT_METHODS = ("CA", "AA", "AA+DTB")
+
+
+def parse_methods(names: list[str]) -> list[Method]:
+    """The methods called ``names``; an unknown name raises ``ValueError`` listing the valid."""
+    unknown = [n for n in names if n not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown method(s) {unknown}; valid: {list(METHODS)}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"--methods lists a method twice: {names}")
+    return [METHODS[n] for n in names]
+
+
+def make_learner(
+    method: Method,
+    seed: int,
+    learner_params: dict[str, Any],
+    grid_params: dict[str, Any],
+    tree_params: dict[str, Any],
+) -> QLearner:
+    """A fresh learner for ``method`` seeded with ``seed`` (tree: its own seed from it too)."""
+    if method.representation == "grid":
+        representation: GridRepresentation | TreeRepresentation = GridRepresentation(**grid_params)
+    else:
+        representation = TreeRepresentation(
+            seed=seed + 7_919, **{**tree_params, **method.tree_options}
+        )
+    return QLearner(representation, method.n_actions, seed=seed, **learner_params)

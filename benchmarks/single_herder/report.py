@@ -1,0 +1,151 @@
+"""summary.json and summary.md: our numbers per method (seed ranges) beside the paper's."""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["PAPER", "summarise", "write_summary"]
+
+PAPER: dict[str, dict[str, Any]] = {
+    "CA": {"distinct_states_14k": "> 2,000"},
+    "AA": {"distinct_states_14k": "~500"},
+    "AA+DTB": {
+        "distinct_states_14k": "11 in use (21 ever)",
+        "leaves": 11,
+        "nodes_created": 21,
+        "depth": 5,
+    },
+}
+"""What Mao & Ray report (Sec. IV-A); success rates are only shown as curves in Fig. 3."""
+
+WINDOW = 500
+
+
+def _per_job_trials(out: Path) -> dict[tuple[str, int], dict[str, np.ndarray]]:
+    columns: dict[tuple[str, int], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    with (out / "trials.csv").open() as f:
+        for row in csv.DictReader(f):
+            job = columns[(row["method"], int(row["seed"]))]
+            job["success"].append(float(row["success"]))
+            job["distinct_states"].append(float(row["distinct_states"]))
+    return {k: {c: np.asarray(v) for c, v in cols.items()} for k, cols in columns.items()}
+
+
+def _window_success(success: np.ndarray, end: int) -> float | None:
+    """Success rate over the WINDOW trials before trial ``end`` (None if not reached)."""
+    if len(success) < end:
+        return None
+    return float(np.mean(success[max(0, end - WINDOW) : end]))
+
+
+def _range(values: list[float | None]) -> dict[str, float] | None:
+    clean = [v for v in values if v is not None]
+    if not clean:
+        return None
+    return {"mean": float(np.mean(clean)), "min": float(np.min(clean)), "max": float(np.max(clean))}
+
+
+def summarise(out: Path, results: list[dict[str, Any]], elapsed: float) -> dict[str, Any]:
+    """Per method: seed ranges of every reported quantity."""
+    trials = _per_job_trials(out)
+    by_method: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in results:
+        by_method[r["method"]].append(r)
+    methods: dict[str, Any] = {}
+    for name, runs in by_method.items():
+        series = [trials[(name, r["seed"])] for r in runs]
+        total = len(series[0]["success"])
+        at_14k = min(14_000, total)
+        rep = [r["representation"] for r in runs]
+        methods[name] = {
+            "seeds": [r["seed"] for r in runs],
+            "distinct_states_at": {
+                "trial": at_14k,
+                **(_range([float(s["distinct_states"][at_14k - 1]) for s in series]) or {}),
+            },
+            "distinct_states_final": _range([r["distinct_states"] for r in runs]),
+            "leaves": _range([x.get("leaves") for x in rep]) if "leaves" in rep[0] else None,
+            "nodes_created": _range([x.get("nodes_created") for x in rep])
+            if "nodes_created" in rep[0]
+            else None,
+            "depth": _range([x.get("depth") for x in rep]) if "depth" in rep[0] else None,
+            "training_success_last_500": _range(
+                [_window_success(s["success"], total) for s in series]
+            ),
+            "training_success_at_2000": _range(
+                [_window_success(s["success"], 2000) for s in series]
+            ),
+            "training_success_at_5000": _range(
+                [_window_success(s["success"], 5000) for s in series]
+            ),
+            "greedy_held_out_constrained": _range(
+                [r["evaluation"]["held_out_constrained"]["success_rate"] for r in runs]
+            ),
+            "greedy_held_out_unconstrained": _range(
+                [r["evaluation"]["held_out_unconstrained"]["success_rate"] for r in runs]
+            ),
+            "mean_time_to_goal_constrained_s": _range(
+                [r["evaluation"]["held_out_constrained"]["mean_time_to_goal_s"] for r in runs]
+            ),
+            "cases_solved": _range([float(sum(c["success"] for c in r["cases"])) for r in runs]),
+            "train_seconds": _range([r["train_seconds"] for r in runs]),
+            "paper": PAPER.get(name, {}),
+        }
+    return {"wall_seconds": elapsed, "methods": methods}
+
+
+def _fmt(value: dict[str, float] | None, digits: int = 2) -> str:
+    if value is None:
+        return "-"
+    if value["min"] == value["max"]:
+        return f"{value['mean']:.{digits}f}"
+    return f"{value['mean']:.{digits}f} [{value['min']:.{digits}f}, {value['max']:.{digits}f}]"
+
+
+def to_markdown(summary: dict[str, Any]) -> str:
+    """The summary as Markdown tables (mean [min, max] over seeds)."""
+    lines = [
+        "| method | seeds | distinct states @14k (paper) | leaves (paper) | nodes created (paper) "
+        "| depth (paper) |",
+        "|---|---:|---|---|---|---|",
+    ]
+    for name, m in summary["methods"].items():
+        paper = m["paper"]
+        lines.append(
+            f"| {name} | {len(m['seeds'])} | {_fmt(m['distinct_states_at'], 0)} "
+            f"({paper.get('distinct_states_14k', '-')}) | {_fmt(m['leaves'], 0)} "
+            f"({paper.get('leaves', '-')}) | {_fmt(m['nodes_created'], 0)} "
+            f"({paper.get('nodes_created', '-')}) | {_fmt(m['depth'], 0)} "
+            f"({paper.get('depth', '-')}) |"
+        )
+    lines += [
+        "",
+        "| method | train success @2k | @5k | last 500 | greedy held-out constrained "
+        "| greedy held-out unconstrained | six cases solved | train time (s) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, m in summary["methods"].items():
+        lines.append(
+            f"| {name} | {_fmt(m['training_success_at_2000'])} "
+            f"| {_fmt(m['training_success_at_5000'])} "
+            f"| {_fmt(m['training_success_last_500'])} | {_fmt(m['greedy_held_out_constrained'])} "
+            f"| {_fmt(m['greedy_held_out_unconstrained'])} | {_fmt(m['cases_solved'], 0)} / 6 "
+            f"| {_fmt(m['train_seconds'], 0)} |"
+        )
+    lines += ["", f"Wall time of the run: {summary['wall_seconds']:.0f} s."]
+    return "\n".join(lines) + "\n"
+
+
+def write_summary(out: Path, results: list[dict[str, Any]], elapsed: float) -> str:
+    """Write summary.json and summary.md; return the Markdown."""
+    summary = summarise(out, results, elapsed)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    markdown = to_markdown(summary)
+    (out / "summary.md").write_text(markdown)
+    return markdown
