@@ -11,9 +11,10 @@ records, fed by the learner after every Q update (``delta-Q`` = alpha times the 
    equal-size samples D1, D2 (``min(sample_size, n_below, n_above)`` records each, without
    replacement, from the tree's own Generator) and compute M (eq. 8, histogram intersection over
    ``histogram_bins`` bins); the threshold's M is the lowest over actions;
-3. split at the threshold of lowest M if it is below ``m_o``. Records below the threshold go to
-   the left child, the others to the right child; both children inherit the parent's range (cut at
-   the threshold) and its Q row, and start with empty buffers and zero visits.
+3. split at the threshold of lowest M if it is below ``m_o``. From then on points below the
+   threshold route to the left child and the others to the right child; both children inherit
+   the parent's range (cut at the threshold) and its Q row, and start with empty buffers and
+   zero visits (the parent's records are dropped: they were made under the parent's values).
 
 DESIGN.md ("DTB: what the literal reading of Table I does") found that this literal reading
 always over-splits: the dynamics are nearly deterministic, so delta-Q varies smoothly inside any
@@ -36,7 +37,9 @@ by default:
   suggests a 1,023-node guard; the issue asks for guards off by default.)
 
 Nodes are stored in flat Python lists (state id = node id) so that routing a point to its leaf
-is a short loop of list look-ups: about 0.1 us per level.
+is a short loop of list look-ups (about 0.3 us at depth 5 and 0.6 us at depth 10). One check
+costs about 2 ms with the defaults (vectorised over candidates), i.e. about 2 us per update at
+``n_s = 1000``; ``m_o_permutations = P`` multiplies that by ``1 + P``.
 """
 
 from __future__ import annotations
