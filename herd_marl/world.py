@@ -36,6 +36,10 @@ __all__ = ["BodyGroup", "World"]
 
 FloatArray = NDArray[np.float64]
 
+# enum members resolved once: attribute access on a Flag costs ~0.5 us in the hot loop
+_VELOCITY = pb.BodyFields.VELOCITY
+_FORCE = pb.BodyFields.FORCE
+
 _COLLISION_SLOP = 0.002
 """Allowed overlap of shapes (m); pymunk's default of 0.1 is meant for pixels, not metres."""
 
@@ -173,8 +177,10 @@ class World:
         # desired velocities and the forces that reach them, in batch order; the static
         # body's records stay 0 (its mass is 0, so it never gets a force)
         self._vel_records = np.zeros((self._n_records, 2))
-        self._mass_records = np.zeros((self._n_records, 1))
-        self._mass_records[self._perm, 0] = [body.mass for body in ordered]
+        mass = np.zeros((self._n_records, 1))
+        mass[self._perm, 0] = [body.mass for body in ordered]
+        self._gain = mass / self._substep_dt
+        self._error = np.zeros((self._n_records, 2))
         self._force_records = np.zeros((self._n_records, 2))
         self._set_buffer = pb.Buffer()
         self._set_buffer.set_float_buf(self._force_records)
@@ -215,7 +221,7 @@ class World:
             records[self._group_perm[name]] = value
         for contacts in self._contacts.values():
             contacts.clear()
-        gain = self._mass_records / self._substep_dt
+        space = self.space
         for _ in range(self.params.substeps):
             # Chipmunk integrates positions *before* it solves contacts, so a velocity written
             # straight into a body would drive it into the wall unopposed. A force that brings
@@ -223,11 +229,12 @@ class World:
             # so contacts still correct it (forces are cleared after every pymunk step).
             buffer = self._vel_buffer
             buffer.clear()
-            pb.get_space_bodies(self.space, pb.BodyFields.VELOCITY, buffer)
+            pb.get_space_bodies(space, _VELOCITY, buffer)
             current = np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, 2)
-            np.multiply(gain, records - current, out=self._force_records)
-            pb.set_space_bodies(self.space, pb.BodyFields.FORCE, self._set_buffer)
-            self.space.step(self._substep_dt)
+            np.subtract(records, current, out=self._error)
+            np.multiply(self._gain, self._error, out=self._force_records)
+            pb.set_space_bodies(space, _FORCE, self._set_buffer)
+            space.step(self._substep_dt)
         self.time += self.params.dt
         self._read_back()
         escaped = self._contain()
