@@ -20,6 +20,8 @@ __all__ = ["Settings", "parse_overrides"]
 
 _ENV_EXTRA = {"num_sheep": 5, "max_cycles": 400}
 _LEARNER = {"alpha": 0.1, "gamma": 0.99, "epsilon": 0.1}
+_TREE = {"max_nodes": 1023}
+"""DESIGN.md's decided DTB defaults that differ from TreeRepresentation's: the node guard."""
 
 
 def _init_defaults(cls: type) -> dict[str, Any]:
@@ -45,7 +47,7 @@ class Settings:
     env: dict[str, Any] = field(default_factory=lambda: dict(_ENV_EXTRA))
     learner: dict[str, Any] = field(default_factory=lambda: dict(_LEARNER))
     grid: dict[str, Any] = field(default_factory=dict)
-    tree: dict[str, Any] = field(default_factory=dict)
+    tree: dict[str, Any] = field(default_factory=lambda: dict(_TREE))
     eval_episodes: int = 500
     checkpoint_every: int = 500
 
