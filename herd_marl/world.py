@@ -36,12 +36,65 @@ __all__ = ["BodyGroup", "World"]
 
 FloatArray = NDArray[np.float64]
 
-# enum members resolved once: attribute access on a Flag costs ~0.5 us in the hot loop
-_VELOCITY = pb.BodyFields.VELOCITY
+# resolved once: attribute access on an enum Flag costs ~0.5 us in the hot loop
 _FORCE = pb.BodyFields.FORCE
 
 _COLLISION_SLOP = 0.002
 """Allowed overlap of shapes (m); pymunk's default of 0.1 is meant for pixels, not metres."""
+
+
+class _BatchCall:
+    """One prepared ``pymunk.batch`` get or set over all bodies of a space.
+
+    ``pymunk.batch.get_space_bodies`` / ``set_space_bodies`` allocate a C struct and resolve an
+    enum on every call (~1.5 us each, three calls per control step). This builds the struct once
+    per space and calls Chipmunk's iterator directly, exactly as those functions do; where
+    pymunk's internals are not as expected it falls back to the public functions.
+    """
+
+    def __init__(self, space: pymunk.Space, fields: pb.BodyFields, buffer: pb.Buffer, kind: str):
+        self.space = space
+        self.fields = fields
+        self.buffer = buffer
+        self.kind = kind
+        self._fast = None
+        try:
+            from pymunk._chipmunk import ffi, lib
+
+            iterator = (
+                "pmSpaceBodySetIteratorFuncBatched"
+                if kind == "set"
+                else ("pmSpaceBodyGetIteratorFuncBatched")
+            )
+            data = ffi.new("pmBatchedData *")
+            data.fields = fields.value
+            data.floatArray = buffer._float_arr
+            data.intArray = buffer._int_arr
+            self._fast = (lib.cpSpaceEachBody, space._space, ffi.addressof(lib, iterator), data)
+        except (ImportError, AttributeError, TypeError):  # pragma: no cover - other pymunk
+            self._fast = None
+
+    def __call__(self) -> None:
+        fast = self._fast
+        if fast is None:  # other pymunk versions (and a test)
+            if self.kind == "set":
+                pb.set_space_bodies(self.space, self.fields, self.buffer)
+            else:
+                self.buffer.clear()
+                pb.get_space_bodies(self.space, self.fields, self.buffer)
+            return
+        each, space, iterator, data = fast
+        array = self.buffer._float_arr
+        if self.kind == "set":
+            # as pymunk.batch.set_space_bodies: iterate the records from the beginning
+            count = array.num
+            array.num = 0
+            each(space, iterator, data)
+            array.num = count
+        else:
+            array.num = 0
+            self.buffer._int_arr.num = 0
+            each(space, iterator, data)
 
 
 @numba.njit(cache=True)
@@ -113,6 +166,9 @@ class World:
             raise ValueError(f"reset needs positions for groups {sorted(missing)}")
         space = pymunk.Space()
         space.collision_slop = _COLLISION_SLOP
+        # no damping memory: each substep a body's velocity becomes exactly force / mass * dt,
+        # the commanded velocity (see step)
+        space.damping = 0.0
         self._add_wall(space)
         self._shape_owner: dict[pymunk.Shape, tuple[str, int]] = {}
         types = {name: k + 1 for k, name in enumerate(self.groups)}
@@ -180,17 +236,17 @@ class World:
         mass = np.zeros((self._n_records, 1))
         mass[self._perm, 0] = [body.mass for body in ordered]
         self._gain = mass / self._substep_dt
-        self._error = np.zeros((self._n_records, 2))
         self._force_records = np.zeros((self._n_records, 2))
         self._set_buffer = pb.Buffer()
         self._set_buffer.set_float_buf(self._force_records)
-        self._vel_buffer = pb.Buffer()
+        self._set_forces = _BatchCall(self.space, _FORCE, self._set_buffer, "set")
         self._get_buffer = pb.Buffer()
         self._get_fields = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
         layout = pb.get_body_layout(self._get_fields)
         self._pos_col = layout[pb.BodyFields.POSITION][0]
         self._vel_col = layout[pb.BodyFields.VELOCITY][0]
         self._stride = layout.float_stride
+        self._get_state = _BatchCall(self.space, self._get_fields, self._get_buffer, "get")
 
     def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         group_a, group_b = data  # type: ignore[misc]
@@ -221,19 +277,16 @@ class World:
             records[self._group_perm[name]] = value
         for contacts in self._contacts.values():
             contacts.clear()
+        # Chipmunk integrates positions *before* it solves contacts, so a velocity written
+        # straight into a body would drive it into the wall unopposed. With damping 0 a force
+        # m v / dt makes the velocity exactly v in the velocity step, which comes *before* the
+        # contact solver, so contacts still correct it. Forces are cleared after every pymunk
+        # step, so the same forces are written again before each substep.
+        np.multiply(self._gain, records, out=self._force_records)
         space = self.space
+        set_forces = self._set_forces
         for _ in range(self.params.substeps):
-            # Chipmunk integrates positions *before* it solves contacts, so a velocity written
-            # straight into a body would drive it into the wall unopposed. A force that brings
-            # the velocity to the desired one is integrated *before* the contact solver instead,
-            # so contacts still correct it (forces are cleared after every pymunk step).
-            buffer = self._vel_buffer
-            buffer.clear()
-            pb.get_space_bodies(space, _VELOCITY, buffer)
-            current = np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, 2)
-            np.subtract(records, current, out=self._error)
-            np.multiply(self._gain, self._error, out=self._force_records)
-            pb.set_space_bodies(space, _FORCE, self._set_buffer)
+            set_forces()
             space.step(self._substep_dt)
         self.time += self.params.dt
         self._read_back()
@@ -242,10 +295,9 @@ class World:
         return escaped
 
     def _read_back(self) -> None:
-        buffer = self._get_buffer
-        buffer.clear()
-        pb.get_space_bodies(self.space, self._get_fields, buffer)
-        records = np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, self._stride)
+        self._get_state()
+        records = np.frombuffer(self._get_buffer.float_buf(), dtype=np.float64)
+        records = records.reshape(-1, self._stride)
         # fancy indexing copies, so containment may correct the arrays in place
         records = records[self._perm]
         self._pos_all = records[:, self._pos_col : self._pos_col + 2]

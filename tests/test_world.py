@@ -113,3 +113,21 @@ def test_no_escapes_with_herders_driven_into_the_wall():
     for name in world.groups:
         radius = np.linalg.norm(world.positions(name), axis=1)
         assert np.all(radius <= PARAMS.arena_radius)
+
+
+def test_prepared_batch_calls_match_the_public_batch_api():
+    """The world's direct batch calls and pymunk.batch's public functions give one trajectory."""
+    rng = np.random.default_rng(5)
+    herders, sheep = rng.uniform(-1, 1, (2, 2)), rng.uniform(-2, 2, (6, 2))
+    fast, public = _world(herders, sheep), _world(herders, sheep)
+    public._set_forces._fast = None
+    public._get_state._fast = None
+    for _ in range(50):
+        velocities = {
+            "herder": rng.uniform(-1.5, 1.5, (2, 2)),
+            "sheep": rng.uniform(-0.5, 0.5, (6, 2)),
+        }
+        fast.step(velocities)
+        public.step(velocities)
+        assert np.array_equal(fast.sheep_positions, public.sheep_positions)
+        assert np.array_equal(fast.herder_velocities, public.herder_velocities)
