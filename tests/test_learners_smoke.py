@@ -1,0 +1,246 @@
+"""Smoke tests of the learner integrations: one short iteration per library.
+
+Each library's tests run (a) the snippet of ``docs/use_with_your_learner.md``, extracted from the
+Markdown and executed exactly as written, and (b) the matching script in ``examples/`` with a
+tiny budget. Both must produce finite losses and a finite episode return. A library whose extra
+is not installed is skipped with the ``pip install`` line that brings it.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import re
+import shlex
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "use_with_your_learner.md"
+README = ROOT / "README.md"
+SECTION = "Use with your learner"
+
+_BLOCK = re.compile(r"^### (?P<title>[^\n]+)\n(?P<body>.*?)(?=^### |\Z)", re.M | re.S)
+_FENCE = re.compile(r"^```(?P<lang>\w+)\n(?P<code>.*?)^```$", re.M | re.S)
+
+
+def snippets(text: str) -> dict[str, tuple[str, str]]:
+    """Map each ``###`` heading's first word (RLlib, TorchRL, ...) to (language, code)."""
+    found: dict[str, tuple[str, str]] = {}
+    for block in _BLOCK.finditer(text):
+        fence = _FENCE.search(block["body"])
+        if fence is not None:
+            found[block["title"].split(":")[0].split()[0]] = (fence["lang"], fence["code"])
+    return found
+
+
+SNIPPETS = snippets(DOC.read_text())
+
+
+def _skip_without(module: str, extra: str) -> None:
+    pytest.importorskip(
+        module, reason=f"extra '{extra}' not installed: pip install -e '.[{extra}]'"
+    )
+
+
+def load_example(name: str) -> ModuleType:
+    """Import ``examples/<name>.py`` as a module (examples/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(
+        f"example_{name}", ROOT / "examples" / f"{name}.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses resolve their module through sys.modules
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_snippet(title: str) -> dict[str, Any]:
+    """Execute the Python snippet under heading ``title``; return its namespace."""
+    lang, code = SNIPPETS[title]
+    assert lang == "python"
+    namespace: dict[str, Any] = {"__name__": "__snippet__"}
+    exec(compile(code, f"{DOC.name}:{title}", "exec"), namespace)
+    return namespace
+
+
+def assert_finite(*values: float) -> None:
+    for value in values:
+        assert isinstance(value, float | int), value
+        assert math.isfinite(value), values
+
+
+def test_doc_has_the_four_snippets() -> None:
+    assert set(SNIPPETS) == {"RLlib", "TorchRL", "Stable-Baselines3", "CleanRL-style"}
+    assert SNIPPETS["CleanRL-style"][0] == "bash"
+
+
+def test_readme_section_matches_the_doc() -> None:
+    text = README.read_text() if README.exists() else ""
+    if f"## {SECTION}" not in text:
+        pytest.skip(f"README.md has no '## {SECTION}' section yet")
+    section = text.split(f"## {SECTION}", 1)[1].split("\n## ", 1)[0]
+    assert snippets(section) == SNIPPETS
+
+
+# ----------------------------------------------------------------------------- RLlib
+@pytest.fixture(scope="module")
+def ray_session() -> Iterator[None]:
+    """One local Ray instance for the RLlib tests (starting Ray costs seconds)."""
+    _skip_without("ray.rllib", "rllib")
+    import ray
+
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def test_rllib_snippet(ray_session: None) -> None:
+    ns = run_snippet("RLlib")
+    assert_finite(float(ns["episode_return"]), float(ns["loss"]))
+    assert set(ns["result"]["learners"]) >= {"shared"}
+
+
+def test_rllib_example(ray_session: None) -> None:
+    example = load_example("rllib_ppo")
+    (summary,) = example.main(
+        [
+            "--iterations",
+            "1",
+            "--train-batch-size",
+            "800",
+            "--minibatch-size",
+            "200",
+            "--num-epochs",
+            "1",
+            "--num-herders",
+            "3",
+        ]
+    )
+    assert summary.env_steps >= 800
+    assert_finite(summary.team_return, summary.total_loss, summary.policy_loss, summary.vf_loss)
+    assert 0.0 <= summary.success_rate <= 1.0
+
+
+# ----------------------------------------------------------------------------- TorchRL
+def test_torchrl_snippet() -> None:
+    _skip_without("torchrl", "torchrl")
+    ns = run_snippet("TorchRL")
+    assert_finite(ns["episode_return"], ns["loss"])
+    assert ns["batch"]["next", "herder", "reward"].shape == (400, 3, 1)
+
+
+def test_torchrl_example() -> None:
+    _skip_without("torchrl", "torchrl")
+    example = load_example("torchrl_ippo")
+    (summary,) = example.train(
+        iterations=1, frames_per_batch=400, minibatch_size=200, num_epochs=1, num_herders=2
+    )
+    assert summary.env_steps == 400
+    assert summary.episodes >= 1
+    assert_finite(
+        summary.team_return, summary.loss_objective, summary.loss_critic, summary.loss_entropy
+    )
+    assert 0.0 <= summary.success_rate <= 1.0
+
+
+# ----------------------------------------------------------------------------- SB3 + SuperSuit
+def test_sb3_snippet() -> None:
+    _skip_without("stable_baselines3", "sb3")
+    _skip_without("supersuit", "sb3")
+    ns = run_snippet("Stable-Baselines3")
+    assert_finite(float(ns["episode_return"]), float(ns["loss"]))
+    assert ns["model"].num_timesteps == 2400
+
+
+def test_sb3_example(tmp_path: Path) -> None:
+    _skip_without("stable_baselines3", "sb3")
+    _skip_without("supersuit", "sb3")
+    example = load_example("sb3_supersuit")
+    summary = example.train(
+        total_timesteps=1200,
+        n_steps=400,
+        batch_size=400,
+        n_epochs=1,
+        num_vec_envs=1,
+        num_herders=3,
+        output_dir=str(tmp_path),
+        verbose=0,
+    )
+    (rollout,) = summary.rollouts
+    assert rollout["env_steps"] == 400
+    assert rollout["episodes"] >= 1
+    assert_finite(rollout["team_return"], rollout["success_rate"])
+    assert_finite(summary.losses["loss"], summary.losses["value_loss"])
+    assert (tmp_path / "progress.csv").exists()
+
+
+def test_sb3_success_is_read_from_the_terminal_observation() -> None:
+    """SuperSuit overwrites the last step's info with the reset's; d2 in the obs survives."""
+    _skip_without("supersuit", "sb3")
+    import numpy as np
+
+    from herd_marl.envs import herding_v0
+
+    example = load_example("sb3_supersuit")
+    env = herding_v0.parallel_env(num_herders=2, num_sheep=10, action_type="continuous")
+    obs, _ = env.reset(seed=0)
+    assert float(obs["herder_0"][example.D2_INDEX]) == pytest.approx(
+        np.hypot(*(env.world.sheep_positions.mean(axis=0) - env.task.goal)), abs=1e-5
+    )
+
+
+# ----------------------------------------------------------------------------- CleanRL-style
+def test_cleanrl_snippet(tmp_path: Path) -> None:
+    _skip_without("torch", "torch")
+    _lang, code = SNIPPETS["CleanRL-style"]
+    command = shlex.split(code.strip())
+    assert command[:2] == ["python", "examples/cleanrl_ippo.py"]
+    command = [sys.executable, str(ROOT / command[1]), *command[2:]]
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    (csv_path,) = (tmp_path / "results" / "cleanrl_ippo").glob("*/progress.csv")
+    assert (csv_path.parent / "learning_curve.png").stat().st_size > 0
+    assert (csv_path.parent / "run.json").exists()
+    import csv
+
+    rows = list(csv.DictReader(csv_path.open()))
+    assert len(rows) == 4  # 2048 steps / (2 envs x 256 steps)
+    assert_finite(*(float(r[k]) for r in rows for k in ("policy_loss", "value_loss")))
+    assert any(r["train_return"] and math.isfinite(float(r["train_return"])) for r in rows)
+    assert math.isfinite(float(rows[-1]["eval_return"]))
+
+
+def test_cleanrl_same_seed_same_run() -> None:
+    _skip_without("torch", "torch")
+    example = load_example("cleanrl_ippo")
+    args = example.Args(
+        num_herders=2,
+        total_timesteps=512,
+        num_envs=2,
+        num_steps=256,
+        update_epochs=1,
+        eval_episodes=1,
+        save=False,
+    )
+    first = example.train(args).history
+    second = example.train(args).history
+    keys = ("policy_loss", "value_loss", "train_return", "eval_return")
+    assert [[r[k] for k in keys] for r in first] == [[r[k] for k in keys] for r in second]
+    assert_finite(first[-1]["policy_loss"], first[-1]["value_loss"], first[-1]["eval_return"])
+
+
+def test_cleanrl_args_flags_come_from_the_dataclass() -> None:
+    _skip_without("torch", "torch")
+    example = load_example("cleanrl_ippo")
+    args = example.parse_args(["--num-herders", "2", "--anneal-lr", "false", "--target-kl", "0.02"])
+    assert (args.num_herders, args.anneal_lr, args.target_kl) == (2, False, 0.02)
+    docs = example.field_docs(example.Args)
+    assert set(docs) == {f for f in example.Args.__dataclass_fields__}
+    assert docs["num_herders"].startswith("M, the number of herders")
