@@ -93,6 +93,8 @@ class HerdMarlEnv(ParallelEnv):
         self._renderer: Renderer | None = None
         self._cycles = 0
         self._was_reset = False
+        self._live_cache_key: list[str] | None = None
+        self._live_cache: list[tuple[Role, list[str]]] = []
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> spaces.Space:
@@ -155,15 +157,13 @@ class HerdMarlEnv(ParallelEnv):
         world = self.world
         task = self.task
         velocities = task.scripted_velocities(world, self.np_random)
-        for role in self._roles:
-            live = [a for a in self.agents if self._role_of[a] is role]
-            if not live:
-                continue
+        for role, live in self._live_by_role():
             indices = [task.agent_body(a)[1] for a in live]
+            positions = world.positions(role.group)
+            if len(indices) != positions.shape[0] or indices != list(range(len(indices))):
+                positions = positions[indices]
             moved = self._action_types[role.prefix].velocities(
-                [canonical[a] for a in live],
-                world.positions(role.group)[indices],
-                task.reference_points(world, live),
+                [canonical[a] for a in live], positions, task.reference_points(world, live)
             )
             if role.group in velocities or len(indices) != world.count(role.group):
                 group_velocities = np.zeros((world.count(role.group), 2))
@@ -188,6 +188,17 @@ class HerdMarlEnv(ParallelEnv):
             truncations,
             outcome.infos,
         )
+
+    def _live_by_role(self) -> list[tuple[Role, list[str]]]:
+        """The live agents of each role that has any, cached until ``self.agents`` changes."""
+        if self._live_cache_key != self.agents:
+            self._live_cache_key = list(self.agents)
+            self._live_cache = [
+                (role, live)
+                for role in self._roles
+                if (live := [a for a in self.agents if self._role_of[a] is role])
+            ]
+        return self._live_cache
 
     def _validate(self, actions: Mapping[str, Any]) -> dict[str, Any]:
         if not isinstance(actions, Mapping):

@@ -363,8 +363,10 @@ class World:
         return self._contacts[(group_a, group_b)]
 
     def _group_view(self, array: FloatArray, group: str) -> FloatArray:
-        part = self._slices.get(group)
-        return array[part] if part is not None else np.zeros((0, 2))
+        try:
+            return array[self._slices[group]]
+        except KeyError:
+            return np.zeros((0, 2))
 
     @property
     def sheep_positions(self) -> FloatArray:
