@@ -1,0 +1,56 @@
+"""Copy a finished run's figures and summary into ``docs/`` for the README.
+
+Usage::
+
+    python -m benchmarks.single_herder.publish results/single_herder/RUN [--docs DIR]
+
+Re-renders nothing: it copies ``fig3``-``fig6`` and ``summary.md`` (the README shows these), so
+the committed files always come from a run anyone can repeat with the command in the run's
+``config.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+FILES = (
+    "fig3_learning.png",
+    "fig4_colorwheel.png",
+    "fig5_trajectories.png",
+    "fig6_state_trajectories.png",
+    "summary.md",
+    "summary.json",
+)
+
+
+def publish(run: Path, docs: Path) -> list[Path]:
+    """Copy the run's published files into ``docs``; return the written paths."""
+    missing = [name for name in FILES if not (run / name).exists()]
+    if missing:
+        raise FileNotFoundError(f"{run} is not a finished run: missing {missing}")
+    docs.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in FILES:
+        shutil.copyfile(run / name, docs / name)
+        written.append(docs / name)
+    config = json.loads((run / "config.json").read_text())
+    command = " ".join(["python -m benchmarks.single_herder", *config["command"][1:]])
+    (docs / "command.txt").write_text(command + "\n")
+    written.append(docs / "command.txt")
+    return written
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description="Copy a run's figures and summary to docs/.")
+    parser.add_argument("run", type=Path)
+    parser.add_argument("--docs", type=Path, default=Path("docs/single_herder"))
+    args = parser.parse_args(argv)
+    for path in publish(args.run, args.docs):
+        print(path)
+
+
+if __name__ == "__main__":
+    main()
