@@ -23,9 +23,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm import tqdm
 
+from herd_marl.config import FlockParams
 from herd_marl.envs import herding_v0
+from herd_marl.flock import potential_field, potential_field_single
 
 SHEEP = (5, 10, 30, 100)
 HERDERS = (1, 3)
@@ -50,6 +53,25 @@ def steps_per_second(make_env: Callable[[], Any], seconds: float, seed: int = 0)
         now = time.perf_counter()
         if now >= deadline:
             return steps / (now - start)
+
+
+def kernel_microseconds(num_sheep: int, repeats: int = 2000) -> dict[str, float]:
+    """Cost of one eq. 1-4 evaluation (us): the numpy reference vs the compiled kernel.
+
+    This is the measurement behind numba being a core dependency.
+    """
+    rng = np.random.default_rng(0)
+    sheep = rng.uniform(-2, 2, (num_sheep, 2))
+    herders = rng.uniform(-2, 2, (1, 2))
+    params = FlockParams()
+    out = {}
+    for name, fn in (("numpy", potential_field), ("numba", potential_field_single)):
+        fn(sheep, herders, params, 3.5)
+        start = time.perf_counter()
+        for _ in range(repeats):
+            fn(sheep, herders, params, 3.5)
+        out[name] = (time.perf_counter() - start) / repeats * 1e6
+    return out
 
 
 def _mpe2_factory() -> Callable[[], Any] | None:
@@ -104,6 +126,7 @@ def run(seconds: float) -> dict[str, Any]:
                 }
             )
             bar.update()
+    kernels = {n: kernel_microseconds(n) for n in SHEEP}
     reference = next(
         r["steps_per_s"]
         for r in rows
@@ -113,6 +136,7 @@ def run(seconds: float) -> dict[str, Any]:
         "seconds_per_config": seconds,
         "machine": {"python": platform.python_version(), "processor": platform.processor()},
         "rows": rows,
+        "flock_kernel_us": kernels,
         "mpe2_simple_tag_v3_steps_per_s": mpe2_rate,
         "ratio_10_sheep_1_herder_abstract_vs_mpe2": (reference / mpe2_rate) if mpe2_rate else None,
         "target_ratio": TARGET_RATIO,
@@ -142,6 +166,15 @@ def to_markdown(result: dict[str, Any]) -> str:
     else:
         lines.append("")
         lines.append("MPE2 not installed (`pip install -e .[bench]`): no comparison.")
+    lines += [
+        "",
+        "| sheep | eq. 1-4 numpy (us) | eq. 1-4 numba (us) | ratio |",
+        "|---:|---:|---:|---:|",
+    ]
+    for n, k in result["flock_kernel_us"].items():
+        lines.append(
+            f"| {n} | {k['numpy']:.1f} | {k['numba']:.2f} | {k['numpy'] / k['numba']:.0f}x |"
+        )
     return "\n".join(lines) + "\n"
 
 
