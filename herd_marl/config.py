@@ -285,6 +285,8 @@ class TrackingParams:
         wander_speed: speed of the random wander term (m/s).
         wander_tau: time constant of the Ornstein-Uhlenbeck turn rate (s).
         wander_turn_std: stationary standard deviation of the turn rate (rad/s).
+        slide_distance: within this gap between the target's surface and the wall, the
+            outward part of its desired velocity is turned along the wall at the same speed (m).
         tracked_reward: shared reward of a step on which the target is tracked.
         distance_penalty: shaping, subtracted per metre that the nearest tracker is beyond
             the tracking radius, every step.
@@ -296,11 +298,12 @@ class TrackingParams:
     """
 
     tracking_radius: float = 1.0
-    target_max_speed: float = 1.5
-    flee_gain: float = 1.0
+    target_max_speed: float = 2.5
+    flee_gain: float = 3.5
     wander_speed: float = 0.5
     wander_tau: float = 1.0
     wander_turn_std: float = 1.5
+    slide_distance: float = 0.25
     tracked_reward: float = 1.0
     distance_penalty: float = 0.01
     start_target_radius: float = 2.5
@@ -317,7 +320,13 @@ class TrackingParams:
             "start_tracker_radius",
         ):
             _positive(name, getattr(self, name))
-        for name in ("flee_gain", "wander_speed", "wander_turn_std", "start_min_distance"):
+        for name in (
+            "flee_gain",
+            "wander_speed",
+            "wander_turn_std",
+            "slide_distance",
+            "start_min_distance",
+        ):
             _non_negative(name, getattr(self, name))
         for name in ("tracked_reward", "distance_penalty"):
             value = getattr(self, name)

@@ -101,3 +101,216 @@ class DriveFromBehind:
             agent: actions[base.task.agent_body(agent)[1]].astype(np.float32)
             for agent in base.agents
         }
+
+
+# --------------------------------------------------------------------------- tracking, hunting
+# Baselines of tracking_v0 and hunting_v0 (herd_marl.tasks.tracking / .hunting), in the same
+# form: a pure ``actions_for`` over positions plus ``__call__(env)`` for the continuous action
+# type.
+
+__all__ += ["CutOffAgainstWall", "PursueAndSpread"]
+
+
+def _wrap(angle: FloatArray) -> FloatArray:
+    """Angles wrapped into [-pi, pi) (radians)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _cap(velocity: FloatArray, max_speed: float) -> FloatArray:
+    """Velocities (k, 2) with their norm capped at ``max_speed``."""
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    return velocity * np.minimum(1.0, max_speed / np.maximum(speed, 1e-12))[:, None]
+
+
+@dataclass(frozen=True)
+class PursueAndSpread:
+    """Tracking for M >= 1 trackers (continuous actions): pursue the target's predicted
+    position and spread around it.
+
+    The target's position ``horizon`` seconds ahead (linear in its current velocity) is the
+    centre of a ring of slots at ``standoff`` metres. Slot bearings are centred on the
+    direction from the target toward the arena centre (one tracker alone sits on the inside,
+    driving the target to the wall) and spaced 2 pi / M apart; near the wall they close into the
+    arc of bearings whose slots stay ``margin`` metres inside it, so the trackers box the target
+    against the wall from both sides instead of leaving it a free way along it. Trackers keep
+    their angular order around the target (the one furthest clockwise of the inward bearing
+    takes the most clockwise slot), so they spread without crossing. Each tracker moves with the
+    target's velocity plus ``gain`` times its error to its slot.
+
+    Attributes:
+        horizon: prediction time of the target's position (s).
+        standoff: radius of the ring of slots about the predicted target (m); below the default
+            tracking radius of 1 m.
+        margin: slots are kept at least this far inside the wall (m).
+        gain: proportional gain from slot error (m) to speed (m/s per m).
+    """
+
+    horizon: float = 0.3
+    standoff: float = 0.7
+    margin: float = 0.3
+    gain: float = 3.0
+
+    def actions_for(
+        self,
+        trackers: FloatArray,
+        target: FloatArray,
+        target_velocity: FloatArray,
+        max_speed: float = 1.5,
+        arena_radius: float = 3.5,
+    ) -> FloatArray:
+        """Continuous actions (M, 2) in [-1, 1].
+
+        Args:
+            trackers: tracker positions (M, 2), metres.
+            target: the target's position (2,), metres.
+            target_velocity: the target's velocity (2,), m/s.
+            max_speed: the trackers' top speed, which an action of norm 1 means (m/s).
+            arena_radius: radius of the circular wall about the origin (m).
+        """
+        trackers = np.asarray(trackers, dtype=np.float64).reshape(-1, 2)
+        velocity = np.asarray(target_velocity, dtype=np.float64).reshape(2)
+        predicted = np.asarray(target, dtype=np.float64).reshape(2) + self.horizon * velocity
+        m = trackers.shape[0]
+        inner = arena_radius - self.margin
+        radius = float(np.hypot(*predicted))
+        if radius > inner:
+            predicted *= inner / radius
+            radius = inner
+        inward = math.atan2(-predicted[1], -predicted[0]) if radius > 0.0 else 0.0
+        # slots at bearing psi from "inward" lie at about radius - standoff cos(psi) from the
+        # centre; keeping that below ``inner`` bounds |psi|
+        cos_limit = (radius - inner) / self.standoff
+        half_arc = math.acos(min(1.0, max(-1.0, cos_limit)))
+        spacing = 0.0 if m == 1 else min(2.0 * math.pi / m, 2.0 * half_arc / (m - 1))
+        offsets = (np.arange(m) - (m - 1) / 2.0) * spacing
+        relative = trackers - predicted
+        bearings = _wrap(np.arctan2(relative[:, 1], relative[:, 0]) - inward)
+        order = np.argsort(bearings, kind="stable")
+        angles = np.empty(m)
+        angles[order] = inward + offsets
+        slots = predicted + self.standoff * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        slot_radius = np.hypot(slots[:, 0], slots[:, 1])
+        slots *= np.minimum(1.0, inner / np.maximum(slot_radius, 1e-12))[:, None]
+        desired = _cap(velocity + self.gain * (slots - trackers), max_speed)
+        return np.clip(desired / max_speed, -1.0, 1.0)
+
+    def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
+        """The action dict for the live trackers of a tracking env (continuous action type)."""
+        base = env.unwrapped
+        world = base.world
+        actions = self.actions_for(
+            world.herder_positions,
+            world.positions("target")[0],
+            world.velocities("target")[0],
+            base.task.world_params.herder_max_speed,
+            world.arena_radius,
+        )
+        return {
+            agent: actions[base.task.agent_body(agent)[1]].astype(np.float32)
+            for agent in base.agents
+        }
+
+
+@dataclass(frozen=True)
+class CutOffAgainstWall:
+    """Hunting for M >= 1 hunters (continuous actions): pick distinct prey and cut them off
+    against the wall.
+
+    Hunters and live prey are paired greedily, closest pair first, so no two hunters chase the
+    same prey while another is free (hunters left over once every prey is taken join their
+    nearest prey). Each hunter heads for an interception point: where its prey will be after the
+    time the hunter needs to get there at ``intercept_speed`` (its velocity held, the point kept
+    inside the wall), moved toward the arena centre by ``cut_fraction`` of the hunter's distance
+    (at most ``cut_distance``). The hunter therefore closes in from the centre side: the prey's
+    flight from it (eq. 3) runs into the wall, where the contact that captures it cannot be
+    avoided, and a prey running along the wall is met ahead rather than chased.
+
+    Attributes:
+        intercept_speed: closing speed assumed for the interception time (m/s); the default
+            hunters' top speed.
+        max_lead: longest interception time used (s).
+        cut_fraction: fraction of the hunter-prey distance by which the aim point is moved
+            toward the centre.
+        cut_distance: the largest such shift (m).
+        inner_radius: prey closer than this to the centre are met without a shift, since "the
+            wall side" is then undefined (m).
+    """
+
+    intercept_speed: float = 1.5
+    max_lead: float = 1.0
+    cut_fraction: float = 0.5
+    cut_distance: float = 0.8
+    inner_radius: float = 0.5
+
+    def assign(self, hunters: FloatArray, prey: FloatArray) -> NDArray[np.intp]:
+        """Index of the prey (into ``prey`` (n, 2)) that each hunter (M, 2) chases."""
+        hunters = np.asarray(hunters, dtype=np.float64).reshape(-1, 2)
+        prey = np.asarray(prey, dtype=np.float64).reshape(-1, 2)
+        distance = np.hypot(*(hunters[:, None, :] - prey[None, :, :]).transpose(2, 0, 1))
+        choice = np.full(hunters.shape[0], -1, dtype=np.intp)
+        free = distance.copy()
+        for _ in range(min(hunters.shape[0], prey.shape[0])):
+            i, k = np.unravel_index(int(np.argmin(free)), free.shape)
+            choice[i] = k
+            free[i, :] = np.inf
+            free[:, k] = np.inf
+        left = choice < 0
+        choice[left] = np.argmin(distance[left], axis=1)
+        return choice
+
+    def actions_for(
+        self,
+        hunters: FloatArray,
+        prey: FloatArray,
+        prey_velocities: FloatArray,
+        arena_radius: float = 3.5,
+    ) -> FloatArray:
+        """Continuous actions (M, 2) in [-1, 1]; zero when no prey is left.
+
+        Args:
+            hunters: hunter positions (M, 2), metres.
+            prey: live prey positions (n, 2), metres.
+            prey_velocities: their velocities (n, 2), m/s.
+            arena_radius: radius of the circular wall about the origin (m).
+        """
+        hunters = np.asarray(hunters, dtype=np.float64).reshape(-1, 2)
+        prey = np.asarray(prey, dtype=np.float64).reshape(-1, 2)
+        prey_velocities = np.asarray(prey_velocities, dtype=np.float64).reshape(-1, 2)
+        out = np.zeros((hunters.shape[0], 2))
+        if prey.shape[0] == 0:
+            return out
+        for i, k in enumerate(self.assign(hunters, prey).tolist()):
+            out[i] = self._heading(hunters[i], prey[k], prey_velocities[k], arena_radius)
+        return np.clip(out, -1.0, 1.0)
+
+    def _heading(
+        self, hunter: FloatArray, prey: FloatArray, velocity: FloatArray, arena_radius: float
+    ) -> FloatArray:
+        """Unit heading of one hunter toward the cut-off point of its prey."""
+        distance = float(np.hypot(*(prey - hunter)))
+        lead = min(self.max_lead, distance / self.intercept_speed)
+        aim = prey + lead * velocity
+        radius = float(np.hypot(*aim))
+        if radius > arena_radius:
+            aim *= arena_radius / radius
+            radius = arena_radius
+        if radius > self.inner_radius:
+            aim -= min(self.cut_distance, self.cut_fraction * distance) * aim / radius
+        return _unit(aim - hunter)
+
+    def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
+        """The action dict for the live hunters of a hunting env (continuous action type);
+        learnable prey, if any, are not driven by this policy."""
+        base = env.unwrapped
+        world = base.world
+        actions = self.actions_for(
+            world.herder_positions,
+            world.sheep_positions,
+            world.sheep_velocities,
+            world.arena_radius,
+        )
+        return {
+            agent: actions[base.task.agent_body(agent)[1]].astype(np.float32)
+            for agent in base.agents
+            if agent.startswith("hunter_")
+        }

@@ -1,0 +1,138 @@
+"""hunting_v0: M hunters capture K fleeing prey by touching them; captured prey leave the world.
+
+## Description
+The second follow-up task of Mao & Ray (multi-agent hunting), on the same world as `herding_v0`:
+a circular arena of diameter D = 7 m centred at the origin, pymunk contacts between all bodies
+and the wall, control at f = 20 Hz. The learnable agents `hunter_0 ... hunter_{M-1}` are herder
+bodies (radius 0.15 m, top speed 1.5 m/s). The K prey are sheep bodies (radius 0.1 m) that by
+default move with the paper's flock model (eq. 1-4: they keep together and flee every hunter,
+speed capped at v_m = 0.5 m/s). A **capture** is a pymunk contact between a hunter and a prey
+during the step, reported by a collision handler (not a distance check): a hunter placed
+touching a prey and moving into it captures it on the next step, one 0.5 m away does not. A
+captured prey is removed from the world at the end of the step.
+
+With `learnable_prey=True` the prey are agents too, `prey_0 ... prey_{K-1}`, with their own
+observation space and the same action type (heterogeneous roles, as in MPE's `simple_tag`);
+their top speed is v_m. A captured prey agent terminates and leaves `env.agents`.
+
+## Action Space
+`action_type` chooses, for every agent, exactly as in `herding_v0` but with a per-agent reference
+point: the nearest live prey for a hunter, the nearest hunter for a prey. `"abstract"` (default)
+`Discrete(6)`: 0 go toward the reference point, 1/2 approach from the left/right (+/-45 deg),
+3/4 go around it from the left/right (circle of radius 1.5 m), 5 stop; `"concrete"`
+`Discrete(33)`: 32 headings relative to the bearing to the reference point, then stop;
+`"continuous"` `Box(-1, 1, (2,), float32)`: velocity as a fraction of the agent's top speed
+(norm capped at 1).
+
+## Observation Space
+Positions in metres, velocities in m/s; R = D / 2, v_h = 1.5 m/s (hunters), v_p = max(v_m, v_h)
+(prey can be pushed). Values are clipped to the bounds. Prey keep their slot (their index k)
+for the whole episode; the slot of a captured prey is all zeros, so sizes never change.
+
+Each hunter observes a `Box(float32)` vector of length 5 + 2 (M - 1) + 5 K:
+
+| index | observation | min | max |
+|---|---|---|---|
+| 0, 1 | own position x, y | -R | R |
+| 2, 3 | own velocity x, y | -2 v_h | 2 v_h |
+| 4 | fraction of the prey still free | 0 | 1 |
+| 5 ... 5 + 2(M-1) - 1 | other hunters minus own position, in agent order, self skipped | -D | D |
+| o + 5k, o + 5k + 1 | prey k minus own position (o = 5 + 2(M-1), k = 0 ... K-1) | -D | D |
+| o + 5k + 2, o + 5k + 3 | prey k's velocity x, y | -2 v_p | 2 v_p |
+| o + 5k + 4 | 1 if prey k is free, else 0 | 0 | 1 |
+
+Each learnable prey observes a `Box(float32)` vector of length 5 + 4 M + 3 (K - 1):
+
+| index | observation | min | max |
+|---|---|---|---|
+| 0, 1 | own position x, y | -R | R |
+| 2, 3 | own velocity x, y | -2 v_p | 2 v_p |
+| 4 | own distance to the wall, R - abs(position) | 0 | R |
+| 5 + 4j, 6 + 4j | hunter j minus own position (j = 0 ... M-1) | -D | D |
+| 7 + 4j, 8 + 4j | hunter j's velocity x, y | -2 v_h | 2 v_h |
+| q + 3i, q + 3i + 1 | i-th other prey minus own position (q = 5 + 4M; self skipped) | -D | D |
+| q + 3i + 2 | 1 if that prey is free, else 0 | 0 | 1 |
+
+A captured prey's last observation is taken from where it was captured, with zero velocity.
+`state()` is a `Box(float32)` vector: hunter positions (2M) and velocities (2M), prey
+positions (2K) and velocities (2K), zero for captured prey, then one free flag per prey (K).
+
+## Rewards
+Every hunter gets `capture_reward` (1) per prey captured on the step (a team reward; several
+captures on one step add up), 0 otherwise. A learnable prey gets `-capture_reward` on the step
+it is captured and 0 otherwise. There is no shaping.
+
+## Starting State
+The prey form a settled flock (eq. 1-2 at rest), randomly rotated, with its COM uniform in a
+disc of radius 2 m (kept inside the wall). Each hunter is uniform in a disc of radius 3.4 m
+(kept inside the wall), at least 1.5 m from every prey and not overlapping another hunter.
+`reset(options=...)` may fix `"herder_positions"` (M x 2, the hunters) and `"sheep_positions"`
+(K x 2, the prey) in metres; a wrong shape or a point outside the arena raises `ValueError`;
+unknown keys give a warning.
+
+## Episode End
+Every hunter terminates when the last prey is captured; a learnable prey terminates when it is
+captured. All live agents are truncated after `max_cycles` steps (400 = 20 s).
+
+## Info
+Hunters: `captures` (prey captured this step), `captured` (so far this episode), `remaining`
+(prey still free), `last_capture_step` (the step count at the latest capture, None before the
+first; times 0.05 s for seconds) and `escapes` (bodies projected back inside the wall so far this
+episode; 0 in normal runs). Learnable prey: `captured` (bool) and `escapes`.
+
+## Arguments
+`hunting_v0.parallel_env(num_hunters=1, num_prey=5, learnable_prey=False,
+action_type="abstract", max_cycles=400, render_mode=None, behaviour=None, **params)`; `env(...)`
+and `raw_env(...)` take the same arguments and give the AEC API. `params` overrides any field of
+`herd_marl.config.WorldParams`, `FlockParams`, `ActionParams` or `HuntingParams` (for example
+`sheep_max_speed=1.0` for faster prey, `capture_reward=10.0`); an unknown key raises
+`TypeError` listing the valid ones, a bad value raises `ValueError`. `behaviour` replaces the
+scripted prey's potential field with any `herd_marl.flock.SheepBehaviour`. The world is
+`env.unwrapped.world` (`herder_positions` M x 2; `sheep_positions` the free prey, n x 2 with
+n <= K shrinking as prey are captured).
+
+## Version History
+- v0: initial release (herd_marl 0.1.0).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from herd_marl.config import ActionParams, FlockParams, HuntingParams, WorldParams, split_params
+from herd_marl.env import HerdMarlEnv
+from herd_marl.envs._factory import aec_factories
+from herd_marl.flock import SheepBehaviour
+from herd_marl.tasks.hunting import HuntingTask
+
+__all__ = ["env", "parallel_env", "raw_env"]
+
+NAME = "hunting_v0"
+
+
+def parallel_env(
+    num_hunters: int = 1,
+    num_prey: int = 5,
+    learnable_prey: bool = False,
+    action_type: str = "abstract",
+    max_cycles: int | None = 400,
+    render_mode: str | None = None,
+    behaviour: SheepBehaviour | None = None,
+    **params: Any,
+) -> HerdMarlEnv:
+    """The hunting task as a PettingZoo ``ParallelEnv`` (specification: module docstring)."""
+    routed = split_params(params, WorldParams, FlockParams, ActionParams, HuntingParams)
+    task = HuntingTask(
+        num_hunters=num_hunters,
+        num_prey=num_prey,
+        learnable_prey=learnable_prey,
+        world_params=WorldParams(**routed[WorldParams]),
+        flock_params=FlockParams(**routed[FlockParams]),
+        action_params=ActionParams(**routed[ActionParams]),
+        params=HuntingParams(**routed[HuntingParams]),
+        behaviour=behaviour,
+    )
+    return HerdMarlEnv(task, action_type, max_cycles, render_mode, name=NAME)
+
+
+raw_env, env = aec_factories(parallel_env, __doc__)

@@ -1,0 +1,135 @@
+"""tracking_v0: M trackers keep a fast, fleeing, wandering target within a tracking radius.
+
+## Description
+The first follow-up task of Mao & Ray (multi-agent tracking), on the same world as `herding_v0`:
+a circular arena of diameter D = 7 m centred at the origin, pymunk contacts between all bodies
+and the wall, control at f = 20 Hz. The learnable agents `tracker_0 ... tracker_{M-1}` are herder
+bodies (radius 0.15 m, top speed 1.5 m/s). The target is one scripted body (a sheep body:
+radius 0.1 m, 1 kg). Each step its desired velocity is
+
+    v = - sum_j K3t / |d_j|^2 unit(d_j) - K4 / |d_B|^2 unit(p) + w (cos phi, sin phi)
+
+(eq. 3 with the target's own gain K3t = `flee_gain` = 3.5 m^3/s over d_j from the target to
+tracker j; eq. 4 with the flock's K4 = 0.02 m^3/s; a wander of speed w = `wander_speed` =
+0.5 m/s), capped at `target_max_speed` = 2.5 m/s. The wander heading phi turns at a rate that
+is an Ornstein-Uhlenbeck process (mean 0, time constant `wander_tau` = 1 s, stationary standard
+deviation `wander_turn_std` = 1.5 rad/s) drawn from the env's Generator. Within `slide_distance`
+= 0.25 m of the wall, an outward push is turned along the wall at the same speed, the way the
+tangential part points (a cornered target runs along the wall instead of being pinned).
+Optionally `num_sheep` distractor sheep (default 0) move with the paper's flock (eq. 1-4),
+fleeing the trackers; they get in the way but do not matter for the reward.
+
+The default speeds make the task cooperative: the target is 5/3 as fast as a tracker and flees
+at a tracker's top speed from 1.5 m away, so one tracker alone cannot stay within 1 m of it
+once it runs along the wall, while several can box it in. Measured with the
+`policies.heuristic.PursueAndSpread` baseline (`benchmarks/tasks.py`, `docs/tasks.md`): one
+tracker keeps the target about a quarter of the time, three about 85% of the time.
+
+## Action Space
+`action_type` chooses, for every tracker, exactly as in `herding_v0` but with the target as
+the reference point: `"abstract"` (default) `Discrete(6)`: 0 go toward the target, 1/2
+approach from the left/right (+/-45 deg), 3/4 go around it from the left/right (circle of
+radius 1.5 m), 5 stop; `"concrete"` `Discrete(33)`: 32 headings relative to the
+tracker-to-target bearing, then stop; `"continuous"` `Box(-1, 1, (2,), float32)`: velocity as
+a fraction of the top speed (norm capped at 1).
+
+## Observation Space
+Each tracker observes a `Box(float32)` vector of length 11 + 2 (M - 1) + 2 K, with
+K = min(observed_sheep, N) (observed_sheep = 5; K = 0 without distractors). Positions in metres,
+velocities in m/s; R = D / 2, v_h = 1.5 m/s, v_t = 2.5 m/s. Values are clipped to the bounds.
+
+| index | observation | min | max |
+|---|---|---|---|
+| 0, 1 | own position x, y | -R | R |
+| 2, 3 | own velocity x, y | -2 v_h | 2 v_h |
+| 4, 5 | target minus own position | -D | D |
+| 6, 7 | target velocity x, y | -2 v_t | 2 v_t |
+| 8 | distance from this tracker to the target | 0 | D |
+| 9 | the target's distance to the wall, R - abs(target) | 0 | R |
+| 10 | 1 if the target is tracked (any tracker within the radius), else 0 | 0 | 1 |
+| 11 ... 11 + 2(M-1) - 1 | other trackers minus own position, agent order, self skipped | -D | D |
+| then 2 K | the K nearest distractor sheep minus own position, nearest first | -D | D |
+
+All trackers have identical observation and action spaces (parameter sharing works as is).
+`state()` is a `Box(float32)` vector: tracker positions (2M) and velocities (2M), target
+position (2) and velocity (2), the wander heading (cos phi, sin phi), then sheep positions (2N)
+and velocities (2N).
+
+## Rewards
+One shared team reward per step, the same for every tracker:
+`1 [d_min <= 1.0] - 0.01 max(0, d_min - 1.0)`, where d_min is the distance from the target to
+the nearest tracker (m): a point per tracked step, and a small shaping term that leads the
+trackers in from afar (`tracked_reward`, `distance_penalty`, `tracking_radius`).
+
+## Starting State
+The target is uniform in a disc of radius 2.5 m. Distractor sheep form a settled flock
+(eq. 1-2 at rest), randomly rotated, anywhere it fits inside the wall, no sheep within 0.5 m of
+the target. Each tracker is uniform in a disc of radius 3.4 m (kept inside the wall), at least
+1.5 m from the target (so no episode starts tracked) and not overlapping other bodies. The wander
+heading is uniform and its turn rate drawn from its stationary distribution.
+`reset(options=...)` may fix `"herder_positions"` (M x 2, the trackers), `"sheep_positions"`
+(N x 2, the distractors) and `"target_position"` (2,) in metres; a wrong shape or a point
+outside the arena raises `ValueError`; unknown keys give a warning.
+
+## Episode End
+The task never terminates. All trackers are truncated after `max_cycles` steps (400 = 20 s).
+
+## Info
+`infos[agent]`: `distance` (this tracker to the target, m), `nearest_distance` (d_min, m),
+`tracked` (bool, this step), `tracked_fraction` (tracked steps / steps so far this episode; the
+task's metric, 0 right after reset) and `escapes` (bodies projected back inside the wall so far
+this episode; 0 in normal runs).
+
+## Arguments
+`tracking_v0.parallel_env(num_trackers=1, num_sheep=0, action_type="abstract", max_cycles=400,
+render_mode=None, behaviour=None, **params)`; `env(...)` and `raw_env(...)` take the same
+arguments and give the AEC API. `params` overrides any field of `herd_marl.config.WorldParams`,
+`FlockParams`, `ActionParams` or `TrackingParams` (for example `target_max_speed=2.0`,
+`tracking_radius=1.5`, `herder_max_speed=2.0`); an unknown key raises `TypeError` listing the
+valid ones, a bad value raises `ValueError`. `behaviour` replaces the distractor sheep's
+potential field with any `herd_marl.flock.SheepBehaviour`. The world is `env.unwrapped.world`
+(`herder_positions` M x 2, `sheep_positions` N x 2, `positions("target")` 1 x 2).
+
+## Version History
+- v0: initial release (herd_marl 0.1.0).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from herd_marl.config import ActionParams, FlockParams, TrackingParams, WorldParams, split_params
+from herd_marl.env import HerdMarlEnv
+from herd_marl.envs._factory import aec_factories
+from herd_marl.flock import SheepBehaviour
+from herd_marl.tasks.tracking import TrackingTask
+
+__all__ = ["env", "parallel_env", "raw_env"]
+
+NAME = "tracking_v0"
+
+
+def parallel_env(
+    num_trackers: int = 1,
+    num_sheep: int = 0,
+    action_type: str = "abstract",
+    max_cycles: int | None = 400,
+    render_mode: str | None = None,
+    behaviour: SheepBehaviour | None = None,
+    **params: Any,
+) -> HerdMarlEnv:
+    """The tracking task as a PettingZoo ``ParallelEnv`` (specification: module docstring)."""
+    routed = split_params(params, WorldParams, FlockParams, ActionParams, TrackingParams)
+    task = TrackingTask(
+        num_trackers=num_trackers,
+        num_sheep=num_sheep,
+        world_params=WorldParams(**routed[WorldParams]),
+        flock_params=FlockParams(**routed[FlockParams]),
+        action_params=ActionParams(**routed[ActionParams]),
+        params=TrackingParams(**routed[TrackingParams]),
+        behaviour=behaviour,
+    )
+    return HerdMarlEnv(task, action_type, max_cycles, render_mode, name=NAME)
+
+
+raw_env, env = aec_factories(parallel_env, __doc__)

@@ -1,0 +1,533 @@
+"""The hunting task: M hunters capture K prey by touching them; a captured prey leaves the world.
+
+See :mod:`herd_marl.envs.hunting_v0` for the user-facing specification (observation indices,
+actions, rewards, starts, episode end); this module implements it on the shared world.
+
+A capture is a pymunk contact between a hunter and a prey body, reported by the world's
+collision handler (:meth:`herd_marl.world.World.record_contacts`) during any substep of the
+control step, never a distance check. Captured prey are removed from the world after the step,
+so the world's ``"sheep"`` group (the prey) shrinks; the task keeps the mapping from each prey's
+original index (its agent name ``prey_k`` and its slot in observations and state) to its
+current body index.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numba
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from herd_marl.config import ActionParams, FlockParams, HuntingParams, WorldParams
+from herd_marl.flock import PotentialField, SheepBehaviour
+from herd_marl.starts import place_formation, sample_in_disc, settled_formation
+from herd_marl.tasks._checks import check_count
+from herd_marl.tasks.base import Outcome, Role, Task, check_positions
+from herd_marl.world import BodyGroup, World
+
+__all__ = ["HuntingTask"]
+
+FloatArray = NDArray[np.float64]
+
+_MAX_START_TRIES = 2000
+_HUNTER_TRIES = 200
+
+HUNTER_PREY_SLOT = 5
+"""Entries per prey in a hunter's observation: dx, dy, vx, vy, present."""
+PREY_HUNTER_SLOT = 4
+"""Entries per hunter in a prey's observation: dx, dy, vx, vy."""
+PREY_PREY_SLOT = 3
+"""Entries per other prey in a prey's observation: dx, dy, present."""
+
+
+class HuntingTask(Task):
+    """M hunters (learnable herder bodies) and K prey (scripted flock, or learnable agents).
+
+    Args:
+        num_hunters: M >= 1.
+        num_prey: K >= 1.
+        learnable_prey: if True the prey are agents ``prey_0 ...`` with their own spaces;
+            otherwise they are scripted by ``behaviour``.
+        world_params, flock_params, action_params, params: the parameters.
+        behaviour: how scripted prey move; the paper's potential field (fleeing the hunters)
+            if None.
+    """
+
+    name = "hunting"
+    option_keys = frozenset({"herder_positions", "sheep_positions"})
+
+    def __init__(
+        self,
+        num_hunters: int,
+        num_prey: int,
+        learnable_prey: bool,
+        world_params: WorldParams,
+        flock_params: FlockParams,
+        action_params: ActionParams,
+        params: HuntingParams,
+        behaviour: SheepBehaviour | None = None,
+    ) -> None:
+        super().__init__(world_params, flock_params, action_params)
+        check_count("num_hunters", num_hunters)
+        check_count("num_prey", num_prey)
+        if not isinstance(learnable_prey, (bool, np.bool_)):
+            raise ValueError(f"learnable_prey={learnable_prey!r} is invalid: expected a bool")
+        self.num_hunters = int(num_hunters)
+        self.num_prey = int(num_prey)
+        self.learnable_prey = bool(learnable_prey)
+        self.params = params
+        self.behaviour: SheepBehaviour = behaviour or PotentialField(
+            flock_params, world_params.arena_radius
+        )
+        self._hunter_role = Role(
+            "hunter", "herder", self.num_hunters, world_params.herder_max_speed
+        )
+        self._prey_role = Role("prey", "sheep", self.num_prey, flock_params.sheep_max_speed)
+        self._roles = [self._hunter_role] + ([self._prey_role] if self.learnable_prey else [])
+        self._hunter_index = {a: i for i, a in enumerate(self._hunter_role.agents)}
+        self._prey_index = {a: k for k, a in enumerate(self._prey_role.agents)}
+        self._hunter_low, self._hunter_high = self.hunter_observation_bounds()
+        self._prey_low, self._prey_high = self.prey_observation_bounds()
+        self._spaces = {
+            "hunter": _box(self._hunter_low, self._hunter_high),
+            "prey": _box(self._prey_low, self._prey_high),
+        }
+        self._state_high = self._make_state_high()
+        high32 = self._state_high.astype(np.float32)
+        # the last K entries are the alive flags, in [0, 1]
+        n = self.num_prey
+        low32 = np.concatenate([-high32[:-n], np.zeros(n, dtype=np.float32)])
+        self._state_space = spaces.Box(low32, high32, dtype=np.float32)
+        # per-episode bookkeeping, indexed by the prey's original index k
+        self._live: list[int] = list(range(n))
+        self._alive = np.ones(n, dtype=bool)
+        self._last_positions = np.zeros((n, 2))
+        self._captured_now: list[int] = []
+        self._captured_total = 0
+        self._steps = 0
+        self._last_capture_step: int | None = None
+
+    # --------------------------------------------------------------- declarations
+    def body_groups(self) -> list[BodyGroup]:
+        wp = self.world_params
+        return [
+            BodyGroup("herder", wp.herder_radius, wp.herder_mass),
+            BodyGroup("sheep", wp.sheep_radius, wp.sheep_mass),
+        ]
+
+    def roles(self) -> list[Role]:
+        return list(self._roles)
+
+    def configure_world(self, world: World) -> None:
+        world.record_contacts("herder", "sheep")
+
+    @property
+    def hunter_obs_size(self) -> int:
+        """Length of a hunter's observation vector."""
+        return 5 + 2 * (self.num_hunters - 1) + HUNTER_PREY_SLOT * self.num_prey
+
+    @property
+    def prey_obs_size(self) -> int:
+        """Length of a learnable prey's observation vector."""
+        return 5 + PREY_HUNTER_SLOT * self.num_hunters + PREY_PREY_SLOT * (self.num_prey - 1)
+
+    def _speeds(self) -> tuple[float, float]:
+        """Observation bounds of hunter and prey velocities (m/s): twice the top speed, since
+        contacts can push a body faster than it drives itself."""
+        vh = 2.0 * self.world_params.herder_max_speed
+        vp = 2.0 * max(self.flock_params.sheep_max_speed, self.world_params.herder_max_speed)
+        return vh, vp
+
+    def hunter_observation_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Per-index (low, high) of a hunter's observation, in the documented layout."""
+        r = self.world_params.arena_radius
+        d = 2.0 * r
+        vh, vp = self._speeds()
+        low = [-r, -r, -vh, -vh, 0.0] + [-d] * (2 * (self.num_hunters - 1))
+        high = [r, r, vh, vh, 1.0] + [d] * (2 * (self.num_hunters - 1))
+        low += [-d, -d, -vp, -vp, 0.0] * self.num_prey
+        high += [d, d, vp, vp, 1.0] * self.num_prey
+        return np.array(low), np.array(high)
+
+    def prey_observation_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Per-index (low, high) of a learnable prey's observation, in the documented layout."""
+        r = self.world_params.arena_radius
+        d = 2.0 * r
+        vh, vp = self._speeds()
+        low = [-r, -r, -vp, -vp, 0.0] + [-d, -d, -vh, -vh] * self.num_hunters
+        high = [r, r, vp, vp, r] + [d, d, vh, vh] * self.num_hunters
+        low += [-d, -d, 0.0] * (self.num_prey - 1)
+        high += [d, d, 1.0] * (self.num_prey - 1)
+        return np.array(low), np.array(high)
+
+    def observation_space(self, role: Role) -> spaces.Box:
+        return self._spaces[role.prefix]
+
+    def _make_state_high(self) -> FloatArray:
+        r = self.world_params.arena_radius
+        vh, vp = self._speeds()
+        m, n = self.num_hunters, self.num_prey
+        return np.concatenate(
+            [
+                np.full(2 * m, r),
+                np.full(2 * m, vh),
+                np.full(2 * n, r),
+                np.full(2 * n, vp),
+                np.ones(n),
+            ]
+        )
+
+    def state_space(self) -> spaces.Box:
+        return self._state_space
+
+    # --------------------------------------------------------------- starts
+    def start_positions(
+        self, rng: np.random.Generator, options: Mapping[str, Any]
+    ) -> dict[str, FloatArray]:
+        wp = self.world_params
+        r = wp.arena_radius
+        hunters = prey = None
+        if "herder_positions" in options:
+            hunters = check_positions(
+                "herder_positions",
+                options["herder_positions"],
+                self.num_hunters,
+                r,
+                wp.herder_radius,
+            )
+        if "sheep_positions" in options:
+            prey = check_positions(
+                "sheep_positions", options["sheep_positions"], self.num_prey, r, wp.sheep_radius
+            )
+        for _ in range(_MAX_START_TRIES):
+            flock = prey if prey is not None else self._sample_prey(rng)
+            placed = hunters if hunters is not None else self._sample_hunters(rng, flock)
+            if placed is not None:
+                return {"herder": placed, "sheep": flock}
+        raise RuntimeError(
+            f"could not sample a hunting start in {_MAX_START_TRIES} tries; the start "
+            "parameters leave no room (check start_* parameters and num_prey)"
+        )
+
+    def _sample_prey(self, rng: np.random.Generator) -> FloatArray:
+        wp = self.world_params
+        offsets = settled_formation(self.num_prey, self.flock_params)
+        extent = float(np.max(np.sqrt(np.sum(offsets * offsets, axis=1))))
+        limit = min(
+            self.params.start_prey_radius, wp.arena_radius - wp.sheep_radius - extent - 0.05
+        )
+        if limit <= 0:
+            raise ValueError(
+                f"num_prey={self.num_prey} is invalid: the settled flock ({extent:.2f} m "
+                f"radius) does not fit in the arena of radius {wp.arena_radius} m"
+            )
+        return place_formation(offsets, sample_in_disc(rng, limit), 2.0 * math.pi * rng.random())
+
+    def _sample_hunters(self, rng: np.random.Generator, prey: FloatArray) -> FloatArray | None:
+        wp = self.world_params
+        limit = min(self.params.start_hunter_radius, wp.arena_radius - wp.herder_radius)
+        gap = max(self.params.start_min_distance, wp.sheep_radius + wp.herder_radius)
+        placed: list[FloatArray] = []
+        for _ in range(self.num_hunters):
+            for _ in range(_HUNTER_TRIES):
+                h = sample_in_disc(rng, limit)
+                if np.min(np.hypot(*(prey - h).T)) < gap:
+                    continue
+                if any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed):
+                    continue
+                placed.append(h)
+                break
+            else:
+                return None
+        return np.array(placed)
+
+    def on_reset(self, world: World, rng: np.random.Generator) -> None:
+        self._live = list(range(self.num_prey))
+        self._alive[:] = True
+        self._last_positions = world.sheep_positions.copy()
+        self._captured_now = []
+        self._captured_total = 0
+        self._steps = 0
+        self._last_capture_step = None
+
+    # --------------------------------------------------------------- stepping
+    def agent_body(self, agent: str) -> tuple[str, int]:
+        if agent in self._hunter_index:
+            return "herder", self._hunter_index[agent]
+        return "sheep", self._live.index(self._prey_index[agent])
+
+    def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
+        """The nearest live prey for a hunter; the nearest hunter for a prey (m)."""
+        out = np.empty((len(agents), 2))
+        groups = {"herder": ([], []), "sheep": ([], [])}
+        for row, agent in enumerate(agents):
+            group, index = self.agent_body(agent)
+            groups[group][0].append(row)
+            groups[group][1].append(index)
+        for group, (rows, indices) in groups.items():
+            if rows:
+                others = world.sheep_positions if group == "herder" else world.herder_positions
+                own = world.positions(group)[indices]
+                out[rows] = _nearest_points(own, others)
+        return out
+
+    def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
+        if self.learnable_prey:
+            return {}
+        prey = world.sheep_positions
+        return {"sheep": self.behaviour(prey, world.sheep_velocities, world.herder_positions, rng)}
+
+    def after_step(self, world: World, rng: np.random.Generator) -> None:
+        self._steps += 1
+        touched = sorted({prey for _, prey in world.contacts("herder", "sheep")})
+        self._captured_now = [self._live[index] for index in touched]
+        if not touched:
+            return
+        positions = world.sheep_positions
+        for index, k in zip(touched, self._captured_now, strict=True):
+            self._last_positions[k] = positions[index]
+            self._alive[k] = False
+        world.remove("sheep", touched)
+        self._live = [k for k in self._live if self._alive[k]]
+        self._captured_total += len(touched)
+        self._last_capture_step = self._steps
+
+    def _prey_slots(self, world: World) -> tuple[FloatArray, FloatArray]:
+        """Positions and velocities of all K prey by original index; captured ones hold their
+        capture position and zero velocity."""
+        positions = self._last_positions.copy()
+        velocities = np.zeros((self.num_prey, 2))
+        if self._live:
+            positions[self._live] = world.sheep_positions
+            velocities[self._live] = world.sheep_velocities
+        return positions, velocities
+
+    def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
+        p = self.params
+        prey_pos, prey_vel = self._prey_slots(world)
+        captured_now = 0 if first else len(self._captured_now)
+        done = not self._live
+        hunter_obs = self._hunter_observations(world, prey_pos, prey_vel)
+        prey_obs = (
+            self._prey_observations(world, prey_pos, prey_vel) if self.learnable_prey else None
+        )
+        hunter_info = {
+            "captures": captured_now,
+            "captured": self._captured_total,
+            "remaining": len(self._live),
+            "last_capture_step": self._last_capture_step,
+            "escapes": world.escapes,
+        }
+        observations: dict[str, NDArray[np.float32]] = {}
+        rewards: dict[str, float] = {}
+        terminations: dict[str, bool] = {}
+        infos: dict[str, dict[str, Any]] = {}
+        for agent in agents:
+            if agent in self._hunter_index:
+                observations[agent] = hunter_obs[self._hunter_index[agent]]
+                rewards[agent] = p.capture_reward * captured_now
+                terminations[agent] = done
+                infos[agent] = dict(hunter_info)
+            else:
+                k = self._prey_index[agent]
+                caught = not self._alive[k]
+                observations[agent] = prey_obs[k]  # type: ignore[index]
+                rewards[agent] = -p.capture_reward if caught and not first else 0.0
+                terminations[agent] = caught
+                infos[agent] = {"captured": caught, "escapes": world.escapes}
+        return Outcome(observations, rewards, terminations, infos)
+
+    def _hunter_observations(
+        self, world: World, prey_pos: FloatArray, prey_vel: FloatArray
+    ) -> NDArray[np.float32]:
+        """All hunters' observations (M, size) in the documented layout, clipped."""
+        obs = np.empty((self.num_hunters, self.hunter_obs_size))
+        _hunter_observation(
+            world.herder_positions,
+            world.herder_velocities,
+            prey_pos,
+            prey_vel,
+            self._alive,
+            len(self._live) / self.num_prey,
+            self._hunter_low,
+            self._hunter_high,
+            obs,
+        )
+        return obs.astype(np.float32)
+
+    def _prey_observations(
+        self, world: World, prey_pos: FloatArray, prey_vel: FloatArray
+    ) -> NDArray[np.float32]:
+        """All prey's observations (K, size) in the documented layout, clipped; a captured
+        prey observes from its capture position."""
+        obs = np.empty((self.num_prey, self.prey_obs_size))
+        _prey_observation(
+            world.herder_positions,
+            world.herder_velocities,
+            prey_pos,
+            prey_vel,
+            self._alive,
+            self.world_params.arena_radius,
+            self._prey_low,
+            self._prey_high,
+            obs,
+        )
+        return obs.astype(np.float32)
+
+    def state(self, world: World) -> NDArray[np.float32]:
+        prey_pos, prey_vel = self._prey_slots(world)
+        dead = ~self._alive
+        prey_pos[dead] = 0.0
+        state = np.concatenate(
+            [
+                world.herder_positions.ravel(),
+                world.herder_velocities.ravel(),
+                prey_pos.ravel(),
+                prey_vel.ravel(),
+                self._alive.astype(np.float64),
+            ]
+        )
+        return np.clip(state, -self._state_high, self._state_high).astype(np.float32)
+
+    def draw(self, ax: Any, world: World) -> None:
+        for k in np.flatnonzero(~self._alive).tolist():
+            ax.plot(*self._last_positions[k], marker="x", color="tab:gray", markersize=6)
+        ax.text(
+            0.02,
+            0.98,
+            f"captured {self._captured_total}/{self.num_prey}",
+            transform=ax.transAxes,
+            va="top",
+            fontsize=8,
+        )
+
+
+def _box(low: FloatArray, high: FloatArray) -> spaces.Box:
+    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+
+@numba.njit(cache=True)
+def _nearest_points(points: FloatArray, others: FloatArray) -> FloatArray:  # pragma: no cover
+    """For each row of ``points`` (k, 2), the nearest row of ``others`` (n, 2) (ties: lower
+    index); the point itself when ``others`` is empty (discrete actions then stand still)."""
+    k = points.shape[0]
+    out = np.empty((k, 2))
+    for i in range(k):
+        best = -1
+        best_d = 0.0
+        for j in range(others.shape[0]):
+            d = (others[j, 0] - points[i, 0]) ** 2 + (others[j, 1] - points[i, 1]) ** 2
+            if best < 0 or d < best_d:
+                best = j
+                best_d = d
+        if best < 0:
+            out[i, 0] = points[i, 0]
+            out[i, 1] = points[i, 1]
+        else:
+            out[i, 0] = others[best, 0]
+            out[i, 1] = others[best, 1]
+    return out
+
+
+@numba.njit(cache=True)
+def _hunter_observation(
+    hunters: FloatArray,
+    hunter_velocities: FloatArray,
+    prey: FloatArray,
+    prey_velocities: FloatArray,
+    alive: NDArray[np.bool_],
+    remaining: float,
+    low: FloatArray,
+    high: FloatArray,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled; checked against numpy in the tests
+    """Fill ``out`` (M, size) with the hunters' documented observation, clipped.
+
+    ``prey`` and ``prey_velocities`` hold all K prey by original index; captured prey
+    (``alive`` False) fill their slot with zeros.
+    """
+    m = hunters.shape[0]
+    n = prey.shape[0]
+    for i in range(m):
+        hx = hunters[i, 0]
+        hy = hunters[i, 1]
+        row = out[i]
+        row[0] = hx
+        row[1] = hy
+        row[2] = hunter_velocities[i, 0]
+        row[3] = hunter_velocities[i, 1]
+        row[4] = remaining
+        c = 5
+        for j in range(m):
+            if j != i:
+                row[c] = hunters[j, 0] - hx
+                row[c + 1] = hunters[j, 1] - hy
+                c += 2
+        for k in range(n):
+            if alive[k]:
+                row[c] = prey[k, 0] - hx
+                row[c + 1] = prey[k, 1] - hy
+                row[c + 2] = prey_velocities[k, 0]
+                row[c + 3] = prey_velocities[k, 1]
+                row[c + 4] = 1.0
+            else:
+                for e in range(HUNTER_PREY_SLOT):
+                    row[c + e] = 0.0
+            c += HUNTER_PREY_SLOT
+        for c in range(row.shape[0]):
+            row[c] = min(max(row[c], low[c]), high[c])
+
+
+@numba.njit(cache=True)
+def _prey_observation(
+    hunters: FloatArray,
+    hunter_velocities: FloatArray,
+    prey: FloatArray,
+    prey_velocities: FloatArray,
+    alive: NDArray[np.bool_],
+    arena_radius: float,
+    low: FloatArray,
+    high: FloatArray,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled; checked against numpy in the tests
+    """Fill ``out`` (K, size) with the prey's documented observation, clipped.
+
+    Row k is prey k's view from ``prey[k]`` (its capture position once captured); other
+    captured prey fill their slot with zeros.
+    """
+    m = hunters.shape[0]
+    n = prey.shape[0]
+    for k in range(n):
+        px = prey[k, 0]
+        py = prey[k, 1]
+        row = out[k]
+        row[0] = px
+        row[1] = py
+        row[2] = prey_velocities[k, 0]
+        row[3] = prey_velocities[k, 1]
+        row[4] = arena_radius - np.sqrt(px * px + py * py)
+        c = 5
+        for j in range(m):
+            row[c] = hunters[j, 0] - px
+            row[c + 1] = hunters[j, 1] - py
+            row[c + 2] = hunter_velocities[j, 0]
+            row[c + 3] = hunter_velocities[j, 1]
+            c += PREY_HUNTER_SLOT
+        for j in range(n):
+            if j == k:
+                continue
+            if alive[j]:
+                row[c] = prey[j, 0] - px
+                row[c + 1] = prey[j, 1] - py
+                row[c + 2] = 1.0
+            else:
+                row[c] = 0.0
+                row[c + 1] = 0.0
+                row[c + 2] = 0.0
+            c += PREY_PREY_SLOT
+        for c in range(row.shape[0]):
+            row[c] = min(max(row[c], low[c]), high[c])

@@ -1,0 +1,451 @@
+"""The tracking task: M trackers keep a fleeing, wandering target within a tracking radius.
+
+See :mod:`herd_marl.envs.tracking_v0` for the user-facing specification (observation indices,
+actions, rewards, starts, episode end); this module implements it on the shared world.
+
+The target is scripted. Each control step its desired velocity is
+
+    v = - sum_j flee_gain / |d_j|^2 * unit(d_j)     (eq. 3, d_j from the target to tracker j)
+        - K4 / |d_B|^2 * unit(p)                     (eq. 4, the flock's wall term)
+        + wander_speed * (cos phi, sin phi)          (random wander)
+
+capped at ``target_max_speed``. The wander heading phi turns at a rate omega that is an
+Ornstein-Uhlenbeck process (mean 0, time constant ``wander_tau``, stationary standard deviation
+``wander_turn_std``), sampled exactly over each step from the env's Generator, so the wander is
+smooth (no jitter from step to step) and reproducible from the seed.
+
+Within ``slide_distance`` of the wall, an outward part of v is turned along the wall: the
+tangential speed becomes ``t + outward * tanh(t / SLIDE_SOFTNESS)`` (t the tangential part), so a
+cornered target runs along the wall the way it already leans instead of pressing into it. Without
+this a single tracker could pin the target against the wall for the rest of the episode (the
+repulsion of a tracker straight inside it points into the wall, which absorbs it), and tracking
+would not need a team.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numba
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from herd_marl.config import ActionParams, FlockParams, TrackingParams, WorldParams
+from herd_marl.flock import EPS, PotentialField, SheepBehaviour
+from herd_marl.starts import place_formation, sample_in_disc, settled_formation
+from herd_marl.tasks._checks import check_count, check_point
+from herd_marl.tasks.base import Outcome, Role, Task, check_positions
+from herd_marl.world import BodyGroup, World
+
+__all__ = ["TrackingTask"]
+
+FloatArray = NDArray[np.float64]
+
+_MAX_START_TRIES = 2000
+_TRACKER_TRIES = 200
+SLIDE_SOFTNESS = 0.25
+"""Tangential speed (m/s) over which a cornered target commits to one way along the wall."""
+_SHEEP_TARGET_GAP = 0.5
+"""Minimal start distance between the target and any distractor sheep (m)."""
+
+
+class TrackingTask(Task):
+    """M trackers (learnable herder bodies), one scripted target and N distractor sheep.
+
+    Args:
+        num_trackers: M >= 1.
+        num_sheep: N >= 0 distractor sheep (the flock of eq. 1-4, fleeing the trackers).
+        world_params, flock_params, action_params, params: the parameters.
+        behaviour: how distractor sheep move; the paper's potential field if None.
+    """
+
+    name = "tracking"
+    option_keys = frozenset({"herder_positions", "sheep_positions", "target_position"})
+
+    def __init__(
+        self,
+        num_trackers: int,
+        num_sheep: int,
+        world_params: WorldParams,
+        flock_params: FlockParams,
+        action_params: ActionParams,
+        params: TrackingParams,
+        behaviour: SheepBehaviour | None = None,
+    ) -> None:
+        super().__init__(world_params, flock_params, action_params)
+        check_count("num_trackers", num_trackers)
+        check_count("num_sheep", num_sheep, minimum=0)
+        self.num_trackers = int(num_trackers)
+        self.num_sheep = int(num_sheep)
+        self.params = params
+        self.behaviour: SheepBehaviour = behaviour or PotentialField(
+            flock_params, world_params.arena_radius
+        )
+        self.observed_sheep = min(params.observed_sheep, self.num_sheep)
+        self._role = Role("tracker", "herder", self.num_trackers, world_params.herder_max_speed)
+        self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
+        self._obs_low, self._obs_high = self.observation_bounds()
+        self._obs_space = spaces.Box(
+            self._obs_low.astype(np.float32), self._obs_high.astype(np.float32), dtype=np.float32
+        )
+        self._state_high = self._make_state_high()
+        high32 = self._state_high.astype(np.float32)
+        self._state_space = spaces.Box(-high32, high32, dtype=np.float32)
+        # OU decay of the turn rate over one control step, and the matching noise scale
+        decay = math.exp(-world_params.dt / params.wander_tau)
+        self._ou_decay = decay
+        self._ou_noise = params.wander_turn_std * math.sqrt(1.0 - decay * decay)
+        self._phi = 0.0
+        self._omega = 0.0
+        self._steps = 0
+        self._tracked_steps = 0
+        self._tracked = False
+        self._nearest = 0.0
+
+    # --------------------------------------------------------------- declarations
+    def body_groups(self) -> list[BodyGroup]:
+        wp = self.world_params
+        return [
+            BodyGroup("herder", wp.herder_radius, wp.herder_mass),
+            BodyGroup("target", wp.sheep_radius, wp.sheep_mass),
+            BodyGroup("sheep", wp.sheep_radius, wp.sheep_mass),
+        ]
+
+    def roles(self) -> list[Role]:
+        return [self._role]
+
+    @property
+    def obs_size(self) -> int:
+        """Length of a tracker's observation vector."""
+        return 11 + 2 * (self.num_trackers - 1) + 2 * self.observed_sheep
+
+    def observation_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Per-index (low, high) of the observation, in the documented layout."""
+        r = self.world_params.arena_radius
+        d = 2.0 * r
+        v = 2.0 * self.world_params.herder_max_speed
+        vt = 2.0 * self.params.target_max_speed
+        low = [-r, -r, -v, -v, -d, -d, -vt, -vt, 0.0, 0.0, 0.0]
+        high = [r, r, v, v, d, d, vt, vt, d, r, 1.0]
+        rest = 2 * (self.num_trackers - 1) + 2 * self.observed_sheep
+        return (
+            np.array(low + [-d] * rest, dtype=np.float64),
+            np.array(high + [d] * rest, dtype=np.float64),
+        )
+
+    def observation_space(self, role: Role) -> spaces.Box:
+        return self._obs_space
+
+    def _make_state_high(self) -> FloatArray:
+        r = self.world_params.arena_radius
+        vh = 2.0 * self.world_params.herder_max_speed
+        vt = 2.0 * self.params.target_max_speed
+        vs = 2.0 * max(self.flock_params.sheep_max_speed, self.world_params.herder_max_speed)
+        m, n = self.num_trackers, self.num_sheep
+        return np.concatenate(
+            [
+                np.full(2 * m, r),
+                np.full(2 * m, vh),
+                [r, r, vt, vt, 1.0, 1.0],
+                np.full(2 * n, r),
+                np.full(2 * n, vs),
+            ]
+        )
+
+    def state_space(self) -> spaces.Box:
+        return self._state_space
+
+    # --------------------------------------------------------------- starts
+    def start_positions(
+        self, rng: np.random.Generator, options: Mapping[str, Any]
+    ) -> dict[str, FloatArray]:
+        wp = self.world_params
+        r = wp.arena_radius
+        target = trackers = sheep = None
+        if "target_position" in options:
+            target = check_point("target_position", options["target_position"], r, wp.sheep_radius)
+        if "sheep_positions" in options:
+            sheep = check_positions(
+                "sheep_positions", options["sheep_positions"], self.num_sheep, r, wp.sheep_radius
+            )
+        if "herder_positions" in options:
+            trackers = check_positions(
+                "herder_positions",
+                options["herder_positions"],
+                self.num_trackers,
+                r,
+                wp.herder_radius,
+            )
+        for _ in range(_MAX_START_TRIES):
+            point = target if target is not None else self._sample_target(rng)
+            flock = sheep if sheep is not None else self._sample_sheep(rng, point)
+            if flock is None:
+                continue
+            placed = trackers if trackers is not None else self._sample_trackers(rng, point, flock)
+            if placed is not None:
+                return {"herder": placed, "target": point[None, :].copy(), "sheep": flock}
+        raise RuntimeError(
+            f"could not sample a tracking start in {_MAX_START_TRIES} tries; the start "
+            "parameters leave no room (check start_* parameters and num_sheep)"
+        )
+
+    def _sample_target(self, rng: np.random.Generator) -> FloatArray:
+        wp = self.world_params
+        return sample_in_disc(
+            rng, min(self.params.start_target_radius, wp.arena_radius - wp.sheep_radius)
+        )
+
+    def _sample_sheep(self, rng: np.random.Generator, target: FloatArray) -> FloatArray | None:
+        if self.num_sheep == 0:
+            return np.zeros((0, 2))
+        wp = self.world_params
+        offsets = settled_formation(self.num_sheep, self.flock_params)
+        extent = float(np.max(np.sqrt(np.sum(offsets * offsets, axis=1))))
+        limit = wp.arena_radius - wp.sheep_radius - extent - 0.05
+        if limit <= 0:
+            raise ValueError(
+                f"num_sheep={self.num_sheep} is invalid: the settled flock ({extent:.2f} m "
+                f"radius) does not fit in the arena of radius {wp.arena_radius} m"
+            )
+        flock = place_formation(offsets, sample_in_disc(rng, limit), 2.0 * math.pi * rng.random())
+        if np.min(np.hypot(*(flock - target).T)) < _SHEEP_TARGET_GAP:
+            return None
+        return flock
+
+    def _sample_trackers(
+        self, rng: np.random.Generator, target: FloatArray, flock: FloatArray
+    ) -> FloatArray | None:
+        wp = self.world_params
+        limit = min(self.params.start_tracker_radius, wp.arena_radius - wp.herder_radius)
+        placed: list[FloatArray] = []
+        for _ in range(self.num_trackers):
+            for _ in range(_TRACKER_TRIES):
+                h = sample_in_disc(rng, limit)
+                if math.hypot(*(h - target)) < self.params.start_min_distance:
+                    continue
+                if len(flock) and np.min(np.hypot(*(flock - h).T)) < (
+                    wp.sheep_radius + wp.herder_radius
+                ):
+                    continue
+                if any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed):
+                    continue
+                placed.append(h)
+                break
+            else:
+                return None
+        return np.array(placed).reshape(-1, 2)
+
+    def agent_body(self, agent: str) -> tuple[str, int]:
+        return "herder", self._agent_index[agent]
+
+    def on_reset(self, world: World, rng: np.random.Generator) -> None:
+        self._phi = 2.0 * math.pi * rng.random()
+        self._omega = self.params.wander_turn_std * float(rng.standard_normal())
+        self._steps = 0
+        self._tracked_steps = 0
+        self._update_tracking(world)
+
+    # --------------------------------------------------------------- stepping
+    def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
+        return np.repeat(world.positions("target"), len(agents), axis=0)
+
+    def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
+        sheep = world.sheep_positions
+        if self.num_sheep:
+            flock = self.behaviour(sheep, world.sheep_velocities, world.herder_positions, rng)
+        else:
+            flock = np.zeros((0, 2))
+        return {"target": self._target_velocity(world, rng), "sheep": flock}
+
+    def _target_velocity(self, world: World, rng: np.random.Generator) -> FloatArray:
+        """The target's desired velocity (1, 2) in m/s; advances the OU wander by one step."""
+        p = self.params
+        self._omega = self._omega * self._ou_decay + self._ou_noise * float(rng.standard_normal())
+        self._phi = (self._phi + self._omega * self.world_params.dt) % (2.0 * math.pi)
+        ((x, y),) = world.positions("target").tolist()
+        vx = p.wander_speed * math.cos(self._phi)
+        vy = p.wander_speed * math.sin(self._phi)
+        # eq. 3: d from the target to each tracker; subtracting it pushes the target away
+        for hx, hy in world.herder_positions.tolist():
+            dx, dy = hx - x, hy - y
+            dist = math.hypot(dx, dy)
+            if dist > 0.0:
+                gain = p.flee_gain / max(dist, EPS) ** 2 / dist
+                vx -= gain * dx
+                vy -= gain * dy
+        # eq. 4: the nearest wall point lies along the outward radial
+        radius = math.hypot(x, y)
+        if radius > 0.0:
+            gap = max(self.world_params.arena_radius - radius, EPS)
+            gain = self.flock_params.k4 / (gap * gap) / radius
+            vx -= gain * x
+            vy -= gain * y
+            outward = (vx * x + vy * y) / radius
+            gap = self.world_params.arena_radius - self.world_params.sheep_radius - radius
+            if outward > 0.0 and gap < p.slide_distance:
+                # a cornered target turns the push into the wall into running along it, the
+                # way its tangential part already points (smoothly: tanh, not a sign flip)
+                along = (x * vy - y * vx) / radius
+                along += outward * math.tanh(along / SLIDE_SOFTNESS)
+                vx, vy = -y / radius * along, x / radius * along
+        speed = math.hypot(vx, vy)
+        if speed > p.target_max_speed:
+            scale = p.target_max_speed / speed
+            vx *= scale
+            vy *= scale
+        return np.array([[vx, vy]])
+
+    def after_step(self, world: World, rng: np.random.Generator) -> None:
+        self._steps += 1
+        self._update_tracking(world)
+        self._tracked_steps += int(self._tracked)
+
+    def _update_tracking(self, world: World) -> None:
+        ((x, y),) = world.positions("target").tolist()
+        trackers = world.herder_positions.tolist()
+        self._nearest = min(math.hypot(hx - x, hy - y) for hx, hy in trackers)
+        self._tracked = self._nearest <= self.params.tracking_radius
+
+    @property
+    def tracked_fraction(self) -> float:
+        """Fraction of the episode's steps so far on which the target was tracked (0 at reset)."""
+        return self._tracked_steps / self._steps if self._steps else 0.0
+
+    def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
+        p = self.params
+        obs = self._observations(world)
+        reward = 0.0
+        if not first:
+            reward = p.tracked_reward * self._tracked - p.distance_penalty * max(
+                0.0, self._nearest - p.tracking_radius
+            )
+        distances = obs[:, 8].tolist()
+        obs32 = obs.astype(np.float32)
+        observations: dict[str, NDArray[np.float32]] = {}
+        infos: dict[str, dict[str, Any]] = {}
+        fraction = self.tracked_fraction
+        for agent in agents:
+            i = self._agent_index[agent]
+            observations[agent] = obs32[i]
+            infos[agent] = {
+                "distance": distances[i],
+                "nearest_distance": self._nearest,
+                "tracked": self._tracked,
+                "tracked_fraction": fraction,
+                "escapes": world.escapes,
+            }
+        return Outcome(
+            observations, dict.fromkeys(agents, reward), dict.fromkeys(agents, False), infos
+        )
+
+    def _observations(self, world: World) -> FloatArray:
+        """All trackers' observations (M, obs_size) in the documented layout, clipped."""
+        obs = np.empty((self.num_trackers, self.obs_size))
+        _tracking_observation(
+            world.herder_positions,
+            world.herder_velocities,
+            world.positions("target"),
+            world.velocities("target"),
+            world.sheep_positions,
+            self.observed_sheep,
+            self.world_params.arena_radius,
+            float(self._tracked),
+            self._obs_low,
+            self._obs_high,
+            obs,
+        )
+        return obs
+
+    def state(self, world: World) -> NDArray[np.float32]:
+        state = np.concatenate(
+            [
+                world.herder_positions.ravel(),
+                world.herder_velocities.ravel(),
+                world.positions("target").ravel(),
+                world.velocities("target").ravel(),
+                [math.cos(self._phi), math.sin(self._phi)],
+                world.sheep_positions.ravel(),
+                world.sheep_velocities.ravel(),
+            ]
+        )
+        return np.clip(state, -self._state_high, self._state_high).astype(np.float32)
+
+    def draw(self, ax: Any, world: World) -> None:
+        import matplotlib.patches as mpatches
+
+        colour = "tab:green" if self._tracked else "tab:orange"
+        ax.add_patch(
+            mpatches.Circle(
+                tuple(world.positions("target")[0]),
+                self.params.tracking_radius,
+                fill=False,
+                linestyle="--",
+                color=colour,
+            )
+        )
+
+
+@numba.njit(cache=True)
+def _tracking_observation(
+    trackers: FloatArray,
+    tracker_velocities: FloatArray,
+    target: FloatArray,
+    target_velocity: FloatArray,
+    sheep: FloatArray,
+    k: int,
+    arena_radius: float,
+    tracked: float,
+    low: FloatArray,
+    high: FloatArray,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled; checked against numpy in the tests
+    """Fill ``out`` (M, obs_size) with the documented observation, clipped to its bounds.
+
+    One compiled pass instead of ~20 numpy calls. The K nearest sheep are chosen by repeated
+    minimum (ties: lower index first), O(k N).
+    """
+    m = trackers.shape[0]
+    n = sheep.shape[0]
+    tx = target[0, 0]
+    ty = target[0, 1]
+    wall_gap = arena_radius - np.sqrt(tx * tx + ty * ty)
+    dist = np.empty(n)
+    taken = np.zeros(n, dtype=np.bool_)
+    for i in range(m):
+        hx = trackers[i, 0]
+        hy = trackers[i, 1]
+        row = out[i]
+        row[0] = hx
+        row[1] = hy
+        row[2] = tracker_velocities[i, 0]
+        row[3] = tracker_velocities[i, 1]
+        row[4] = tx - hx
+        row[5] = ty - hy
+        row[6] = target_velocity[0, 0]
+        row[7] = target_velocity[0, 1]
+        row[8] = np.sqrt((tx - hx) ** 2 + (ty - hy) ** 2)
+        row[9] = wall_gap
+        row[10] = tracked
+        c = 11
+        for j in range(m):
+            if j != i:
+                row[c] = trackers[j, 0] - hx
+                row[c + 1] = trackers[j, 1] - hy
+                c += 2
+        for j in range(n):
+            dist[j] = (sheep[j, 0] - hx) ** 2 + (sheep[j, 1] - hy) ** 2
+            taken[j] = False
+        for _ in range(k):
+            best = -1
+            for j in range(n):
+                if not taken[j] and (best < 0 or dist[j] < dist[best]):
+                    best = j
+            taken[best] = True
+            row[c] = sheep[best, 0] - hx
+            row[c + 1] = sheep[best, 1] - hy
+            c += 2
+        for c in range(row.shape[0]):
+            row[c] = min(max(row[c], low[c]), high[c])
