@@ -102,6 +102,15 @@ def potential_field(
     return cap_speed(c1 - c2 - c3, params.sheep_max_speed)
 
 
+@numba.njit(cache=True, inline="always")
+def _unit_norm(dx: float, dy: float) -> tuple[float, float, float]:  # pragma: no cover
+    """Unit vector (zero for the zero vector) and norm of (dx, dy)."""
+    d = np.sqrt(dx * dx + dy * dy)
+    if d > 0.0:
+        return dx / d, dy / d, d
+    return 0.0, 0.0, d
+
+
 @numba.njit(cache=True, fastmath=False)
 def _field_kernel(
     sheep: FloatArray,
@@ -123,43 +132,21 @@ def _field_kernel(
         yk = sheep[k, 1]
         vx = 0.0
         vy = 0.0
-        for i in range(n):
+        for i in range(n):  # eq. 2
             if i == k:
                 continue
-            dx = sheep[i, 0] - xk
-            dy = sheep[i, 1] - yk
-            d = np.sqrt(dx * dx + dy * dy)
-            if d > 0.0:
-                ux = dx / d
-                uy = dy / d
-            else:
-                ux = 0.0
-                uy = 0.0
+            ux, uy, d = _unit_norm(sheep[i, 0] - xk, sheep[i, 1] - yk)
             d = max(d, eps)
             b = k1 / (d + shift) ** 2 - k2 / (d * d)
             vx += b * ux
             vy += b * uy
-        for j in range(m):
-            dx = herders[j, 0] - xk
-            dy = herders[j, 1] - yk
-            d = np.sqrt(dx * dx + dy * dy)
-            if d > 0.0:
-                ux = dx / d
-                uy = dy / d
-            else:
-                ux = 0.0
-                uy = 0.0
+        for j in range(m):  # eq. 3, summed over herders
+            ux, uy, d = _unit_norm(herders[j, 0] - xk, herders[j, 1] - yk)
             d = max(d, eps)
             c = k3 / (d * d)
             vx -= c * ux
             vy -= c * uy
-        r = np.sqrt(xk * xk + yk * yk)
-        if r > 0.0:
-            ux = xk / r
-            uy = yk / r
-        else:
-            ux = 0.0
-            uy = 0.0
+        ux, uy, r = _unit_norm(xk, yk)  # eq. 4 along the outward radial
         gap = max(arena_radius - r, eps)
         c = k4 / (gap * gap)
         vx -= c * ux
