@@ -22,8 +22,9 @@ fleeing the trackers; they get in the way but do not matter for the reward.
 The default speeds make the task cooperative: the target is 5/3 as fast as a tracker and flees
 at a tracker's top speed from 1.5 m away, so one tracker alone cannot stay within 1 m of it
 once it runs along the wall, while several can box it in. Measured with the
-`policies.heuristic.PursueAndSpread` baseline (`benchmarks/tasks.py`, `docs/tasks.md`): one
-tracker keeps the target about a quarter of the time, three about 85% of the time.
+`policies.heuristic.PursueAndSpread` baseline over 30 episodes (`benchmarks/tasks.py`,
+`docs/tasks.md`): one tracker keeps the target 34% of the time (9-55% per episode), two 83%,
+three 86% (80-91%); random trackers never do.
 
 ## Action Space
 `action_type` chooses, for every tracker, exactly as in `herding_v0` but with the target as
