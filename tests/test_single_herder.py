@@ -139,3 +139,25 @@ def test_cases_are_valid_starts(case):
     assert np.allclose(env.unwrapped.world.herder_positions[0], case.herder)
     assert np.allclose(env.unwrapped.world.sheep_positions.mean(axis=0), case.com)
     assert not infos["herder_0"]["success"]
+
+
+def test_ray_gives_the_same_results_as_the_local_pool(tmp_path):
+    pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    args = [
+        "--methods",
+        "AA",
+        "AA+DTB",
+        "--trials",
+        "20",
+        "--set",
+        "eval_episodes=2",
+        "--no-progress",
+    ]
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    assert main([*args, "--workers", "2", "--out", str(local)]) == 0
+    assert main([*args, "--ray-address", "local", "--out", str(remote)]) == 0
+    assert (local / "trials.csv").read_text() == (remote / "trials.csv").read_text()
+    for job in ("AA_seed0", "AA_DTB_seed0"):
+        a = _result_without_timing(local / "jobs" / job)
+        b = _result_without_timing(remote / "jobs" / job)
+        assert a == b

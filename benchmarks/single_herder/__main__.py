@@ -133,9 +133,15 @@ def _run_jobs(specs: list[JobSpec], workers: int, ray_address: str | None) -> li
             raise SystemExit(
                 "--ray-address needs Ray: pip install -e '.[ray]' (or '.[rllib]')"
             ) from error
-        ray.init(address=ray_address, ignore_reinit_error=True)
-        remote = ray.remote(run_job)
-        return ray.get([remote.remote(spec) for spec in specs])
+        started_here = not ray.is_initialized()
+        if started_here:
+            ray.init(address=ray_address)
+        try:
+            remote = ray.remote(run_job)
+            return ray.get([remote.remote(spec) for spec in specs])
+        finally:
+            if started_here:
+                ray.shutdown()
     if workers == 1 or len(specs) == 1:
         return [run_job(spec) for spec in specs]
     with ProcessPoolExecutor(max_workers=min(workers, len(specs))) as pool:
