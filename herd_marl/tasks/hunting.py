@@ -262,17 +262,23 @@ class HuntingTask(Task):
 
     def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
         """The nearest live prey for a hunter; the nearest hunter for a prey (m)."""
+        bodies = [self.agent_body(agent) for agent in agents]
         out = np.empty((len(agents), 2))
-        groups = {"herder": ([], []), "sheep": ([], [])}
-        for row, agent in enumerate(agents):
-            group, index = self.agent_body(agent)
-            groups[group][0].append(row)
-            groups[group][1].append(index)
-        for group, (rows, indices) in groups.items():
-            if rows:
-                others = world.sheep_positions if group == "herder" else world.herder_positions
-                own = world.positions(group)[indices]
-                out[rows] = _nearest_points(own, others)
+        for group, others in (
+            ("herder", world.sheep_positions),
+            ("sheep", world.herder_positions),
+        ):
+            rows = [row for row, (g, _) in enumerate(bodies) if g == group]
+            if not rows:
+                continue
+            own = world.positions(group)
+            indices = [bodies[row][1] for row in rows]
+            if indices != list(range(own.shape[0])):
+                own = own[indices]
+            nearest = _nearest_points(own, others)
+            if len(rows) == len(agents):
+                return nearest
+            out[rows] = nearest
         return out
 
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
@@ -298,7 +304,10 @@ class HuntingTask(Task):
 
     def _prey_slots(self, world: World) -> tuple[FloatArray, FloatArray]:
         """Positions and velocities of all K prey by original index; captured ones hold their
-        capture position and zero velocity."""
+        capture position and zero velocity. Read-only: while no prey is captured these are the
+        world's own arrays."""
+        if len(self._live) == self.num_prey:
+            return world.sheep_positions, world.sheep_velocities
         positions = self._last_positions.copy()
         velocities = np.zeros((self.num_prey, 2))
         if self._live:
@@ -380,13 +389,11 @@ class HuntingTask(Task):
 
     def state(self, world: World) -> NDArray[np.float32]:
         prey_pos, prey_vel = self._prey_slots(world)
-        dead = ~self._alive
-        prey_pos[dead] = 0.0
         state = np.concatenate(
             [
                 world.herder_positions.ravel(),
                 world.herder_velocities.ravel(),
-                prey_pos.ravel(),
+                np.where(self._alive[:, None], prey_pos, 0.0).ravel(),
                 prey_vel.ravel(),
                 self._alive.astype(np.float64),
             ]
