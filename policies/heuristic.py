@@ -6,6 +6,10 @@ line (several herders fan out along an arc behind it) and steers to it, so the s
 from the herder (eq. 3) pushes the flock toward the goal. A herder on the wrong side of the flock
 first goes around it at a safe radius instead of cutting through and scattering it.
 
+Tracking: :class:`PursueAndSpread`, trackers that pursue the target's predicted position and
+spread around it. Hunting: :class:`CutOffAgainstWall`, hunters that pick distinct prey and cut
+them off against the wall.
+
 Every policy here is a pure function of positions (usable without an env) plus a thin
 ``__call__(env)`` that reads the env's world and returns the env's action dict.
 """
@@ -19,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DriveFromBehind"]
+__all__ = ["CutOffAgainstWall", "DriveFromBehind", "PursueAndSpread"]
 
 FloatArray = NDArray[np.float64]
 
@@ -107,8 +111,6 @@ class DriveFromBehind:
 # Baselines of tracking_v0 and hunting_v0 (herd_marl.tasks.tracking / .hunting), in the same
 # form: a pure ``actions_for`` over positions plus ``__call__(env)`` for the continuous action
 # type.
-
-__all__ += ["CutOffAgainstWall", "PursueAndSpread"]
 
 
 def _wrap(angle: FloatArray) -> FloatArray:
