@@ -439,9 +439,14 @@ def train(args: Args, on_update: Callable[[dict[str, float]], None] | None = Non
                 episode_return[i] += reward
                 episode_steps[i] += 1
                 rew_buf[t, i] = reward * args.reward_scale
-                if env.agents:
+                if len(env.agents) == m:
                     next_obs[i] = stack_obs(observations, agents)
                     continue
+                if env.agents:
+                    raise RuntimeError(
+                        f"herders {sorted(set(agents) - set(env.agents))} ended alone; this "
+                        "script needs all herders to terminate or truncate together"
+                    )
                 terminated = bool(terms[agents[0]])
                 truncated = bool(truncs[agents[0]]) and not terminated
                 if truncated:
