@@ -1,0 +1,68 @@
+"""The multi-herder benchmark at a tiny budget: outputs, table contents and resuming."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("torch", reason="extra 'torch' not installed: pip install -e '.[torch]'")
+
+from benchmarks import multi_herder
+
+FLAGS = [
+    "--herders", "2",
+    "--seeds", "4",
+    "--total-timesteps", "2048",
+    "--eval-every", "1",
+    "--eval-episodes", "2",
+    "--final-episodes", "3",
+]  # fmt: skip
+
+
+def test_tiny_benchmark_writes_everything_and_resumes(tmp_path: Path) -> None:
+    out, docs = tmp_path / "out", tmp_path / "docs"
+    options = multi_herder.parse_args([*FLAGS, "--out", str(out), "--docs", str(docs)])
+    summary = multi_herder.run_benchmark(options)
+
+    runs = out / "runs"
+    history = list(csv.DictReader((runs / "ippo_M2_seed4.csv").open()))
+    assert [int(r["env_steps"]) for r in history] == [1024, 2048]  # 8 envs x 128 steps
+    assert all(math.isfinite(float(r["eval_success_rate"])) for r in history)
+
+    final = list(csv.DictReader((out / "final.csv").open()))
+    assert [(r["policy"], r["num_herders"]) for r in final] == [
+        ("heuristic", "2"),
+        ("random", "2"),
+        ("ippo", "2"),
+    ]
+    assert all(int(r["episodes"]) == 3 for r in final)
+    heuristic = next(r for r in summary["table"] if r["policy"] == "heuristic")
+    assert heuristic["success_mean"] == 1.0  # drive-from-behind herds every held-out start
+    assert 0.0 < heuristic["time_to_goal_mean_s"] < 20.0
+
+    table = (docs / "multi_herder.md").read_text()
+    assert table == (out / "multi_herder.md").read_text()
+    assert "| 2 | drive-from-behind heuristic | 1.00 |" in table
+    assert "2,048 env steps per seed" in table
+    assert (docs / "multi_herder.png").read_bytes() == (out / "multi_herder.png").read_bytes()
+    assert json.loads((out / "summary.json").read_text())["resumed_runs"] == []
+
+    again = multi_herder.run_benchmark(options)
+    assert again["resumed_runs"] == ["M2_seed4"]
+    assert again["table"] == summary["table"]
+
+
+def test_steps_to_reach_reads_the_first_evaluation_at_the_level() -> None:
+    nan = math.nan
+    rows = [
+        {"env_steps": 10.0, "eval_success_rate": nan},
+        {"env_steps": 20.0, "eval_success_rate": 0.5},
+        {"env_steps": 30.0, "eval_success_rate": 0.95},
+        {"env_steps": 40.0, "eval_success_rate": 0.8},
+    ]
+    assert multi_herder.steps_to_reach(rows, 0.9) == 30.0
+    assert math.isnan(multi_herder.steps_to_reach(rows, 0.99))
