@@ -1,22 +1,44 @@
 """Start-state sampling shared by the tasks: settled flock formations and constrained placements.
 
-All randomness comes from the Generator passed in (the env's ``np_random``).
+All randomness comes from the Generator passed in (the env's ``np_random``). The helpers draw
+from it in a fixed order (a flock's COM, then its rotation; each body's point in turn), so a
+task's starts are reproducible from the seed.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from functools import lru_cache
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from herd_marl.config import FlockParams
+from herd_marl.config import FlockParams, WorldParams
 from herd_marl.flock import potential_field_single
 
-__all__ = ["place_formation", "sample_in_disc", "settled_formation"]
+__all__ = [
+    "BODY_TRIES",
+    "MAX_START_TRIES",
+    "flock_then_herders",
+    "place_bodies",
+    "place_formation",
+    "retry_start",
+    "sample_in_disc",
+    "sample_settled_flock",
+    "settled_formation",
+]
 
 FloatArray = NDArray[np.float64]
+T = TypeVar("T")
+
+MAX_START_TRIES = 2000
+"""Whole start attempts (and flock COM draws) before a task gives up on its start parameters."""
+BODY_TRIES = 200
+"""Draws per body in :func:`place_bodies` before the attempt is abandoned (the caller retries)."""
+_FLOCK_WALL_MARGIN = 0.05
+"""Gap (m) kept between a sampled settled flock and the wall."""
 
 _SETTLE_SCHEDULE = (0.05, 0.02, 0.01, 0.005, 0.002, 0.001, 0.0005)
 """Euler step sizes (s), 2,000 steps each: the capped field chatters at large steps in big
@@ -68,3 +90,115 @@ def place_formation(offsets: FloatArray, centre: FloatArray, angle: float) -> Fl
     c, s = math.cos(angle), math.sin(angle)
     rotation = np.array([[c, -s], [s, c]])
     return offsets @ rotation.T + centre
+
+
+def sample_settled_flock(
+    rng: np.random.Generator,
+    num: int,
+    flock_params: FlockParams,
+    world_params: WorldParams,
+    com_radius: float = math.inf,
+    *,
+    name: str = "num_sheep",
+    accept: Callable[[FloatArray], bool] | None = None,
+    reason: str = "where the task allows",
+) -> FloatArray:
+    """Positions (num, 2) of a settled flock, randomly rotated, with its COM uniform in a disc.
+
+    The disc has radius ``com_radius`` (m), shrunk so that the whole formation stays inside
+    the wall; the COM is redrawn (up to :data:`MAX_START_TRIES` times) until ``accept(com)``
+    holds, then the rotation is drawn. Draws: the COM's two, per try, then one for the angle.
+
+    Raises:
+        ValueError: the settled flock of ``num`` bodies does not fit in the arena (``name`` is
+            the argument named in the message).
+        RuntimeError: no COM was accepted (``reason`` says where it was wanted).
+    """
+    offsets = settled_formation(num, flock_params)
+    extent = float(np.max(np.sqrt(np.sum(offsets * offsets, axis=1))))
+    limit = min(
+        com_radius,
+        world_params.arena_radius - world_params.sheep_radius - extent - _FLOCK_WALL_MARGIN,
+    )
+    if limit <= 0:
+        raise ValueError(
+            f"{name}={num} is invalid: the settled flock ({extent:.2f} m "
+            f"radius) does not fit in the arena of radius {world_params.arena_radius} m"
+        )
+    for _ in range(MAX_START_TRIES):
+        centre = sample_in_disc(rng, limit)
+        if accept is None or accept(centre):
+            return place_formation(offsets, centre, 2.0 * math.pi * rng.random())
+    raise RuntimeError(f"could not place the flock's COM {reason}")
+
+
+def place_bodies(
+    rng: np.random.Generator,
+    count: int,
+    radius: float,
+    accept: Callable[[FloatArray, list[FloatArray]], bool],
+    tries: int = BODY_TRIES,
+) -> FloatArray | None:
+    """Positions (count, 2) of bodies placed one by one, each uniform in a disc, or None.
+
+    Each body's point is drawn in the disc of ``radius`` (m) about the origin and redrawn until
+    ``accept(point, placed)`` holds, ``placed`` being the bodies already placed (the predicate
+    carries the task's rules: gaps to the flock, to each other, a cone). None when a body finds
+    no accepted point in ``tries`` draws: the caller then starts its whole attempt over.
+    """
+    placed: list[FloatArray] = []
+    for _ in range(count):
+        for _ in range(tries):
+            point = sample_in_disc(rng, radius)
+            if accept(point, placed):
+                placed.append(point)
+                break
+        else:
+            return None
+    return np.array(placed).reshape(count, 2)
+
+
+def retry_start(
+    attempt: Callable[[], T | None], what: str, count_name: str, tries: int = MAX_START_TRIES
+) -> T:
+    """The first result of ``attempt()`` that is not None, trying at most ``tries`` times.
+
+    ``attempt`` samples a whole start and returns None when a part of it found no room.
+
+    Raises:
+        RuntimeError: every attempt failed; ``what`` names the start and ``count_name`` the
+            body count to check, in the message.
+    """
+    for _ in range(tries):
+        result = attempt()
+        if result is not None:
+            return result
+    raise RuntimeError(
+        f"could not sample a {what} start in {tries} tries; the start "
+        f"parameters leave no room (check start_* parameters and {count_name})"
+    )
+
+
+def flock_then_herders(
+    rng: np.random.Generator,
+    flock: FloatArray | None,
+    herders: FloatArray | None,
+    sample_flock: Callable[[np.random.Generator], FloatArray],
+    sample_herders: Callable[[np.random.Generator, FloatArray], FloatArray | None],
+    what: str,
+    count_name: str,
+) -> dict[str, FloatArray]:
+    """The ``{"herder": ..., "sheep": ...}`` start of a task with herder bodies and one flock.
+
+    ``flock`` and ``herders`` are the positions the reset options fix (None: sample them). Each
+    attempt takes the flock (``sample_flock(rng)`` unless fixed), then the herders around it
+    (``sample_herders(rng, flock)`` unless fixed, None when they found no room); attempts are
+    repeated by :func:`retry_start` (``what`` and ``count_name`` go into its error message).
+    """
+
+    def attempt() -> dict[str, FloatArray] | None:
+        sheep = flock if flock is not None else sample_flock(rng)
+        placed = herders if herders is not None else sample_herders(rng, sheep)
+        return None if placed is None else {"herder": placed, "sheep": sheep}
+
+    return retry_start(attempt, what, count_name)

@@ -1,21 +1,10 @@
 """hunting_v0: PettingZoo's own suite (scripted and learnable prey), capture by contact,
 removal of captured prey, heterogeneous roles, rewards, options and the baseline."""
 
-import functools
-import warnings
-
 import numpy as np
 import pytest
-from pettingzoo.test import (
-    api_test,
-    max_cycles_test,
-    parallel_api_test,
-    parallel_seed_test,
-    render_test,
-    seed_test,
-)
-from pettingzoo.test.state_test import state_test
-from pettingzoo.utils.conversions import parallel_to_aec
+from _pettingzoo_suite import pettingzoo_suite, quiet_suite_warnings
+from pettingzoo.test import max_cycles_test
 
 from herd_marl.envs import hunting_v0
 from policies.heuristic import CutOffAgainstWall
@@ -31,13 +20,11 @@ CONTACT = 0.15 + 0.1  # hunter radius + prey radius (m)
 
 @pytest.fixture(autouse=True)
 def _quiet_expected_warnings():
-    with warnings.catch_warnings():
-        # PettingZoo's tests pass reset(options={"options": 1}); we warn about unknown keys
-        warnings.filterwarnings("ignore", message=r"reset\(options=\.\.\.\) ignores")
-        # hunters and learnable prey are different roles with different spaces, by design
-        # (PettingZoo's api_test exempts MPE's simple_tag from these warnings by name)
-        warnings.filterwarnings("ignore", message="Agents have different observation space")
-        warnings.filterwarnings("ignore", message="Observations are different shapes")
+    # hunters and learnable prey are different roles with different spaces, by design
+    # (PettingZoo's api_test exempts MPE's simple_tag from these warnings by name)
+    with quiet_suite_warnings(
+        "Agents have different observation space", "Observations are different shapes"
+    ):
         yield
 
 
@@ -53,12 +40,7 @@ def _kwargs(action_type, num_hunters, num_prey, learnable_prey):
 @pytest.mark.parametrize(("action_type", "num_hunters", "num_prey", "learnable_prey"), CONFIGS)
 def test_pettingzoo_suite(action_type, num_hunters, num_prey, learnable_prey):
     kwargs = _kwargs(action_type, num_hunters, num_prey, learnable_prey)
-    api_test(parallel_to_aec(hunting_v0.parallel_env(**kwargs)), num_cycles=200)
-    parallel_api_test(hunting_v0.parallel_env(**kwargs), num_cycles=200)
-    seed_test(functools.partial(hunting_v0.env, **kwargs), num_cycles=100)
-    parallel_seed_test(functools.partial(hunting_v0.parallel_env, **kwargs), num_cycles=100)
-    state_test(hunting_v0.env(**kwargs), hunting_v0.parallel_env(**kwargs))
-    render_test(functools.partial(hunting_v0.env, **kwargs))
+    pettingzoo_suite(hunting_v0, kwargs, api_cycles=200, seed_cycles=100)
 
 
 def test_max_cycles():

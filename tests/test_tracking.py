@@ -2,20 +2,11 @@
 
 import functools
 import math
-import warnings
 
 import numpy as np
 import pytest
-from pettingzoo.test import (
-    api_test,
-    max_cycles_test,
-    parallel_api_test,
-    parallel_seed_test,
-    render_test,
-    seed_test,
-)
-from pettingzoo.test.state_test import state_test
-from pettingzoo.utils.conversions import parallel_to_aec
+from _pettingzoo_suite import pettingzoo_suite, quiet_suite_warnings
+from pettingzoo.test import max_cycles_test
 
 from herd_marl.envs import tracking_v0
 from policies.heuristic import PursueAndSpread
@@ -31,9 +22,7 @@ DT = 0.05
 
 @pytest.fixture(autouse=True)
 def _quiet_unknown_option_warning():
-    # PettingZoo's tests pass reset(options={"options": 1}); we warn about unknown keys
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=r"reset\(options=\.\.\.\) ignores")
+    with quiet_suite_warnings():
         yield
 
 
@@ -44,12 +33,7 @@ def _kwargs(action_type, num_trackers, num_sheep):
 @pytest.mark.parametrize(("action_type", "num_trackers", "num_sheep"), CONFIGS)
 def test_pettingzoo_suite(action_type, num_trackers, num_sheep):
     kwargs = _kwargs(action_type, num_trackers, num_sheep)
-    api_test(parallel_to_aec(tracking_v0.parallel_env(**kwargs)), num_cycles=200)
-    parallel_api_test(tracking_v0.parallel_env(**kwargs), num_cycles=200)
-    seed_test(functools.partial(tracking_v0.env, **kwargs), num_cycles=100)
-    parallel_seed_test(functools.partial(tracking_v0.parallel_env, **kwargs), num_cycles=100)
-    state_test(tracking_v0.env(**kwargs), tracking_v0.parallel_env(**kwargs))
-    render_test(functools.partial(tracking_v0.env, **kwargs))
+    pettingzoo_suite(tracking_v0, kwargs, api_cycles=200, seed_cycles=100)
 
 
 def test_max_cycles():

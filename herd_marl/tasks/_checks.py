@@ -1,4 +1,4 @@
-"""Argument checks shared by the tracking and hunting tasks (herding keeps its own).
+"""Argument and reset-option checks shared by the tasks.
 
 Messages follow :func:`herd_marl.tasks.base.check_positions`: the argument, its value and what
 was expected.
@@ -7,12 +7,16 @@ was expected.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["check_count", "check_point"]
+from herd_marl.config import WorldParams
+from herd_marl.tasks.base import check_positions
+
+__all__ = ["check_count", "check_point", "herder_and_sheep_options", "option_positions"]
 
 FloatArray = NDArray[np.float64]
 
@@ -37,3 +41,30 @@ def check_point(name: str, value: Any, arena_radius: float, body_radius: float) 
             f"distance from the origin <= {limit:.3f} m (arena radius minus body radius)"
         )
     return array
+
+
+def option_positions(
+    options: Mapping[str, Any], key: str, count: int, arena_radius: float, body_radius: float
+) -> FloatArray | None:
+    """``options[key]`` checked by :func:`~herd_marl.tasks.base.check_positions`, or None.
+
+    None means the reset options leave those ``count`` bodies to be sampled.
+    """
+    if key not in options:
+        return None
+    return check_positions(key, options[key], count, arena_radius, body_radius)
+
+
+def herder_and_sheep_options(
+    options: Mapping[str, Any], world_params: WorldParams, num_herders: int, num_sheep: int
+) -> tuple[FloatArray | None, FloatArray | None]:
+    """The checked ``"herder_positions"`` and ``"sheep_positions"`` options (None: not given).
+
+    Herders are checked first, so with both wrong the error names ``herder_positions``.
+    """
+    r = world_params.arena_radius
+    herders = option_positions(
+        options, "herder_positions", num_herders, r, world_params.herder_radius
+    )
+    sheep = option_positions(options, "sheep_positions", num_sheep, r, world_params.sheep_radius)
+    return herders, sheep

@@ -18,8 +18,15 @@ from numpy.typing import NDArray
 from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
 from herd_marl.features import com_rows, signed_angle
 from herd_marl.flock import PotentialField, SheepBehaviour
-from herd_marl.starts import place_formation, sample_in_disc, settled_formation
-from herd_marl.tasks.base import Outcome, Role, Task, check_positions
+from herd_marl.starts import flock_then_herders, place_bodies, sample_settled_flock
+from herd_marl.tasks._checks import check_count, herder_and_sheep_options
+from herd_marl.tasks._kernels import (
+    clip_row,
+    fill_nearest_minus_own,
+    fill_others_minus_own,
+    fill_own_state,
+)
+from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
 __all__ = ["START_DISTRIBUTIONS", "HerdingTask"]
@@ -29,9 +36,6 @@ FloatArray = NDArray[np.float64]
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
 ``"unconstrained"``: the same without the cone behind the flock (generalisation)."""
-
-_MAX_START_TRIES = 2000
-_HERDER_TRIES = 200
 
 
 class HerdingTask(Task):
@@ -60,8 +64,8 @@ class HerdingTask(Task):
         behaviour: SheepBehaviour | None = None,
     ) -> None:
         super().__init__(world_params, flock_params, action_params)
-        _check_count("num_herders", num_herders)
-        _check_count("num_sheep", num_sheep)
+        check_count("num_herders", num_herders)
+        check_count("num_sheep", num_sheep)
         _check_start(start)
         goal_distance = math.hypot(*params.goal)
         if goal_distance > world_params.arena_radius - params.goal_radius:
@@ -142,81 +146,60 @@ class HerdingTask(Task):
     ) -> dict[str, FloatArray]:
         start = options.get("start", self.start)
         _check_start(start, "options['start']")
-        r = self.world_params.arena_radius
-        herders = sheep = None
-        if "herder_positions" in options:
-            herders = check_positions(
-                "herder_positions",
-                options["herder_positions"],
-                self.num_herders,
-                r,
-                self.world_params.herder_radius,
-            )
-        if "sheep_positions" in options:
-            sheep = check_positions(
-                "sheep_positions",
-                options["sheep_positions"],
-                self.num_sheep,
-                r,
-                self.world_params.sheep_radius,
-            )
-        for _ in range(_MAX_START_TRIES):
-            flock = sheep if sheep is not None else self._sample_flock(rng)
-            placed = herders if herders is not None else self._sample_herders(rng, flock, start)
-            if placed is not None:
-                return {"herder": placed, "sheep": flock}
-        raise RuntimeError(
-            f"could not sample a {start!r} start in {_MAX_START_TRIES} tries; the start "
-            "parameters leave no room (check start_* parameters and num_sheep)"
+        herders, sheep = herder_and_sheep_options(
+            options, self.world_params, self.num_herders, self.num_sheep
+        )
+        return flock_then_herders(
+            rng,
+            sheep,
+            herders,
+            self._sample_flock,
+            lambda rng, flock: self._sample_herders(rng, flock, start),
+            repr(start),
+            "num_sheep",
         )
 
     def _sample_flock(self, rng: np.random.Generator) -> FloatArray:
+        """A settled flock with its COM at least ``start_min_goal_distance`` from the goal."""
         p = self.params
-        offsets = settled_formation(self.num_sheep, self.flock_params)
-        extent = float(np.max(np.sqrt(np.sum(offsets * offsets, axis=1))))
-        limit = min(
+
+        def far_from_goal(centre: FloatArray) -> bool:
+            return bool(np.hypot(*(centre - self.goal)) >= p.start_min_goal_distance)
+
+        return sample_settled_flock(
+            rng,
+            self.num_sheep,
+            self.flock_params,
+            self.world_params,
             p.start_com_radius,
-            self.world_params.arena_radius - self.world_params.sheep_radius - extent - 0.05,
+            accept=far_from_goal,
+            reason="away from the goal",
         )
-        if limit <= 0:
-            raise ValueError(
-                f"num_sheep={self.num_sheep} is invalid: the settled flock ({extent:.2f} m "
-                f"radius) does not fit in the arena of radius {self.world_params.arena_radius} m"
-            )
-        for _ in range(_MAX_START_TRIES):
-            centre = sample_in_disc(rng, limit)
-            if np.hypot(*(centre - self.goal)) >= p.start_min_goal_distance:
-                return place_formation(offsets, centre, 2.0 * math.pi * rng.random())
-        raise RuntimeError("could not place the flock's COM away from the goal")
 
     def _sample_herders(
         self, rng: np.random.Generator, flock: FloatArray, start: str
     ) -> FloatArray | None:
+        """Herders away from the flock's COM (behind it, in the cone, if ``"constrained"``),
+        not touching a sheep or each other; None if one finds no room."""
         p = self.params
         wp = self.world_params
         centre = flock.mean(axis=0)
         behind = centre - self.goal
         limit = min(p.start_herder_radius, wp.arena_radius - wp.herder_radius)
-        placed: list[FloatArray] = []
-        for _ in range(self.num_herders):
-            for _ in range(_HERDER_TRIES):
-                h = sample_in_disc(rng, limit)
-                away = h - centre
-                if np.hypot(*away) < p.start_min_herder_com_distance:
-                    continue
-                if start == "constrained":
-                    angle = abs(float(signed_angle(behind, away)))
-                    if angle > p.start_cone_half_angle:
-                        continue
-                if np.min(np.hypot(*(flock - h).T)) < wp.sheep_radius + wp.herder_radius:
-                    continue
-                if any(np.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed):
-                    continue
-                placed.append(h)
-                break
-            else:
-                return None
-        return np.array(placed)
+
+        def free(h: FloatArray, placed: list[FloatArray]) -> bool:
+            away = h - centre
+            if np.hypot(*away) < p.start_min_herder_com_distance:
+                return False
+            if start == "constrained":
+                angle = abs(float(signed_angle(behind, away)))
+                if angle > p.start_cone_half_angle:
+                    return False
+            if np.min(np.hypot(*(flock - h).T)) < wp.sheep_radius + wp.herder_radius:
+                return False
+            return not any(np.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed)
+
+        return place_bodies(rng, self.num_herders, limit, free)
 
     def agent_body(self, agent: str) -> tuple[str, int]:
         return "herder", self._agent_index[agent]
@@ -333,18 +316,13 @@ def _herding_observation(
     dist = np.empty(n)
     taken = np.zeros(n, dtype=np.bool_)
     for i in range(m):
-        hx = herders[i, 0]
-        hy = herders[i, 1]
+        row = out[i]
+        hx, hy = fill_own_state(row, herders, herder_velocities, i)
         ghx = goal_x - hx
         ghy = goal_y - hy
         theta = np.arctan2(ghx * gcy - ghy * gcx, ghx * gcx + ghy * gcy)
         if theta >= np.pi:
             theta -= 2.0 * np.pi
-        row = out[i]
-        row[0] = hx
-        row[1] = hy
-        row[2] = herder_velocities[i, 0]
-        row[3] = herder_velocities[i, 1]
         row[4] = ghx
         row[5] = ghy
         row[6] = cx - hx
@@ -353,32 +331,10 @@ def _herding_observation(
         row[9] = np.sqrt(ghx * ghx + ghy * ghy)
         row[10] = d2
         row[11] = theta
-        c = 12
-        for j in range(m):
-            if j != i:
-                row[c] = herders[j, 0] - hx
-                row[c + 1] = herders[j, 1] - hy
-                c += 2
-        for j in range(n):
-            dist[j] = (sheep[j, 0] - hx) ** 2 + (sheep[j, 1] - hy) ** 2
-            taken[j] = False
-        for _ in range(k):
-            best = -1
-            for j in range(n):
-                if not taken[j] and (best < 0 or dist[j] < dist[best]):
-                    best = j
-            taken[best] = True
-            row[c] = sheep[best, 0] - hx
-            row[c + 1] = sheep[best, 1] - hy
-            c += 2
-        for c in range(row.shape[0]):
-            row[c] = min(max(row[c], low[c]), high[c])
+        c = fill_others_minus_own(row, 12, herders, i, hx, hy)
+        fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist, taken)
+        clip_row(row, low, high)
     return d2, spread
-
-
-def _check_count(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name}={value!r} is invalid: expected an integer >= 1")
 
 
 def _check_start(start: Any, name: str = "start") -> None:

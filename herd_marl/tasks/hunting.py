@@ -24,17 +24,15 @@ from numpy.typing import NDArray
 
 from herd_marl.config import ActionParams, FlockParams, HuntingParams, WorldParams
 from herd_marl.flock import PotentialField, SheepBehaviour
-from herd_marl.starts import place_formation, sample_in_disc, settled_formation
-from herd_marl.tasks._checks import check_count
-from herd_marl.tasks.base import Outcome, Role, Task, check_positions
+from herd_marl.starts import flock_then_herders, place_bodies, sample_settled_flock
+from herd_marl.tasks._checks import check_count, herder_and_sheep_options
+from herd_marl.tasks._kernels import clip_row, fill_others_minus_own, fill_own_state
+from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
 __all__ = ["HuntingTask"]
 
 FloatArray = NDArray[np.float64]
-
-_MAX_START_TRIES = 2000
-_HUNTER_TRIES = 200
 
 HUNTER_PREY_SLOT = 5
 """Entries per prey in a hunter's observation: dx, dy, vx, vy, present."""
@@ -188,62 +186,37 @@ class HuntingTask(Task):
     def start_positions(
         self, rng: np.random.Generator, options: Mapping[str, Any]
     ) -> dict[str, FloatArray]:
-        wp = self.world_params
-        r = wp.arena_radius
-        hunters = prey = None
-        if "herder_positions" in options:
-            hunters = check_positions(
-                "herder_positions",
-                options["herder_positions"],
-                self.num_hunters,
-                r,
-                wp.herder_radius,
-            )
-        if "sheep_positions" in options:
-            prey = check_positions(
-                "sheep_positions", options["sheep_positions"], self.num_prey, r, wp.sheep_radius
-            )
-        for _ in range(_MAX_START_TRIES):
-            flock = prey if prey is not None else self._sample_prey(rng)
-            placed = hunters if hunters is not None else self._sample_hunters(rng, flock)
-            if placed is not None:
-                return {"herder": placed, "sheep": flock}
-        raise RuntimeError(
-            f"could not sample a hunting start in {_MAX_START_TRIES} tries; the start "
-            "parameters leave no room (check start_* parameters and num_prey)"
+        hunters, prey = herder_and_sheep_options(
+            options, self.world_params, self.num_hunters, self.num_prey
+        )
+        return flock_then_herders(
+            rng, prey, hunters, self._sample_prey, self._sample_hunters, "hunting", "num_prey"
         )
 
     def _sample_prey(self, rng: np.random.Generator) -> FloatArray:
-        wp = self.world_params
-        offsets = settled_formation(self.num_prey, self.flock_params)
-        extent = float(np.max(np.sqrt(np.sum(offsets * offsets, axis=1))))
-        limit = min(
-            self.params.start_prey_radius, wp.arena_radius - wp.sheep_radius - extent - 0.05
+        """The prey as a settled flock with its COM within ``start_prey_radius``."""
+        return sample_settled_flock(
+            rng,
+            self.num_prey,
+            self.flock_params,
+            self.world_params,
+            self.params.start_prey_radius,
+            name="num_prey",
         )
-        if limit <= 0:
-            raise ValueError(
-                f"num_prey={self.num_prey} is invalid: the settled flock ({extent:.2f} m "
-                f"radius) does not fit in the arena of radius {wp.arena_radius} m"
-            )
-        return place_formation(offsets, sample_in_disc(rng, limit), 2.0 * math.pi * rng.random())
 
     def _sample_hunters(self, rng: np.random.Generator, prey: FloatArray) -> FloatArray | None:
+        """Hunters at least ``start_min_distance`` from every prey (and never touching one),
+        not touching each other; None if one finds no room."""
         wp = self.world_params
         limit = min(self.params.start_hunter_radius, wp.arena_radius - wp.herder_radius)
         gap = max(self.params.start_min_distance, wp.sheep_radius + wp.herder_radius)
-        placed: list[FloatArray] = []
-        for _ in range(self.num_hunters):
-            for _ in range(_HUNTER_TRIES):
-                h = sample_in_disc(rng, limit)
-                if np.min(np.hypot(*(prey - h).T)) < gap:
-                    continue
-                if any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed):
-                    continue
-                placed.append(h)
-                break
-            else:
-                return None
-        return np.array(placed)
+
+        def free(h: FloatArray, placed: list[FloatArray]) -> bool:
+            if np.min(np.hypot(*(prey - h).T)) < gap:
+                return False
+            return not any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed)
+
+        return place_bodies(rng, self.num_hunters, limit, free)
 
     def on_reset(self, world: World, rng: np.random.Generator) -> None:
         self._live = list(range(self.num_prey))
@@ -460,20 +433,10 @@ def _hunter_observation(
     m = hunters.shape[0]
     n = prey.shape[0]
     for i in range(m):
-        hx = hunters[i, 0]
-        hy = hunters[i, 1]
         row = out[i]
-        row[0] = hx
-        row[1] = hy
-        row[2] = hunter_velocities[i, 0]
-        row[3] = hunter_velocities[i, 1]
+        hx, hy = fill_own_state(row, hunters, hunter_velocities, i)
         row[4] = remaining
-        c = 5
-        for j in range(m):
-            if j != i:
-                row[c] = hunters[j, 0] - hx
-                row[c + 1] = hunters[j, 1] - hy
-                c += 2
+        c = fill_others_minus_own(row, 5, hunters, i, hx, hy)
         for k in range(n):
             if alive[k]:
                 row[c] = prey[k, 0] - hx
@@ -485,8 +448,7 @@ def _hunter_observation(
                 for e in range(HUNTER_PREY_SLOT):
                     row[c + e] = 0.0
             c += HUNTER_PREY_SLOT
-        for c in range(row.shape[0]):
-            row[c] = min(max(row[c], low[c]), high[c])
+        clip_row(row, low, high)
 
 
 @numba.njit(cache=True)
@@ -509,13 +471,8 @@ def _prey_observation(
     m = hunters.shape[0]
     n = prey.shape[0]
     for k in range(n):
-        px = prey[k, 0]
-        py = prey[k, 1]
         row = out[k]
-        row[0] = px
-        row[1] = py
-        row[2] = prey_velocities[k, 0]
-        row[3] = prey_velocities[k, 1]
+        px, py = fill_own_state(row, prey, prey_velocities, k)
         row[4] = arena_radius - np.sqrt(px * px + py * py)
         c = 5
         for j in range(m):
@@ -536,5 +493,4 @@ def _prey_observation(
                 row[c + 1] = 0.0
                 row[c + 2] = 0.0
             c += PREY_PREY_SLOT
-        for c in range(row.shape[0]):
-            row[c] = min(max(row[c], low[c]), high[c])
+        clip_row(row, low, high)

@@ -35,17 +35,21 @@ from numpy.typing import NDArray
 
 from herd_marl.config import ActionParams, FlockParams, TrackingParams, WorldParams
 from herd_marl.flock import EPS, PotentialField, SheepBehaviour
-from herd_marl.starts import place_formation, sample_in_disc, settled_formation
-from herd_marl.tasks._checks import check_count, check_point
-from herd_marl.tasks.base import Outcome, Role, Task, check_positions
+from herd_marl.starts import place_bodies, retry_start, sample_in_disc, sample_settled_flock
+from herd_marl.tasks._checks import check_count, check_point, option_positions
+from herd_marl.tasks._kernels import (
+    clip_row,
+    fill_nearest_minus_own,
+    fill_others_minus_own,
+    fill_own_state,
+)
+from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
 __all__ = ["TrackingTask"]
 
 FloatArray = NDArray[np.float64]
 
-_MAX_START_TRIES = 2000
-_TRACKER_TRIES = 200
 SLIDE_SOFTNESS = 0.25
 """Tangential speed (m/s) over which a cornered target commits to one way along the wall."""
 _SHEEP_TARGET_GAP = 0.5
@@ -164,33 +168,25 @@ class TrackingTask(Task):
     ) -> dict[str, FloatArray]:
         wp = self.world_params
         r = wp.arena_radius
-        target = trackers = sheep = None
+        target = None
         if "target_position" in options:
             target = check_point("target_position", options["target_position"], r, wp.sheep_radius)
-        if "sheep_positions" in options:
-            sheep = check_positions(
-                "sheep_positions", options["sheep_positions"], self.num_sheep, r, wp.sheep_radius
-            )
-        if "herder_positions" in options:
-            trackers = check_positions(
-                "herder_positions",
-                options["herder_positions"],
-                self.num_trackers,
-                r,
-                wp.herder_radius,
-            )
-        for _ in range(_MAX_START_TRIES):
+        sheep = option_positions(options, "sheep_positions", self.num_sheep, r, wp.sheep_radius)
+        trackers = option_positions(
+            options, "herder_positions", self.num_trackers, r, wp.herder_radius
+        )
+
+        def attempt() -> dict[str, FloatArray] | None:
             point = target if target is not None else self._sample_target(rng)
             flock = sheep if sheep is not None else self._sample_sheep(rng, point)
             if flock is None:
-                continue
+                return None
             placed = trackers if trackers is not None else self._sample_trackers(rng, point, flock)
-            if placed is not None:
-                return {"herder": placed, "target": point[None, :].copy(), "sheep": flock}
-        raise RuntimeError(
-            f"could not sample a tracking start in {_MAX_START_TRIES} tries; the start "
-            "parameters leave no room (check start_* parameters and num_sheep)"
-        )
+            if placed is None:
+                return None
+            return {"herder": placed, "target": point[None, :].copy(), "sheep": flock}
+
+        return retry_start(attempt, "tracking", "num_sheep")
 
     def _sample_target(self, rng: np.random.Generator) -> FloatArray:
         wp = self.world_params
@@ -199,18 +195,11 @@ class TrackingTask(Task):
         )
 
     def _sample_sheep(self, rng: np.random.Generator, target: FloatArray) -> FloatArray | None:
+        """The distractor flock anywhere inside the wall; None if it starts too close to the
+        target (the caller redraws the whole start)."""
         if self.num_sheep == 0:
             return np.zeros((0, 2))
-        wp = self.world_params
-        offsets = settled_formation(self.num_sheep, self.flock_params)
-        extent = float(np.max(np.sqrt(np.sum(offsets * offsets, axis=1))))
-        limit = wp.arena_radius - wp.sheep_radius - extent - 0.05
-        if limit <= 0:
-            raise ValueError(
-                f"num_sheep={self.num_sheep} is invalid: the settled flock ({extent:.2f} m "
-                f"radius) does not fit in the arena of radius {wp.arena_radius} m"
-            )
-        flock = place_formation(offsets, sample_in_disc(rng, limit), 2.0 * math.pi * rng.random())
+        flock = sample_settled_flock(rng, self.num_sheep, self.flock_params, self.world_params)
         if np.min(np.hypot(*(flock - target).T)) < _SHEEP_TARGET_GAP:
             return None
         return flock
@@ -218,25 +207,21 @@ class TrackingTask(Task):
     def _sample_trackers(
         self, rng: np.random.Generator, target: FloatArray, flock: FloatArray
     ) -> FloatArray | None:
+        """Trackers at least ``start_min_distance`` from the target, not touching a sheep or
+        each other; None if one finds no room."""
         wp = self.world_params
         limit = min(self.params.start_tracker_radius, wp.arena_radius - wp.herder_radius)
-        placed: list[FloatArray] = []
-        for _ in range(self.num_trackers):
-            for _ in range(_TRACKER_TRIES):
-                h = sample_in_disc(rng, limit)
-                if math.hypot(*(h - target)) < self.params.start_min_distance:
-                    continue
-                if len(flock) and np.min(np.hypot(*(flock - h).T)) < (
-                    wp.sheep_radius + wp.herder_radius
-                ):
-                    continue
-                if any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed):
-                    continue
-                placed.append(h)
-                break
-            else:
-                return None
-        return np.array(placed).reshape(-1, 2)
+
+        def free(h: FloatArray, placed: list[FloatArray]) -> bool:
+            if math.hypot(*(h - target)) < self.params.start_min_distance:
+                return False
+            if len(flock) and np.min(np.hypot(*(flock - h).T)) < (
+                wp.sheep_radius + wp.herder_radius
+            ):
+                return False
+            return not any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed)
+
+        return place_bodies(rng, self.num_trackers, limit, free)
 
     def agent_body(self, agent: str) -> tuple[str, int]:
         return "herder", self._agent_index[agent]
@@ -415,13 +400,8 @@ def _tracking_observation(
     dist = np.empty(n)
     taken = np.zeros(n, dtype=np.bool_)
     for i in range(m):
-        hx = trackers[i, 0]
-        hy = trackers[i, 1]
         row = out[i]
-        row[0] = hx
-        row[1] = hy
-        row[2] = tracker_velocities[i, 0]
-        row[3] = tracker_velocities[i, 1]
+        hx, hy = fill_own_state(row, trackers, tracker_velocities, i)
         row[4] = tx - hx
         row[5] = ty - hy
         row[6] = target_velocity[0, 0]
@@ -429,23 +409,6 @@ def _tracking_observation(
         row[8] = np.sqrt((tx - hx) ** 2 + (ty - hy) ** 2)
         row[9] = wall_gap
         row[10] = tracked
-        c = 11
-        for j in range(m):
-            if j != i:
-                row[c] = trackers[j, 0] - hx
-                row[c + 1] = trackers[j, 1] - hy
-                c += 2
-        for j in range(n):
-            dist[j] = (sheep[j, 0] - hx) ** 2 + (sheep[j, 1] - hy) ** 2
-            taken[j] = False
-        for _ in range(k):
-            best = -1
-            for j in range(n):
-                if not taken[j] and (best < 0 or dist[j] < dist[best]):
-                    best = j
-            taken[best] = True
-            row[c] = sheep[best, 0] - hx
-            row[c + 1] = sheep[best, 1] - hy
-            c += 2
-        for c in range(row.shape[0]):
-            row[c] = min(max(row[c], low[c]), high[c])
+        c = fill_others_minus_own(row, 11, trackers, i, hx, hy)
+        fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist, taken)
+        clip_row(row, low, high)
