@@ -146,6 +146,7 @@ class World:
         self._vel_all: FloatArray = np.zeros((0, 2))
         self.escapes = 0
         self.time = 0.0
+        self._wall_corners = self._wall_chords()
 
     # ------------------------------------------------------------------ building
     def record_contacts(self, group_a: str, group_b: str) -> None:
@@ -169,22 +170,27 @@ class World:
         # no damping memory: each substep a body's velocity becomes exactly force / mass * dt,
         # the commanded velocity (see step)
         space.damping = 0.0
-        self._add_wall(space)
+        # shapes keep pymunk's defaults friction = elasticity = 0 (frictionless, inelastic);
+        # everything is added in one call, wall first, in a fixed order
+        wall = [
+            pymunk.Segment(space.static_body, a, b, self.params.wall_thickness)
+            for a, b in self._wall_corners
+        ]
         self._shape_owner: dict[pymunk.Shape, tuple[str, int]] = {}
         types = {name: k + 1 for k, name in enumerate(self.groups)}
+        objects: list[pymunk.Body | pymunk.Shape] = [*wall]
         for name, group in self.groups.items():
             xy = np.asarray(positions[name], dtype=np.float64).reshape(-1, 2)
             bodies = []
-            for x, y in xy:
+            for x, y in xy.tolist():
                 body = pymunk.Body(group.mass, math.inf)
-                body.position = (float(x), float(y))
+                body.position = (x, y)
                 shape = pymunk.Circle(body, group.radius)
                 shape.collision_type = types[name]
-                shape.friction = 0.0
-                shape.elasticity = 0.0
-                space.add(body, shape)
+                objects += (body, shape)
                 bodies.append(body)
             self._bodies[name] = bodies
+        space.add(*objects)
         self._contacts = {pair: set() for pair in self._contact_pairs}
         for group_a, group_b in self._contact_pairs:
             space.on_collision(
@@ -196,19 +202,16 @@ class World:
         self._index_bodies()
         self._read_back()
 
-    def _add_wall(self, space: pymunk.Space) -> None:
-        """A closed polygon of thick segments whose inner surface is the circle of radius R."""
+    def _wall_chords(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """End points of the wall's segments: a closed polygon of thick chords whose inner
+        surface is the circle of radius R (computed once; the shapes are rebuilt per reset)."""
         n = self.params.wall_segments
         thickness = self.params.wall_thickness
         # the inner surface of a chord of radius rv with thickness t lies at rv cos(pi/n) - t
         rv = (self.arena_radius + thickness) / math.cos(math.pi / n)
         angles = np.linspace(0.0, 2.0 * math.pi, n + 1)
         corners = [(rv * math.cos(a), rv * math.sin(a)) for a in angles]
-        for a, b in itertools.pairwise(corners):
-            segment = pymunk.Segment(space.static_body, a, b, thickness)
-            segment.friction = 0.0
-            segment.elasticity = 0.0
-            space.add(segment)
+        return list(itertools.pairwise(corners))
 
     def _index_bodies(self) -> None:
         """Map the batch API's record order to our (group, index) order, by body id."""
