@@ -110,9 +110,10 @@ def _fmt(value: dict[str, float] | None, digits: int = 2) -> str:
 
 def to_markdown(summary: dict[str, Any]) -> str:
     """The summary as Markdown tables (mean [min, max] over seeds)."""
+    at = next(iter(summary["methods"].values()))["distinct_states_at"]["trial"]
     lines = [
-        "| method | seeds | distinct states @14k (paper) | leaves (paper) | nodes created (paper) "
-        "| depth (paper) |",
+        f"| method | seeds | distinct states @ trial {at:,} (paper @ 14,000) | leaves (paper) "
+        "| nodes created (paper) | depth (paper) |",
         "|---|---:|---|---|---|---|",
     ]
     for name, m in summary["methods"].items():
@@ -126,7 +127,7 @@ def to_markdown(summary: dict[str, Any]) -> str:
         )
     lines += [
         "",
-        "| method | train success @2k | @5k | last 500 | greedy held-out constrained "
+        "| method | train success @2k | @5k | last 500 trials | greedy held-out constrained "
         "| greedy held-out unconstrained | six cases solved | train time (s) |",
         "|---|---|---|---|---|---|---|---|",
     ]
