@@ -38,7 +38,11 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
 def test_readme_shows_the_committed_benchmark_tables():
     """The README's tables are the files the benchmarks wrote, not hand copies."""
     docs = Path(__file__).resolve().parents[1] / "docs"
-    for name in ("multi_herder.md",):
+    for name in (
+        "multi_herder.md",
+        "single_herder/summary.md",
+        "single_herder_variants/summary.md",
+    ):
         assert (docs / name).read_text().strip() in README
     tasks = (docs / "tasks.md").read_text().strip().replace("### ", "#### ")
     assert tasks in README

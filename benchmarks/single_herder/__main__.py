@@ -187,6 +187,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         for k, (m, seed) in enumerate((m, s) for m in methods for s in args.seeds)
     ]
+    finished_before = sum(
+        (job_dir(args.out, spec.method, spec.seed) / "result.json").exists() for spec in specs
+    )
     started = time.perf_counter()
     results = _run_jobs(specs, args.workers, args.ray_address)
     elapsed = time.perf_counter() - started
@@ -194,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
     from .figures import make_figures
     from .report import write_summary
 
-    summary = write_summary(args.out, results, elapsed)
+    summary = write_summary(args.out, results, elapsed, len(specs) - finished_before)
     make_figures(args.out, results)
     print(summary)
     print(f"results in {args.out}")

@@ -51,7 +51,9 @@ def _range(values: list[float | None]) -> dict[str, float] | None:
     return {"mean": float(np.mean(clean)), "min": float(np.min(clean)), "max": float(np.max(clean))}
 
 
-def summarise(out: Path, results: list[dict[str, Any]], elapsed: float) -> dict[str, Any]:
+def summarise(
+    out: Path, results: list[dict[str, Any]], elapsed: float, jobs_run: int
+) -> dict[str, Any]:
     """Per method: seed ranges of every reported quantity."""
     trials = _per_job_trials(out)
     by_method: dict[str, list[dict[str, Any]]] = defaultdict(list)
@@ -97,7 +99,7 @@ def summarise(out: Path, results: list[dict[str, Any]], elapsed: float) -> dict[
             "train_seconds": _range([r["train_seconds"] for r in runs]),
             "paper": PAPER.get(name, {}),
         }
-    return {"wall_seconds": elapsed, "methods": methods}
+    return {"wall_seconds": elapsed, "jobs_run": jobs_run, "methods": methods}
 
 
 def _fmt(value: dict[str, float] | None, digits: int = 2) -> str:
@@ -139,13 +141,18 @@ def to_markdown(summary: dict[str, Any]) -> str:
             f"| {_fmt(m['greedy_held_out_unconstrained'])} | {_fmt(m['cases_solved'], 0)} / 6 "
             f"| {_fmt(m['train_seconds'], 0)} |"
         )
-    lines += ["", f"Wall time of the run: {summary['wall_seconds']:.0f} s."]
+    if summary["jobs_run"]:
+        lines += [
+            "",
+            f"This invocation trained {summary['jobs_run']} job(s) in {summary['wall_seconds']:.0f}"
+            " s of wall time (jobs finished by an earlier invocation are loaded, not rerun).",
+        ]
     return "\n".join(lines) + "\n"
 
 
-def write_summary(out: Path, results: list[dict[str, Any]], elapsed: float) -> str:
+def write_summary(out: Path, results: list[dict[str, Any]], elapsed: float, jobs_run: int) -> str:
     """Write summary.json and summary.md; return the Markdown."""
-    summary = summarise(out, results, elapsed)
+    summary = summarise(out, results, elapsed, jobs_run)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     markdown = to_markdown(summary)
     (out / "summary.md").write_text(markdown)
