@@ -43,6 +43,7 @@ def test_smoke_run_writes_every_output(tmp_path):
         "summary.md",
         "fig3_learning.png",
         "fig4_colorwheel.png",
+        "fig4_snapshots.png",
         "fig5_trajectories.png",
         "fig6_state_trajectories.png",
     ):

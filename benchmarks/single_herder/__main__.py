@@ -3,9 +3,10 @@
 Trains every method x seed job (local process pool, or Ray with ``--ray-address``), evaluates
 the learned policies greedily, and writes into the run folder ``--out``: ``config.json``,
 ``trials.csv``, ``summary.json``, ``summary.md``, ``policies/*.npz`` and the figures
-``fig3_learning.png``, ``fig4_colorwheel.png``, ``fig5_trajectories.png``,
-``fig6_state_trajectories.png``. Jobs checkpoint every 500 trials; rerunning with the same
-``--out`` resumes where a killed run stopped and ends with identical results.
+``fig3_learning.png``, ``fig4_colorwheel.png`` (+ ``fig4_snapshots.png``, every split),
+``fig5_trajectories.png``, ``fig6_state_trajectories.png``. Jobs checkpoint every 500 trials;
+rerunning with the same ``--out`` resumes where a killed run stopped and ends with identical
+results.
 """
 
 from __future__ import annotations

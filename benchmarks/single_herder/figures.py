@@ -148,6 +148,33 @@ def fig4(out: Path, results: list[dict[str, Any]]) -> None:
     plt.close(fig)
 
 
+def fig4_snapshots(out: Path, results: list[dict[str, Any]]) -> None:
+    """Every split of the plotted tree as a small colourwheel (Fig. 4 shows a selection)."""
+    tree = _tree_result(results)
+    snaps = tree["snapshots"] if tree is not None else []
+    columns = 10
+    rows = max(1, math.ceil(len(snaps) / columns))
+    fig, axes = plt.subplots(rows, columns, figsize=(columns * 1.2, rows * 1.3), squeeze=False)
+    for ax in axes.ravel():
+        ax.set_axis_off()
+    for ax, snap in zip(axes.ravel(), snaps, strict=False):
+        ax.set_axis_on()
+        _draw_wheel(ax, snap["leaves"])
+        ax.set_title(f"t {snap['trial']}: {len(snap['leaves'])}", fontsize=6)
+    title = (
+        "no AA+DTB method in this run"
+        if tree is None
+        else (
+            f"{tree['method']} seed {tree['seed']}: the partition after each of its "
+            f"{len(snaps)} splits (trial: leaves)"
+        )
+    )
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "fig4_snapshots.png", dpi=60)
+    plt.close(fig)
+
+
 def _case_result(results: list[dict[str, Any]]) -> dict[str, Any]:
     return _tree_result(results) or results[0]
 
@@ -207,5 +234,6 @@ def make_figures(out: Path, results: list[dict[str, Any]]) -> None:
     """Write the four figures into ``out``."""
     fig3(out, results)
     fig4(out, results)
+    fig4_snapshots(out, results)
     fig5(out, results)
     fig6(out, results)

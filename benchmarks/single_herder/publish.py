@@ -19,6 +19,7 @@ from pathlib import Path
 FILES = (
     "fig3_learning.png",
     "fig4_colorwheel.png",
+    "fig4_snapshots.png",
     "fig5_trajectories.png",
     "fig6_state_trajectories.png",
     "summary.md",
