@@ -15,6 +15,7 @@ but tracks a changing target, which is what a growing decision tree needs.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from typing import Any, ClassVar, Literal
 
 Unit = Literal["update", "episode"]
@@ -32,7 +33,7 @@ def _check_finite(name: str, value: float) -> float:
     return float(value)
 
 
-class Schedule:
+class Schedule(ABC):
     """Base class: a value as a function of a counter.
 
     Subclasses implement :meth:`__call__` and list their constructor arguments in ``_fields`` so
@@ -47,9 +48,9 @@ class Schedule:
         """True when the value never changes (the learner then never calls the schedule)."""
         return False
 
+    @abstractmethod
     def __call__(self, t: int) -> float:
         """The value at counter ``t`` (``t >= 0``)."""
-        raise NotImplementedError
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data: the class name and the constructor arguments."""
