@@ -129,7 +129,7 @@ class ContinuousActions(ActionType):
         super().__init__(max_speed, params)
         self.space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
 
-    def validate(self, agent: str, action: Any) -> FloatArray:
+    def validate(self, agent: str, action: Any) -> tuple[float, float]:
         try:
             array = np.asarray(action)
         except (TypeError, ValueError) as error:
@@ -138,18 +138,20 @@ class ContinuousActions(ActionType):
             raise self._reject(agent, action, f"dtype {array.dtype}, expected a real number dtype")
         if array.shape != (2,):
             raise self._reject(agent, action, f"shape {array.shape}, expected (2,)")
-        array = array.astype(np.float64)
-        if not np.all(np.isfinite(array)):
+        x, y = (float(v) for v in array.tolist())  # plain floats: no numpy scalar overhead
+        if not (math.isfinite(x) and math.isfinite(y)):
             raise self._reject(agent, action, "contains NaN or inf")
-        return np.clip(array, -1.0, 1.0)
+        return (min(max(x, -1.0), 1.0), min(max(y, -1.0), 1.0))
 
     def velocities(
         self, actions: list[Any], positions: FloatArray, reference: FloatArray
     ) -> FloatArray:
-        v = np.asarray(actions, dtype=np.float64).reshape(-1, 2)
-        norm = np.sqrt(np.sum(v * v, axis=1))
-        v = v / np.maximum(norm, 1.0)[:, None]
-        return v * self.max_speed
+        out = []
+        speed = self.max_speed
+        for x, y in actions:
+            d = max(math.sqrt(x * x + y * y), 1.0)
+            out.append((x / d * speed, y / d * speed))
+        return np.array(out, dtype=np.float64).reshape(-1, 2)
 
 
 class ConcreteActions(_DiscreteActions):
