@@ -82,9 +82,8 @@ def test_doc_has_the_four_snippets() -> None:
 
 
 def test_readme_section_matches_the_doc() -> None:
-    text = README.read_text() if README.exists() else ""
-    if f"## {SECTION}" not in text:
-        pytest.skip(f"README.md has no '## {SECTION}' section yet")
+    text = README.read_text()
+    assert f"## {SECTION}" in text, f"README.md has no '## {SECTION}' section"
     section = text.split(f"## {SECTION}", 1)[1].split("\n## ", 1)[0]
     assert snippets(section) == SNIPPETS
 
