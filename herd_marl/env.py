@@ -159,14 +159,17 @@ class HerdMarlEnv(ParallelEnv):
         velocities = task.scripted_velocities(world, self.np_random)
         for role, live in self._live_by_role():
             indices = [task.agent_body(a)[1] for a in live]
+            count = world.count(role.group)
+            # the common case: the live agents drive every body of their group, in order
+            in_order = indices == list(range(count))
             positions = world.positions(role.group)
-            if len(indices) != positions.shape[0] or indices != list(range(len(indices))):
+            if not in_order:
                 positions = positions[indices]
             moved = self._action_types[role.prefix].velocities(
                 [canonical[a] for a in live], positions, task.reference_points(world, live)
             )
-            if role.group in velocities or len(indices) != world.count(role.group):
-                group_velocities = np.zeros((world.count(role.group), 2))
+            if role.group in velocities or not in_order:
+                group_velocities = np.zeros((count, 2))
                 if role.group in velocities:
                     group_velocities[:] = velocities[role.group]
                 group_velocities[indices] = moved
