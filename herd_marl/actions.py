@@ -71,6 +71,11 @@ def _bearing(x: float, y: float, rx: float, ry: float) -> tuple[float, float, fl
     return 0.0, 0.0, 0.0
 
 
+def _rows(velocities: list[tuple[float, float]]) -> FloatArray:
+    """The (k, 2) float64 array of k velocity pairs of plain floats (also for k = 0)."""
+    return np.array(velocities) if velocities else np.zeros((0, 2))
+
+
 class ActionType(ABC):
     """One way of turning agents' actions into velocities."""
 
@@ -151,7 +156,7 @@ class ContinuousActions(ActionType):
         for x, y in actions:
             d = max(math.sqrt(x * x + y * y), 1.0)
             out.append((x / d * speed, y / d * speed))
-        return np.array(out, dtype=np.float64).reshape(-1, 2)
+        return _rows(out)
 
 
 class ConcreteActions(_DiscreteActions):
@@ -183,7 +188,7 @@ class ConcreteActions(_DiscreteActions):
             ux, uy, _ = _bearing(x, y, rx, ry)
             c, s = cos[a], sin[a]
             out.append(((c * ux - s * uy) * self.max_speed, (s * ux + c * uy) * self.max_speed))
-        return np.array(out, dtype=np.float64).reshape(-1, 2)
+        return _rows(out)
 
 
 class AbstractActions(_DiscreteActions):
@@ -221,7 +226,7 @@ class AbstractActions(_DiscreteActions):
             norm = math.hypot(hx, hy)
             scale = self.max_speed / norm if norm > 0.0 else 0.0
             out.append((hx * scale, hy * scale))
-        return np.array(out, dtype=np.float64).reshape(-1, 2)
+        return _rows(out)
 
 
 _ACTION_TYPES: dict[str, type[ActionType]] = {

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -25,6 +26,21 @@ from herd_marl.world import World
 __all__ = ["RENDER_MODES", "HerdMarlEnv"]
 
 RENDER_MODES = ("human", "rgb_array")
+
+
+@dataclass(frozen=True)
+class _Drive:
+    """The live agents of one role and the rows of their group's bodies they drive.
+
+    ``indices`` is None when the agents drive every body of the group in order (the common
+    case: no fancy indexing per step), else the rows as an index array.
+    """
+
+    group: str
+    agents: list[str]
+    action_type: ActionType
+    rows: list[int]
+    indices: NDArray[np.intp] | None
 
 
 class HerdMarlEnv(ParallelEnv):
@@ -93,8 +109,12 @@ class HerdMarlEnv(ParallelEnv):
         self._renderer: Renderer | None = None
         self._cycles = 0
         self._was_reset = False
-        self._live_cache_key: list[str] | None = None
-        self._live_cache: list[tuple[Role, list[str]]] = []
+        self._validators = {
+            a: self._action_types[self._role_of[a].prefix].validate for a in self.possible_agents
+        }
+        self._drive_key: tuple[int, list[str]] | None = None
+        self._drive_plan: list[_Drive] = []
+        self._live_set: frozenset[str] = frozenset()
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> spaces.Space:
@@ -157,60 +177,80 @@ class HerdMarlEnv(ParallelEnv):
         world = self.world
         task = self.task
         velocities = task.scripted_velocities(world, self.np_random)
-        for role, live in self._live_by_role():
-            indices = [task.agent_body(a)[1] for a in live]
-            count = world.count(role.group)
-            # the common case: the live agents drive every body of their group, in order
-            in_order = indices == list(range(count))
-            positions = world.positions(role.group)
-            if not in_order:
-                positions = positions[indices]
-            moved = self._action_types[role.prefix].velocities(
-                [canonical[a] for a in live], positions, task.reference_points(world, live)
+        for drive in self._drives():
+            positions = world.positions(drive.group)
+            if drive.indices is not None:
+                positions = positions[drive.indices]
+            moved = drive.action_type.velocities(
+                [canonical[a] for a in drive.agents],
+                positions,
+                task.reference_points(world, drive.agents),
             )
-            if role.group in velocities or not in_order:
-                group_velocities = np.zeros((count, 2))
-                if role.group in velocities:
-                    group_velocities[:] = velocities[role.group]
-                group_velocities[indices] = moved
-                moved = group_velocities
-            velocities[role.group] = moved
+            if drive.indices is not None or drive.group in velocities:
+                # the role's live agents drive only some bodies of the group (or not in
+                # order), or the task scripts the group's other bodies: merge
+                merged = np.zeros((world.count(drive.group), 2))
+                if drive.group in velocities:
+                    merged[:] = velocities[drive.group]
+                merged[drive.rows] = moved
+                moved = merged
+            velocities[drive.group] = moved
         world.step(velocities)
-        self.task.after_step(world, self.np_random)
+        task.after_step(world, self.np_random)
         self._cycles += 1
-        outcome = self.task.evaluate(world, self.agents, first=False)
+        outcome = task.evaluate(world, self.agents, first=False)
         truncated = self.max_cycles is not None and self._cycles >= self.max_cycles
         truncations = dict.fromkeys(self.agents, truncated)
-        self.agents = [a for a in self.agents if not (outcome.terminations[a] or truncations[a])]
+        terminations = outcome.terminations
+        if truncated or any(terminations.values()):
+            self.agents = [a for a in self.agents if not (terminations[a] or truncated)]
         if self.render_mode == "human":
             self.render()
         return (
             outcome.observations,
             outcome.rewards,
-            outcome.terminations,
+            terminations,
             truncations,
             outcome.infos,
         )
 
-    def _live_by_role(self) -> list[tuple[Role, list[str]]]:
-        """The live agents of each role that has any, cached until ``self.agents`` changes."""
-        if self._live_cache_key != self.agents:
-            self._live_cache_key = list(self.agents)
-            self._live_cache = [
-                (role, live)
-                for role in self._roles
-                if (live := [a for a in self.agents if self._role_of[a] is role])
-            ]
-        return self._live_cache
+    def _drives(self) -> list[_Drive]:
+        """How each role's live agents drive their bodies; rebuilt only when the live agents
+        or the world's bodies change (agents die, bodies are removed, a reset)."""
+        key = (self.world.generation, self.agents)
+        if self._drive_key != key:
+            self._drive_key = (self.world.generation, list(self.agents))
+            self._live_set = frozenset(self.agents)
+            self._drive_plan = []
+            for role in self._roles:
+                live = [a for a in self.agents if self._role_of[a] is role]
+                if not live:
+                    continue
+                rows = [self.task.agent_body(a)[1] for a in live]
+                in_order = rows == list(range(self.world.count(role.group)))
+                self._drive_plan.append(
+                    _Drive(
+                        role.group,
+                        live,
+                        self._action_types[role.prefix],
+                        rows,
+                        None if in_order else np.array(rows, dtype=np.intp),
+                    )
+                )
+        return self._drive_plan
 
     def _validate(self, actions: Mapping[str, Any]) -> dict[str, Any]:
+        self._drives()  # brings the set of live agents up to date
+        if type(actions) is dict and actions.keys() == self._live_set:
+            # the common case, one action per live agent: only the actions need checking
+            validate = self._validators
+            return {agent: validate[agent](agent, action) for agent, action in actions.items()}
         if not isinstance(actions, Mapping):
             raise ValueError(
                 f"actions must be a dict keyed by agent name, got {type(actions).__name__}"
             )
-        live = set(self.agents)
         for agent in actions:
-            if agent not in live:
+            if agent not in self._live_set:
                 if agent in self._role_of:
                     raise ValueError(
                         f"action given for agent {agent!r}, which is not live (terminated, "
@@ -224,10 +264,7 @@ class HerdMarlEnv(ParallelEnv):
             raise ValueError(
                 f"no action for live agent(s) {missing}; step() needs one action per live agent"
             )
-        return {
-            agent: self._action_types[self._role_of[agent].prefix].validate(agent, action)
-            for agent, action in actions.items()
-        }
+        return {agent: self._validators[agent](agent, action) for agent, action in actions.items()}
 
     # ------------------------------------------------------------------ extras
     def state(self) -> NDArray[np.float32]:

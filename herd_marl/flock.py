@@ -161,6 +161,24 @@ def _field_kernel(
     return out
 
 
+def _kernel_args(params: FlockParams, arena_radius: float) -> tuple[float, ...]:
+    """The scalar arguments of :func:`_field_kernel` after the two position arrays."""
+    return (
+        params.k1,
+        params.k2,
+        params.k3,
+        params.k4,
+        params.shift,
+        params.sheep_max_speed,
+        float(arena_radius),
+        EPS,
+    )
+
+
+def _as_float64(points: FloatArray) -> FloatArray:
+    return points if points.dtype == np.float64 else np.asarray(points, dtype=np.float64)
+
+
 def potential_field_single(
     sheep: FloatArray, herders: FloatArray, params: FlockParams, arena_radius: float
 ) -> FloatArray:
@@ -169,20 +187,8 @@ def potential_field_single(
     Identical (to rounding) to :func:`potential_field` on unbatched input; about 50x faster
     for 10 sheep, which is what lets one env step stay in the tens of microseconds.
     """
-    if sheep.dtype != np.float64 or herders.dtype != np.float64:
-        sheep = np.asarray(sheep, dtype=np.float64)
-        herders = np.asarray(herders, dtype=np.float64)
     return _field_kernel(
-        sheep,
-        herders,
-        params.k1,
-        params.k2,
-        params.k3,
-        params.k4,
-        params.shift,
-        params.sheep_max_speed,
-        arena_radius,
-        EPS,
+        _as_float64(sheep), _as_float64(herders), *_kernel_args(params, arena_radius)
     )
 
 
@@ -210,6 +216,7 @@ class PotentialField:
     def __init__(self, params: FlockParams, arena_radius: float) -> None:
         self.params = params
         self.arena_radius = float(arena_radius)
+        self._args = _kernel_args(params, self.arena_radius)  # read once, not every step
 
     def __call__(
         self,
@@ -218,4 +225,4 @@ class PotentialField:
         herders: FloatArray,
         rng: np.random.Generator,
     ) -> FloatArray:
-        return potential_field_single(sheep, herders, self.params, self.arena_radius)
+        return _field_kernel(_as_float64(sheep), _as_float64(herders), *self._args)

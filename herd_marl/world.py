@@ -5,12 +5,14 @@ hunters, prey for the other tasks) and the world simulates them: every control s
 gives a desired velocity per body, the world applies it before each of ``substeps`` pymunk steps
 (pymunk keeps velocities but contacts change them, so they are re-applied) and reads positions and
 velocities back as numpy arrays. The whole ``pymunk.Space`` is rebuilt at every :meth:`World.reset`
-so no state leaks between episodes.
+so no state leaks between episodes (only the wall's static segments, which carry no state, move
+from the old space to the new one).
 
 Reads and writes go through ``pymunk.batch`` (one C call for all bodies instead of ~3 us of
-Python per body). The batch API iterates bodies in Chipmunk's own order and also reports
-``space.static_body`` (the wall's body), so records are mapped to our bodies by id once per
-reset or removal, never by position in the list.
+Python per body). The batch API iterates bodies in Chipmunk's own order and also reports the
+wall's static body, so records are mapped to our bodies by id once per reset or removal, never
+by position in the list. Without collision handlers the world calls Chipmunk's step directly
+(pymunk's ``Space.step`` adds only bookkeeping for changes made during a step).
 
 pymunk has no continuous collision detection. Thick wall segments and small substeps make
 tunnelling unlikely; a body whose centre is found beyond the wall after a step anyway is projected
@@ -21,7 +23,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numba
@@ -38,6 +40,11 @@ FloatArray = NDArray[np.float64]
 
 # resolved once: attribute access on an enum Flag costs ~0.5 us in the hot loop
 _FORCE = pb.BodyFields.FORCE
+_FLOAT64 = np.dtype(np.float64)
+
+_NO_BODIES: FloatArray = np.zeros((0, 2))
+_NO_BODIES.flags.writeable = False
+"""The (0, 2) positions or velocities of a group that has no bodies (or does not exist)."""
 
 _COLLISION_SLOP = 0.002
 """Allowed overlap of shapes (m); pymunk's default of 0.1 is meant for pixels, not metres."""
@@ -49,7 +56,8 @@ class _BatchCall:
     ``pymunk.batch.get_space_bodies`` / ``set_space_bodies`` allocate a C struct and resolve an
     enum on every call (~1.5 us each, three calls per control step). This builds the struct once
     per space and calls Chipmunk's iterator directly, exactly as those functions do; where
-    pymunk's internals are not as expected it falls back to the public functions.
+    pymunk's internals are not as expected it falls back to the public functions
+    (:attr:`fast` is then False).
     """
 
     def __init__(self, space: pymunk.Space, fields: pb.BodyFields, buffer: pb.Buffer, kind: str):
@@ -74,6 +82,11 @@ class _BatchCall:
         except (ImportError, AttributeError, TypeError):  # pragma: no cover - other pymunk
             self._fast = None
 
+    @property
+    def fast(self) -> bool:
+        """Whether the call goes straight to Chipmunk's iterator."""
+        return self._fast is not None
+
     def __call__(self) -> None:
         fast = self._fast
         if fast is None:  # other pymunk versions (and a test)
@@ -84,17 +97,40 @@ class _BatchCall:
                 pb.get_space_bodies(self.space, self.fields, self.buffer)
             return
         each, space, iterator, data = fast
-        array = self.buffer._float_arr
-        if self.kind == "set":
-            # as pymunk.batch.set_space_bodies: iterate the records from the beginning
-            count = array.num
-            array.num = 0
-            each(space, iterator, data)
-            array.num = count
-        else:
-            array.num = 0
+        # as pymunk.batch: a set pops the records from the beginning (and leaves num at the
+        # record count again); a get pushes them onto emptied arrays
+        self.buffer._float_arr.num = 0
+        if self.kind == "get":
             self.buffer._int_arr.num = 0
-            each(space, iterator, data)
+        each(space, iterator, data)
+
+
+def _direct_step(space: pymunk.Space) -> tuple[Callable[..., None], object] | None:
+    """Chipmunk's ``cpSpaceStep`` and the space's C handle, or None if pymunk's internals differ.
+
+    ``pymunk.Space.step`` wraps it in ~0.7 us of Python that only matters when bodies were
+    added, removed or scheduled from inside a step (post-step callbacks, deferred adds), which
+    the world never does; the world uses this only while it has no collision handlers.
+    """
+    try:
+        from pymunk._chipmunk import lib
+
+        raw, step = space._space, lib.cpSpaceStep
+    except (ImportError, AttributeError):  # pragma: no cover - other pymunk
+        return None
+    return step, raw
+
+
+@numba.njit(cache=True)
+def _scale_rows(
+    gain: FloatArray, value: FloatArray, out: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """``out[k] = gain[k, 0] * value[k]`` for (n, 1) gains and (n, 2) rows: the products that
+    ``np.multiply(gain, value, out=out)`` computes, without its per-call overhead."""
+    for k in range(out.shape[0]):
+        g = gain[k, 0]
+        out[k, 0] = g * value[k, 0]
+        out[k, 1] = g * value[k, 1]
 
 
 @numba.njit(cache=True)
@@ -144,9 +180,22 @@ class World:
         self._slices: dict[str, slice] = {n: slice(0, 0) for n in names}
         self._pos_all: FloatArray = np.zeros((0, 2))
         self._vel_all: FloatArray = np.zeros((0, 2))
+        self._pos_of: dict[str, FloatArray] = {n: _NO_BODIES for n in names}
+        self._vel_of: dict[str, FloatArray] = {n: _NO_BODIES for n in names}
         self.escapes = 0
         self.time = 0.0
-        self._wall_corners = self._wall_chords()
+        self.generation = 0
+        """Counts re-indexings of the bodies (every reset and removal): what others cache
+        about body indices is stale once it changes."""
+        # pymunk never frees a batch Buffer's C arrays, so the world keeps three for its life
+        self._id_buffer = pb.Buffer()
+        self._set_buffer = pb.Buffer()
+        self._get_buffer = pb.Buffer()
+        self._wall_body = pymunk.Body(body_type=pymunk.Body.STATIC)
+        self._wall = [
+            pymunk.Segment(self._wall_body, a, b, params.wall_thickness)
+            for a, b in self._wall_chords()
+        ]
 
     # ------------------------------------------------------------------ building
     def record_contacts(self, group_a: str, group_b: str) -> None:
@@ -170,15 +219,16 @@ class World:
         # no damping memory: each substep a body's velocity becomes exactly force / mass * dt,
         # the commanded velocity (see step)
         space.damping = 0.0
-        # shapes keep pymunk's defaults friction = elasticity = 0 (frictionless, inelastic);
-        # everything is added in one call, wall first, in a fixed order
-        wall = [
-            pymunk.Segment(space.static_body, a, b, self.params.wall_thickness)
-            for a, b in self._wall_corners
-        ]
+        # the wall's static body and segments move from the old space into the new one
+        # (building 64 segments anew cost ~2/3 of a reset); shapes keep pymunk's defaults
+        # friction = elasticity = 0 (frictionless, inelastic); everything is added in one
+        # call, wall first, in a fixed order
+        old = self._wall_body.space
+        if old is not None:
+            old.remove(self._wall_body, *self._wall)
         self._shape_owner: dict[pymunk.Shape, tuple[str, int]] = {}
         types = {name: k + 1 for k, name in enumerate(self.groups)}
-        objects: list[pymunk.Body | pymunk.Shape] = [*wall]
+        objects: list[pymunk.Body | pymunk.Shape] = [self._wall_body, *self._wall]
         for name, group in self.groups.items():
             xy = np.asarray(positions[name], dtype=np.float64).reshape(-1, 2)
             bodies = []
@@ -204,7 +254,7 @@ class World:
 
     def _wall_chords(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         """End points of the wall's segments: a closed polygon of thick chords whose inner
-        surface is the circle of radius R (computed once; the shapes are rebuilt per reset)."""
+        surface is the circle of radius R."""
         n = self.params.wall_segments
         thickness = self.params.wall_thickness
         # the inner surface of a chord of radius rv with thickness t lies at rv cos(pi/n) - t
@@ -214,7 +264,9 @@ class World:
         return list(itertools.pairwise(corners))
 
     def _index_bodies(self) -> None:
-        """Map the batch API's record order to our (group, index) order, by body id."""
+        """Map the batch API's record order to our (group, index) order, by body id, and
+        prepare the per-step batch calls."""
+        self.generation += 1
         ordered = [body for name in self.groups for body in self._bodies[name]]
         self._slices: dict[str, slice] = {}
         start = 0
@@ -226,13 +278,18 @@ class World:
             for k, body in enumerate(bodies):
                 for shape in body.shapes:
                     self._shape_owner[shape] = (name, k)
-        buffer = pb.Buffer()
+        buffer = self._id_buffer
+        buffer.clear()
         pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, buffer)
-        ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
+        ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp).copy()
         position_of = {int(body_id): k for k, body_id in enumerate(ids)}
         self._perm = np.array([position_of[body.id] for body in ordered], dtype=np.intp)
         self._group_perm = {name: self._perm[part] for name, part in self._slices.items()}
         self._n_records = len(ids)
+        # Chipmunk keeps bodies in insertion order until one is removed, so right after a
+        # reset our order is the batch order (the static body's record comes last) and every
+        # group is a contiguous block of records: writes and reads are then slices
+        in_order = bool(np.array_equal(self._perm, np.arange(len(ordered))))
         # desired velocities and the forces that reach them, in batch order; the static
         # body's records stay 0 (its mass is 0, so it never gets a force)
         self._vel_records = np.zeros((self._n_records, 2))
@@ -240,16 +297,35 @@ class World:
         mass[self._perm, 0] = [body.mass for body in ordered]
         self._gain = mass / self._substep_dt
         self._force_records = np.zeros((self._n_records, 2))
-        self._set_buffer = pb.Buffer()
+        self._force_blocks: dict[str, tuple[FloatArray, FloatArray]] | None = None
+        if in_order:
+            self._force_blocks = {
+                name: (self._gain[part], self._force_records[part])
+                for name, part in self._slices.items()
+            }
         self._set_buffer.set_float_buf(self._force_records)
         self._set_forces = _BatchCall(self.space, _FORCE, self._set_buffer, "set")
-        self._get_buffer = pb.Buffer()
         self._get_fields = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
         layout = pb.get_body_layout(self._get_fields)
         self._pos_col = layout[pb.BodyFields.POSITION][0]
         self._vel_col = layout[pb.BodyFields.VELOCITY][0]
         self._stride = layout.float_stride
         self._get_state = _BatchCall(self.space, self._get_fields, self._get_buffer, "get")
+        # one read sizes the get buffer; later reads of as many bodies refill the same memory
+        # (pymunk grows it only when a read needs more room), so a numpy view made now stays
+        # valid for as long as the record count is unchanged, which _read_back checks
+        self._get_state()
+        self._get_count = self._get_buffer._float_arr.num
+        view = np.frombuffer(self._get_buffer.float_buf(), dtype=np.float64)
+        self._get_view = view.reshape(-1, self._stride)
+        self._get_rows = self._get_view[: len(ordered)] if in_order else None
+        # the leanest step: Chipmunk's iterator and step called directly, no pymunk wrappers;
+        # only without collision handlers (their Python callbacks expect Space.step's locking)
+        direct = _direct_step(self.space)
+        self._direct: tuple[object, ...] | None = None
+        if self._set_forces.fast and direct is not None and not self._contact_pairs:
+            each, raw, iterator, data = self._set_forces._fast  # type: ignore[misc]
+            self._direct = (each, raw, iterator, data, self._set_buffer._float_arr, direct[0])
 
     def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         group_a, group_b = data  # type: ignore[misc]
@@ -273,24 +349,48 @@ class World:
         Returns:
             The number of bodies found outside the wall and projected back in this step.
         """
-        records = self._vel_records
-        if len(velocities) < len(self.groups):
-            records.fill(0.0)
-        for name, value in velocities.items():
-            records[self._group_perm[name]] = value
-        for contacts in self._contacts.values():
-            contacts.clear()
+        blocks = self._force_blocks
+        forces = self._force_records
+        if blocks is not None and len(velocities) < len(self.groups):
+            forces.fill(0.0)  # a group left out is held at rest
         # Chipmunk integrates positions *before* it solves contacts, so a velocity written
         # straight into a body would drive it into the wall unopposed. With damping 0 a force
         # m v / dt makes the velocity exactly v in the velocity step, which comes *before* the
         # contact solver, so contacts still correct it. Forces are cleared after every pymunk
         # step, so the same forces are written again before each substep.
-        np.multiply(self._gain, records, out=self._force_records)
-        space = self.space
-        set_forces = self._set_forces
-        for _ in range(self.params.substeps):
-            set_forces()
-            space.step(self._substep_dt)
+        if blocks is not None:
+            for name, value in velocities.items():
+                gain, out = blocks[name]
+                if (
+                    type(value) is np.ndarray
+                    and value.dtype is _FLOAT64
+                    and value.shape == out.shape
+                ):
+                    _scale_rows(gain, value, out)  # one compiled call, ~0.4 us less
+                else:  # other dtypes, lists, broadcasting, a wrong shape (numpy raises)
+                    np.multiply(gain, value, out=out)
+        else:  # bodies were removed: groups are scattered over the records
+            records = self._vel_records
+            records.fill(0.0)
+            for name, value in velocities.items():
+                records[self._group_perm[name]] = value
+            np.multiply(self._gain, records, out=forces)
+        for contacts in self._contacts.values():
+            contacts.clear()
+        dt = self._substep_dt
+        direct = self._direct
+        if direct is not None:
+            each, raw, iterator, data, array, cp_step = direct
+            for _ in range(self.params.substeps):
+                array.num = 0  # the set pops the force records from the beginning
+                each(raw, iterator, data)
+                cp_step(raw, dt)
+        else:
+            space = self.space
+            set_forces = self._set_forces
+            for _ in range(self.params.substeps):
+                set_forces()
+                space.step(dt)
         self.time += self.params.dt
         self._read_back()
         escaped = self._contain()
@@ -299,12 +399,22 @@ class World:
 
     def _read_back(self) -> None:
         self._get_state()
-        records = np.frombuffer(self._get_buffer.float_buf(), dtype=np.float64)
-        records = records.reshape(-1, self._stride)
-        # fancy indexing copies, so containment may correct the arrays in place
-        records = records[self._perm]
-        self._pos_all = records[:, self._pos_col : self._pos_col + 2]
-        self._vel_all = records[:, self._vel_col : self._vel_col + 2]
+        if self._get_buffer._float_arr.num != self._get_count:
+            raise RuntimeError(
+                "the pymunk space holds other bodies than the world indexed; add and remove "
+                "bodies through World.reset and World.remove, not world.space"
+            )
+        # a copy (slice + copy, or fancy indexing) so that containment may correct the arrays
+        # in place and arrays handed out earlier keep their values
+        rows = self._get_rows
+        records = rows.copy() if rows is not None else self._get_view[self._perm]
+        pos = records[:, self._pos_col : self._pos_col + 2]
+        vel = records[:, self._vel_col : self._vel_col + 2]
+        self._pos_all = pos
+        self._vel_all = vel
+        # per-group views made once per step: tasks read them several times per step
+        self._pos_of = {name: pos[part] for name, part in self._slices.items()}
+        self._vel_of = {name: vel[part] for name, part in self._slices.items()}
 
     def _contain(self) -> int:
         """Project bodies whose centre crossed the wall back inside; return how many."""
@@ -351,11 +461,11 @@ class World:
     # ------------------------------------------------------------------ reading
     def positions(self, group: str) -> FloatArray:
         """Positions of ``group``'s bodies, shape (n, 2), metres (a view: do not modify)."""
-        return self._pos_all[self._slices[group]]
+        return self._pos_of[group]
 
     def velocities(self, group: str) -> FloatArray:
         """Velocities of ``group``'s bodies, shape (n, 2), m/s (a view: do not modify)."""
-        return self._vel_all[self._slices[group]]
+        return self._vel_of[group]
 
     def count(self, group: str) -> int:
         """Number of bodies currently in ``group``."""
@@ -365,28 +475,22 @@ class World:
         """Pairs (index in group_a, index in group_b) that touched during the last step."""
         return self._contacts[(group_a, group_b)]
 
-    def _group_view(self, array: FloatArray, group: str) -> FloatArray:
-        try:
-            return array[self._slices[group]]
-        except KeyError:
-            return np.zeros((0, 2))
-
     @property
     def sheep_positions(self) -> FloatArray:
         """Positions of the ``"sheep"`` group (N x 2, metres); empty if there is none."""
-        return self._group_view(self._pos_all, "sheep")
+        return self._pos_of.get("sheep", _NO_BODIES)
 
     @property
     def herder_positions(self) -> FloatArray:
         """Positions of the ``"herder"`` group (M x 2, metres); empty if there is none."""
-        return self._group_view(self._pos_all, "herder")
+        return self._pos_of.get("herder", _NO_BODIES)
 
     @property
     def sheep_velocities(self) -> FloatArray:
         """Velocities of the ``"sheep"`` group (N x 2, m/s); empty if there is none."""
-        return self._group_view(self._vel_all, "sheep")
+        return self._vel_of.get("sheep", _NO_BODIES)
 
     @property
     def herder_velocities(self) -> FloatArray:
         """Velocities of the ``"herder"`` group (M x 2, m/s); empty if there is none."""
-        return self._group_view(self._vel_all, "herder")
+        return self._vel_of.get("herder", _NO_BODIES)

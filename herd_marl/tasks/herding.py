@@ -217,8 +217,10 @@ class HerdingTask(Task):
 
     def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
         p = self.params
-        obs = np.empty((self.num_herders, self.obs_size))
-        d2, _ = _herding_observation(
+        shape = (self.num_herders, self.obs_size)
+        obs = np.empty(shape)
+        obs32 = np.empty(shape, dtype=np.float32)
+        d2 = _herding_observation(
             world.herder_positions,
             world.herder_velocities,
             world.sheep_positions,
@@ -228,6 +230,7 @@ class HerdingTask(Task):
             self._obs_low,
             self._obs_high,
             obs,
+            obs32,
         )
         success = d2 < p.goal_radius
         reward = 0.0
@@ -236,10 +239,9 @@ class HerdingTask(Task):
             if success:
                 reward += p.success_bonus
         self._prev_d2 = d2
-        # d1 and theta are the observation's indices 9 and 11 (their bounds never clip them)
-        d1 = obs[:, 9].tolist()
-        theta = obs[:, 11].tolist()
-        obs32 = obs.astype(np.float32)
+        # d1, d2 and theta are the observation's indices 9, 10 and 11 (d1 and theta are never
+        # clipped by their bounds); one tolist gives them as plain floats
+        features = obs[:, 9:12].tolist()
         escapes = world.escapes
         observations: dict[str, NDArray[np.float32]] = {}
         infos: dict[str, dict[str, Any]] = {}
@@ -247,9 +249,9 @@ class HerdingTask(Task):
             i = self._agent_index[agent]
             observations[agent] = obs32[i]
             infos[agent] = {
-                "d1": d1[i],
+                "d1": features[i][0],
                 "d2": d2,
-                "theta": theta[i],
+                "theta": features[i][2],
                 "success": success,
                 "escapes": escapes,
             }
@@ -291,8 +293,10 @@ def _herding_observation(
     low: FloatArray,
     high: FloatArray,
     out: FloatArray,
-) -> tuple[float, float]:  # pragma: no cover - compiled; checked against numpy in the tests
-    """Fill ``out`` (M, obs_size) with the documented observation; return (d2, spread).
+    out32: NDArray[np.float32],
+) -> float:  # pragma: no cover - compiled; checked against numpy in the tests
+    """Fill ``out`` (M, obs_size) with the documented observation and ``out32`` with it as
+    float32 (rounded as ``astype`` rounds); return d2.
 
     One compiled pass instead of ~40 numpy calls: the observation is most of a step's cost.
     Nearest sheep are chosen by repeated minimum (ties: lower index first), O(k N).
@@ -334,7 +338,9 @@ def _herding_observation(
         c = fill_others_minus_own(row, 12, herders, i, hx, hy)
         fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist, taken)
         clip_row(row, low, high)
-    return d2, spread
+        for c in range(row.shape[0]):
+            out32[i, c] = row[c]
+    return d2
 
 
 def _check_start(start: Any, name: str = "start") -> None:
