@@ -33,10 +33,12 @@ import math
 from abc import ABC, abstractmethod
 from typing import Any
 
+import numba
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from herd_marl._pymath import hypot
 from herd_marl.config import ActionParams
 
 __all__ = [
@@ -61,14 +63,8 @@ ABSTRACT_COMMANDS = (
 """Names of the abstract actions, by index."""
 
 
-def _bearing(x: float, y: float, rx: float, ry: float) -> tuple[float, float, float]:
-    """Unit vector from (x, y) to (rx, ry) and the distance; the zero vector if they coincide."""
-    dx = rx - x
-    dy = ry - y
-    dist = math.hypot(dx, dy)
-    if dist > 0.0:
-        return dx / dist, dy / dist, dist
-    return 0.0, 0.0, 0.0
+_PLAIN_INTEGERS = frozenset({int, np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16})
+"""Integer scalar types whose every value is an integer action (``bool`` is not one)."""
 
 
 def _rows(velocities: list[tuple[float, float]]) -> FloatArray:
@@ -109,6 +105,10 @@ class _DiscreteActions(ActionType):
     n: int
 
     def validate(self, agent: str, action: Any) -> int:
+        if type(action) in _PLAIN_INTEGERS:  # the common case, checked first
+            value = int(action)
+            if 0 <= value < self.n:
+                return value
         if isinstance(action, np.ndarray):
             if action.ndim != 0:
                 raise self._reject(agent, action, f"shape {action.shape}, expected a scalar")
@@ -174,21 +174,17 @@ class ConcreteActions(_DiscreteActions):
         self.space = spaces.Discrete(self.n)
         k = np.arange(params.concrete_headings)
         angles = 2.0 * math.pi * k / params.concrete_headings
-        # plain floats: the per-step loop below stays free of numpy scalar overhead
-        self._cos = [*np.cos(angles).tolist(), 0.0]
-        self._sin = [*np.sin(angles).tolist(), 0.0]
+        # the last entry is "stop"
+        self._cos = np.array([*np.cos(angles).tolist(), 0.0])
+        self._sin = np.array([*np.sin(angles).tolist(), 0.0])
 
     def velocities(
         self, actions: list[Any], positions: FloatArray, reference: FloatArray
     ) -> FloatArray:
-        out = []
-        cos, sin = self._cos, self._sin
-        pairs = zip(positions.tolist(), reference.tolist(), strict=True)
-        for a, ((x, y), (rx, ry)) in zip(actions, pairs, strict=True):
-            ux, uy, _ = _bearing(x, y, rx, ry)
-            c, s = cos[a], sin[a]
-            out.append(((c * ux - s * uy) * self.max_speed, (s * ux + c * uy) * self.max_speed))
-        return _rows(out)
+        _check_rows(actions, positions, reference)
+        return _concrete_kernel(
+            np.array(actions), positions, reference, self._cos, self._sin, self.max_speed
+        )
 
 
 class AbstractActions(_DiscreteActions):
@@ -200,33 +196,109 @@ class AbstractActions(_DiscreteActions):
     def __init__(self, max_speed: float, params: ActionParams) -> None:
         super().__init__(max_speed, params)
         self.space = spaces.Discrete(self.n)
+        self._cos_sin = (math.cos(params.approach_angle), math.sin(params.approach_angle))
 
     def velocities(
         self, actions: list[Any], positions: FloatArray, reference: FloatArray
     ) -> FloatArray:
+        _check_rows(actions, positions, reference)
         p = self.params
-        ca, sa = math.cos(p.approach_angle), math.sin(p.approach_angle)
-        out = []
-        pairs = zip(positions.tolist(), reference.tolist(), strict=True)
-        for a, ((x, y), (rx, ry)) in zip(actions, pairs, strict=True):
-            ux, uy, dist = _bearing(x, y, rx, ry)
-            if a == 0:
-                hx, hy = ux, uy
-            elif a == 1:
-                hx, hy = ca * ux - sa * uy, sa * ux + ca * uy
-            elif a == 2:
-                hx, hy = ca * ux + sa * uy, -sa * ux + ca * uy
-            elif a in (3, 4):
-                pull = p.around_gain * (dist - p.around_radius) / p.around_radius
-                side = 1.0 if a == 3 else -1.0  # +90 deg for left, -90 deg for right
-                hx, hy = -side * uy + pull * ux, side * ux + pull * uy
-            else:
-                out.append((0.0, 0.0))
-                continue
-            norm = math.hypot(hx, hy)
-            scale = self.max_speed / norm if norm > 0.0 else 0.0
-            out.append((hx * scale, hy * scale))
-        return _rows(out)
+        return _abstract_kernel(
+            np.array(actions),
+            positions,
+            reference,
+            self._cos_sin[0],
+            self._cos_sin[1],
+            p.around_gain,
+            p.around_radius,
+            self.max_speed,
+        )
+
+
+@numba.njit(cache=True, inline="always")
+def _bearing(
+    positions: FloatArray, reference: FloatArray, i: int
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """Unit vector from agent i's position to its reference point and the distance; the zero
+    vector (and distance 0) if they coincide. ``hypot`` is CPython's, bit for bit."""
+    dx = reference[i, 0] - positions[i, 0]
+    dy = reference[i, 1] - positions[i, 1]
+    dist = hypot(dx, dy)
+    if dist > 0.0:
+        return dx / dist, dy / dist, dist
+    return 0.0, 0.0, 0.0
+
+
+@numba.njit(cache=True)
+def _concrete_kernel(
+    actions: NDArray[np.int64],
+    positions: FloatArray,
+    reference: FloatArray,
+    cos: FloatArray,
+    sin: FloatArray,
+    speed: float,
+) -> FloatArray:  # pragma: no cover - compiled; pinned to a Python reference by a test
+    """Velocities of concrete actions (class docstring), one compiled pass over the agents."""
+    out = np.empty((actions.shape[0], 2))
+    for i in range(actions.shape[0]):
+        ux, uy, _ = _bearing(positions, reference, i)
+        c = cos[actions[i]]
+        s = sin[actions[i]]
+        out[i, 0] = (c * ux - s * uy) * speed
+        out[i, 1] = (s * ux + c * uy) * speed
+    return out
+
+
+@numba.njit(cache=True)
+def _abstract_kernel(
+    actions: NDArray[np.int64],
+    positions: FloatArray,
+    reference: FloatArray,
+    ca: float,
+    sa: float,
+    gain: float,
+    radius: float,
+    speed: float,
+) -> FloatArray:  # pragma: no cover - compiled; pinned to a Python reference by a test
+    """Velocities of abstract actions (module docstring), one compiled pass over the agents.
+
+    ``ca``, ``sa``: cosine and sine of the approach angle; ``gain``, ``radius``: the "go
+    around" gain g and circle radius r_c.
+    """
+    out = np.empty((actions.shape[0], 2))
+    for i in range(actions.shape[0]):
+        ux, uy, dist = _bearing(positions, reference, i)
+        a = actions[i]
+        if a == 0:
+            hx, hy = ux, uy
+        elif a == 1:
+            hx, hy = ca * ux - sa * uy, sa * ux + ca * uy
+        elif a == 2:
+            hx, hy = ca * ux + sa * uy, -sa * ux + ca * uy
+        elif a == 3 or a == 4:
+            pull = gain * (dist - radius) / radius
+            side = 1.0 if a == 3 else -1.0  # +90 deg for left, -90 deg for right
+            hx, hy = -side * uy + pull * ux, side * ux + pull * uy
+        else:  # stop
+            out[i, 0] = 0.0
+            out[i, 1] = 0.0
+            continue
+        norm = hypot(hx, hy)
+        scale = speed / norm if norm > 0.0 else 0.0
+        out[i, 0] = hx * scale
+        out[i, 1] = hy * scale
+    return out
+
+
+def _check_rows(actions: list[Any], positions: FloatArray, reference: FloatArray) -> None:
+    """The compiled kernels index without bounds checks: one position and one reference
+    point per action, as (k, 2) arrays."""
+    k = len(actions)
+    if positions.shape != (k, 2) or reference.shape != (k, 2):
+        raise ValueError(
+            f"{k} actions need positions and reference points of shape ({k}, 2), got "
+            f"{positions.shape} and {reference.shape}"
+        )
 
 
 _ACTION_TYPES: dict[str, type[ActionType]] = {

@@ -314,6 +314,7 @@ class World:
         # one read sizes the get buffer; later reads of as many bodies refill the same memory
         # (pymunk grows it only when a read needs more room), so a numpy view made now stays
         # valid for as long as the record count is unchanged, which _read_back checks
+        self._direct_read: tuple[object, ...] | None = None
         self._get_state()
         self._get_count = self._get_buffer._float_arr.num
         view = np.frombuffer(self._get_buffer.float_buf(), dtype=np.float64)
@@ -326,6 +327,9 @@ class World:
         if self._set_forces.fast and direct is not None and not self._contact_pairs:
             each, raw, iterator, data = self._set_forces._fast  # type: ignore[misc]
             self._direct = (each, raw, iterator, data, self._set_buffer._float_arr, direct[0])
+        if self._get_state.fast:
+            floats, ints = self._get_buffer._float_arr, self._get_buffer._int_arr
+            self._direct_read = (*self._get_state._fast, floats, ints)  # type: ignore[misc]
 
     def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         group_a, group_b = data  # type: ignore[misc]
@@ -398,8 +402,16 @@ class World:
         return escaped
 
     def _read_back(self) -> None:
-        self._get_state()
-        if self._get_buffer._float_arr.num != self._get_count:
+        read = self._direct_read
+        if read is not None:  # _BatchCall's fast path, without its method call
+            each, raw, iterator, data, floats, ints = read
+            floats.num = 0
+            ints.num = 0
+            each(raw, iterator, data)
+        else:
+            self._get_state()
+            floats = self._get_buffer._float_arr
+        if floats.num != self._get_count:
             raise RuntimeError(
                 "the pymunk space holds other bodies than the world indexed; add and remove "
                 "bodies through World.reset and World.remove, not world.space"

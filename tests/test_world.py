@@ -122,7 +122,8 @@ def test_prepared_batch_calls_match_the_public_batch_api():
     fast, public = _world(herders, sheep), _world(herders, sheep)
     public._set_forces._fast = None
     public._get_state._fast = None
-    public._direct = None  # the direct Chipmunk step is built on the prepared set call
+    public._direct = None  # the direct Chipmunk step and read are built on the prepared calls
+    public._direct_read = None
     for _ in range(50):
         velocities = {
             "herder": rng.uniform(-1.5, 1.5, (2, 2)),
