@@ -181,9 +181,13 @@ class ConcreteActions(_DiscreteActions):
     def velocities(
         self, actions: list[Any], positions: FloatArray, reference: FloatArray
     ) -> FloatArray:
-        _check_rows(actions, positions, reference)
         return _concrete_kernel(
-            np.array(actions), positions, reference, self._cos, self._sin, self.max_speed
+            _indices(actions, positions, reference),
+            positions,
+            reference,
+            self._cos,
+            self._sin,
+            self.max_speed,
         )
 
 
@@ -201,10 +205,9 @@ class AbstractActions(_DiscreteActions):
     def velocities(
         self, actions: list[Any], positions: FloatArray, reference: FloatArray
     ) -> FloatArray:
-        _check_rows(actions, positions, reference)
         p = self.params
         return _abstract_kernel(
-            np.array(actions),
+            _indices(actions, positions, reference),
             positions,
             reference,
             self._cos_sin[0],
@@ -290,15 +293,17 @@ def _abstract_kernel(
     return out
 
 
-def _check_rows(actions: list[Any], positions: FloatArray, reference: FloatArray) -> None:
-    """The compiled kernels index without bounds checks: one position and one reference
-    point per action, as (k, 2) arrays."""
+def _indices(actions: list[Any], positions: FloatArray, reference: FloatArray) -> NDArray[np.int64]:
+    """The canonical discrete actions as an integer array, after checking what the compiled
+    kernels cannot (they index without bounds checks): one position and one reference point
+    per action, as (k, 2) arrays."""
     k = len(actions)
     if positions.shape != (k, 2) or reference.shape != (k, 2):
         raise ValueError(
             f"{k} actions need positions and reference points of shape ({k}, 2), got "
             f"{positions.shape} and {reference.shape}"
         )
+    return np.array(actions) if k else np.zeros(0, dtype=np.int64)
 
 
 _ACTION_TYPES: dict[str, type[ActionType]] = {
