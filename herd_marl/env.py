@@ -171,13 +171,14 @@ class HerdMarlEnv(ParallelEnv):
         """
         if not self._was_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
+        drives = self._drives()
         canonical = self._validate(actions)
         if not self.agents:
             return {}, {}, {}, {}, {}
         world = self.world
         task = self.task
         velocities = task.scripted_velocities(world, self.np_random)
-        for drive in self._drives():
+        for drive in drives:
             positions = world.positions(drive.group)
             if drive.indices is not None:
                 positions = positions[drive.indices]
@@ -240,7 +241,8 @@ class HerdMarlEnv(ParallelEnv):
         return self._drive_plan
 
     def _validate(self, actions: Mapping[str, Any]) -> dict[str, Any]:
-        self._drives()  # brings the set of live agents up to date
+        """Check ``actions`` against the live agents (``_drives`` brought their set up to date)
+        and return their canonical values."""
         if type(actions) is dict and actions.keys() == self._live_set:
             # the common case, one action per live agent: only the actions need checking
             validate = self._validators

@@ -48,6 +48,7 @@ EPS = 1e-6
 """Floor on every distance used as a divisor (m)."""
 
 FloatArray = NDArray[np.float64]
+_FLOAT64 = np.dtype(np.float64)
 
 
 def _unit_and_norm(vectors: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -225,4 +226,6 @@ class PotentialField:
         herders: FloatArray,
         rng: np.random.Generator,
     ) -> FloatArray:
+        if sheep.dtype is _FLOAT64 and herders.dtype is _FLOAT64:  # the world's arrays
+            return _field_kernel(sheep, herders, *self._args)
         return _field_kernel(_as_float64(sheep), _as_float64(herders), *self._args)

@@ -134,11 +134,13 @@ def _scale_rows(
 
 
 @numba.njit(cache=True)
-def _max_norm(points: FloatArray) -> float:  # pragma: no cover - compiled
-    """Largest distance from the origin among ``points`` (n, 2); one compiled pass."""
+def _max_radius(records: FloatArray, col: int) -> float:  # pragma: no cover - compiled
+    """Largest distance from the origin of the points ``records[k, col:col + 2]``."""
     best = 0.0
-    for k in range(points.shape[0]):
-        best = max(best, points[k, 0] * points[k, 0] + points[k, 1] * points[k, 1])
+    for k in range(records.shape[0]):
+        x = records[k, col]
+        y = records[k, col + 1]
+        best = max(best, x * x + y * y)
     return math.sqrt(best)
 
 
@@ -178,8 +180,15 @@ class World:
         self.space: pymunk.Space = pymunk.Space()
         self._bodies: dict[str, list[pymunk.Body]] = {name: [] for name in names}
         self._slices: dict[str, slice] = {n: slice(0, 0) for n in names}
-        self._pos_all: FloatArray = np.zeros((0, 2))
-        self._vel_all: FloatArray = np.zeros((0, 2))
+        # the batch read's record layout: which columns hold position and velocity
+        self._get_fields = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
+        layout = pb.get_body_layout(self._get_fields)
+        self._pos_col = layout[pb.BodyFields.POSITION][0]
+        self._vel_col = layout[pb.BodyFields.VELOCITY][0]
+        self._pos_cols = slice(self._pos_col, self._pos_col + 2)
+        self._vel_cols = slice(self._vel_col, self._vel_col + 2)
+        self._stride = layout.float_stride
+        self._records: FloatArray = np.zeros((0, self._stride))
         self._pos_of: dict[str, FloatArray] = {n: _NO_BODIES for n in names}
         self._vel_of: dict[str, FloatArray] = {n: _NO_BODIES for n in names}
         self.escapes = 0
@@ -305,11 +314,6 @@ class World:
             }
         self._set_buffer.set_float_buf(self._force_records)
         self._set_forces = _BatchCall(self.space, _FORCE, self._set_buffer, "set")
-        self._get_fields = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
-        layout = pb.get_body_layout(self._get_fields)
-        self._pos_col = layout[pb.BodyFields.POSITION][0]
-        self._vel_col = layout[pb.BodyFields.VELOCITY][0]
-        self._stride = layout.float_stride
         self._get_state = _BatchCall(self.space, self._get_fields, self._get_buffer, "get")
         # one read sizes the get buffer; later reads of as many bodies refill the same memory
         # (pymunk grows it only when a read needs more room), so a numpy view made now stays
@@ -420,21 +424,28 @@ class World:
         # in place and arrays handed out earlier keep their values
         rows = self._get_rows
         records = rows.copy() if rows is not None else self._get_view[self._perm]
-        pos = records[:, self._pos_col : self._pos_col + 2]
-        vel = records[:, self._vel_col : self._vel_col + 2]
-        self._pos_all = pos
-        self._vel_all = vel
+        self._records = records
         # per-group views made once per step: tasks read them several times per step
-        self._pos_of = {name: pos[part] for name, part in self._slices.items()}
-        self._vel_of = {name: vel[part] for name, part in self._slices.items()}
+        pos, vel = self._pos_cols, self._vel_cols
+        self._pos_of = {name: records[part, pos] for name, part in self._slices.items()}
+        self._vel_of = {name: records[part, vel] for name, part in self._slices.items()}
+
+    @property
+    def _pos_all(self) -> FloatArray:
+        """Positions of all bodies in group order (n, 2), a view of this step's records."""
+        return self._records[:, self._pos_cols]
+
+    @property
+    def _vel_all(self) -> FloatArray:
+        """Velocities of all bodies in group order (n, 2), a view of this step's records."""
+        return self._records[:, self._vel_cols]
 
     def _contain(self) -> int:
         """Project bodies whose centre crossed the wall back inside; return how many."""
+        if _max_radius(self._records, self._pos_col) <= self.arena_radius:
+            return 0
         pos = self._pos_all
-        if pos.shape[0] == 0:
-            return 0
-        if _max_norm(pos) <= self.arena_radius:
-            return 0
+        vel = self._vel_all
         radius_sq = pos[:, 0] * pos[:, 0] + pos[:, 1] * pos[:, 1]
         escaped = 0
         for name, part in self._slices.items():
@@ -445,11 +456,11 @@ class World:
                 row = part.start + k
                 unit = pos[row] / radius[k]
                 pos[row] = unit * limit
-                outward = float(self._vel_all[row] @ unit)
+                outward = float(vel[row] @ unit)
                 if outward > 0.0:
-                    self._vel_all[row] -= outward * unit
+                    vel[row] -= outward * unit
                 bodies[k].position = (float(pos[row, 0]), float(pos[row, 1]))
-                bodies[k].velocity = (float(self._vel_all[row, 0]), float(self._vel_all[row, 1]))
+                bodies[k].velocity = (float(vel[row, 0]), float(vel[row, 1]))
                 escaped += 1
         return escaped
 

@@ -32,6 +32,7 @@ from herd_marl.world import BodyGroup, World
 __all__ = ["START_DISTRIBUTIONS", "HerdingTask"]
 
 FloatArray = NDArray[np.float64]
+_FLOAT32 = np.dtype(np.float32)
 
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
@@ -88,6 +89,7 @@ class HerdingTask(Task):
         self._state_space = self._make_state_space()
         self._prev_d2 = 0.0
         self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
+        self._scratch = np.empty((num_herders, self.obs_size))
 
     # --------------------------------------------------------------- declarations
     def body_groups(self) -> list[BodyGroup]:
@@ -217,9 +219,8 @@ class HerdingTask(Task):
 
     def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
         p = self.params
-        shape = (self.num_herders, self.obs_size)
-        obs = np.empty(shape)
-        obs32 = np.empty(shape, dtype=np.float32)
+        obs = self._scratch  # float64 work rows; never handed out
+        obs32 = np.empty(obs.shape, _FLOAT32)
         d2 = _herding_observation(
             world.herder_positions,
             world.herder_velocities,
