@@ -193,6 +193,9 @@ class World:
         self._vel_of: dict[str, FloatArray] = {n: _NO_BODIES for n in names}
         self.escapes = 0
         self.time = 0.0
+        self.version = 0
+        """Counts reads of the bodies' state (every step, reset and removal): a value computed
+        from positions or velocities stays valid while it is unchanged."""
         self.generation = 0
         """Counts re-indexings of the bodies (every reset and removal): what others cache
         about body indices is stale once it changes."""
@@ -425,6 +428,7 @@ class World:
         rows = self._get_rows
         records = rows.copy() if rows is not None else self._get_view[self._perm]
         self._records = records
+        self.version += 1
         # per-group views made once per step: tasks read them several times per step
         pos, vel = self._pos_cols, self._vel_cols
         self._pos_of = {name: records[part, pos] for name, part in self._slices.items()}
@@ -462,6 +466,7 @@ class World:
                 bodies[k].position = (float(pos[row, 0]), float(pos[row, 1]))
                 bodies[k].velocity = (float(vel[row, 0]), float(vel[row, 1]))
                 escaped += 1
+        self.version += 1  # positions changed after the read
         return escaped
 
     def remove(self, group: str, indices: Sequence[int]) -> None:

@@ -90,6 +90,7 @@ class HerdingTask(Task):
         self._prev_d2 = 0.0
         self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
         self._scratch = np.empty((num_herders, self.obs_size))
+        self._com: tuple[int, FloatArray] = (-1, np.zeros((0, 2)))
 
     # --------------------------------------------------------------- declarations
     def body_groups(self) -> list[BodyGroup]:
@@ -211,6 +212,9 @@ class HerdingTask(Task):
 
     # --------------------------------------------------------------- stepping
     def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
+        version, com = self._com
+        if version == world.version and len(agents) == com.shape[0]:
+            return com  # the COM rows the last evaluate computed for this very world state
         return com_rows(world.sheep_positions, len(agents))
 
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
@@ -221,6 +225,7 @@ class HerdingTask(Task):
         p = self.params
         obs = self._scratch  # float64 work rows; never handed out
         obs32 = np.empty(obs.shape, _FLOAT32)
+        com = np.empty((self.num_herders, 2))
         d2 = _herding_observation(
             world.herder_positions,
             world.herder_velocities,
@@ -232,7 +237,9 @@ class HerdingTask(Task):
             self._obs_high,
             obs,
             obs32,
+            com,
         )
+        self._com = (world.version, com)
         success = d2 < p.goal_radius
         reward = 0.0
         if not first:
@@ -295,9 +302,11 @@ def _herding_observation(
     high: FloatArray,
     out: FloatArray,
     out32: NDArray[np.float32],
+    com: FloatArray,
 ) -> float:  # pragma: no cover - compiled; checked against numpy in the tests
-    """Fill ``out`` (M, obs_size) with the documented observation and ``out32`` with it as
-    float32 (rounded as ``astype`` rounds); return d2.
+    """Fill ``out`` (M, obs_size) with the documented observation, ``out32`` with it as
+    float32 (rounded as ``astype`` rounds) and every row of ``com`` (M, 2) with the flock's
+    COM (as :func:`~herd_marl.features.com_rows` computes it); return d2.
 
     One compiled pass instead of ~40 numpy calls: the observation is most of a step's cost.
     Nearest sheep are chosen by repeated minimum (ties: lower index first), O(k N).
@@ -311,6 +320,9 @@ def _herding_observation(
         cy += sheep[j, 1]
     cx /= n
     cy /= n
+    for i in range(m):
+        com[i, 0] = cx
+        com[i, 1] = cy
     spread = 0.0
     for j in range(n):
         spread += np.sqrt((sheep[j, 0] - cx) ** 2 + (sheep[j, 1] - cy) ** 2)
