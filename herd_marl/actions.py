@@ -42,11 +42,14 @@ from herd_marl._pymath import hypot
 from herd_marl.config import ActionParams
 
 __all__ = [
+    "ABSTRACT",
     "ABSTRACT_COMMANDS",
+    "CONCRETE",
     "AbstractActions",
     "ActionType",
     "ConcreteActions",
     "ContinuousActions",
+    "decode_discrete",
     "make_action_type",
 ]
 
@@ -62,6 +65,11 @@ ABSTRACT_COMMANDS = (
 )
 """Names of the abstract actions, by index."""
 
+
+CONCRETE = 0
+"""``kind`` of :class:`ConcreteActions` for :func:`decode_discrete`."""
+ABSTRACT = 1
+"""``kind`` of :class:`AbstractActions` for :func:`decode_discrete`."""
 
 _PLAIN_INTEGERS = frozenset({int, np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16})
 """Integer scalar types whose every value is an integer action (``bool`` is not one)."""
@@ -100,9 +108,28 @@ class ActionType(ABC):
 
 
 class _DiscreteActions(ActionType):
-    """Shared validation of Discrete(n) actions: an integer scalar in [0, n)."""
+    """Discrete(n) actions: validation (an integer scalar in [0, n)) and decoding by the
+    compiled :func:`decode_discrete`, configured by ``kind``, ``table`` and ``coefficients``."""
 
     n: int
+    kind: int
+    table: FloatArray
+    coefficients: FloatArray
+
+    def velocities(
+        self, actions: list[Any], positions: FloatArray, reference: FloatArray
+    ) -> FloatArray:
+        k = len(actions)
+        # the kernel indexes without bounds checks
+        if positions.shape != (k, 2) or reference.shape != (k, 2):
+            raise ValueError(
+                f"{k} actions need positions and reference points of shape ({k}, 2), got "
+                f"{positions.shape} and {reference.shape}"
+            )
+        indices = np.array(actions) if k else np.zeros(0, dtype=np.int64)
+        return _discrete_kernel(
+            self.kind, indices, positions, reference, self.table, self.coefficients
+        )
 
     def validate(self, agent: str, action: Any) -> int:
         if type(action) in _PLAIN_INTEGERS:  # the common case, checked first
@@ -167,6 +194,7 @@ class ConcreteActions(_DiscreteActions):
     """
 
     name = "concrete"
+    kind = CONCRETE
 
     def __init__(self, max_speed: float, params: ActionParams) -> None:
         super().__init__(max_speed, params)
@@ -174,136 +202,112 @@ class ConcreteActions(_DiscreteActions):
         self.space = spaces.Discrete(self.n)
         k = np.arange(params.concrete_headings)
         angles = 2.0 * math.pi * k / params.concrete_headings
-        # the last entry is "stop"
-        self._cos = np.array([*np.cos(angles).tolist(), 0.0])
-        self._sin = np.array([*np.sin(angles).tolist(), 0.0])
-
-    def velocities(
-        self, actions: list[Any], positions: FloatArray, reference: FloatArray
-    ) -> FloatArray:
-        return _concrete_kernel(
-            _indices(actions, positions, reference),
-            positions,
-            reference,
-            self._cos,
-            self._sin,
-            self.max_speed,
-        )
+        # cosines and sines of the headings; the last column is "stop"
+        self.table = np.array([[*np.cos(angles).tolist(), 0.0], [*np.sin(angles).tolist(), 0.0]])
+        self.coefficients = np.array([self.max_speed, 0.0, 0.0, 0.0, 0.0])
 
 
 class AbstractActions(_DiscreteActions):
     """``Discrete(6)``: the paper's sheepdog commands (table in the module docstring)."""
 
     name = "abstract"
+    kind = ABSTRACT
     n = len(ABSTRACT_COMMANDS)
 
     def __init__(self, max_speed: float, params: ActionParams) -> None:
         super().__init__(max_speed, params)
         self.space = spaces.Discrete(self.n)
-        self._cos_sin = (math.cos(params.approach_angle), math.sin(params.approach_angle))
-
-    def velocities(
-        self, actions: list[Any], positions: FloatArray, reference: FloatArray
-    ) -> FloatArray:
-        p = self.params
-        return _abstract_kernel(
-            _indices(actions, positions, reference),
-            positions,
-            reference,
-            self._cos_sin[0],
-            self._cos_sin[1],
-            p.around_gain,
-            p.around_radius,
-            self.max_speed,
+        self.table = np.zeros((2, 0))
+        self.coefficients = np.array(
+            [
+                self.max_speed,
+                math.cos(params.approach_angle),
+                math.sin(params.approach_angle),
+                params.around_gain,
+                params.around_radius,
+            ]
         )
 
 
 @numba.njit(cache=True, inline="always")
-def _bearing(
-    positions: FloatArray, reference: FloatArray, i: int
-) -> tuple[float, float, float]:  # pragma: no cover - compiled
-    """Unit vector from agent i's position to its reference point and the distance; the zero
-    vector (and distance 0) if they coincide. ``hypot`` is CPython's, bit for bit."""
-    dx = reference[i, 0] - positions[i, 0]
-    dy = reference[i, 1] - positions[i, 1]
+def decode_discrete(
+    kind: int,
+    a: int,
+    x: float,
+    y: float,
+    rx: float,
+    ry: float,
+    table: FloatArray,
+    coefficients: FloatArray,
+) -> tuple[float, float]:  # pragma: no cover - compiled; pinned to a Python reference by a test
+    """The velocity of discrete action ``a`` of an agent at (x, y) whose reference point is
+    (rx, ry), for ``kind`` :data:`CONCRETE` or :data:`ABSTRACT` (an action type's ``kind``,
+    ``table`` and ``coefficients``: speed, cos and sin of the approach angle, the "go around"
+    gain g and radius r_c). Compiled code that decodes actions (the action types' kernels, a
+    task's fused step) calls this one function, so all give the same bits.
+
+    The bearing is the unit vector towards the reference point (zero if they coincide), its
+    length taken with CPython's ``hypot``, bit for bit.
+    """
+    dx = rx - x
+    dy = ry - y
     dist = hypot(dx, dy)
     if dist > 0.0:
-        return dx / dist, dy / dist, dist
-    return 0.0, 0.0, 0.0
+        ux = dx / dist
+        uy = dy / dist
+    else:
+        ux = 0.0
+        uy = 0.0
+        dist = 0.0
+    speed = coefficients[0]
+    if kind == CONCRETE:
+        c = table[0, a]
+        s = table[1, a]
+        return (c * ux - s * uy) * speed, (s * ux + c * uy) * speed
+    ca = coefficients[1]
+    sa = coefficients[2]
+    if a == 0:
+        hx, hy = ux, uy
+    elif a == 1:
+        hx, hy = ca * ux - sa * uy, sa * ux + ca * uy
+    elif a == 2:
+        hx, hy = ca * ux + sa * uy, -sa * ux + ca * uy
+    elif a == 3 or a == 4:
+        gain = coefficients[3]
+        radius = coefficients[4]
+        pull = gain * (dist - radius) / radius
+        side = 1.0 if a == 3 else -1.0  # +90 deg for left, -90 deg for right
+        hx, hy = -side * uy + pull * ux, side * ux + pull * uy
+    else:  # stop
+        return 0.0, 0.0
+    norm = hypot(hx, hy)
+    scale = speed / norm if norm > 0.0 else 0.0
+    return hx * scale, hy * scale
 
 
 @numba.njit(cache=True)
-def _concrete_kernel(
+def _discrete_kernel(
+    kind: int,
     actions: NDArray[np.int64],
     positions: FloatArray,
     reference: FloatArray,
-    cos: FloatArray,
-    sin: FloatArray,
-    speed: float,
-) -> FloatArray:  # pragma: no cover - compiled; pinned to a Python reference by a test
-    """Velocities of concrete actions (class docstring), one compiled pass over the agents."""
+    table: FloatArray,
+    coefficients: FloatArray,
+) -> FloatArray:  # pragma: no cover - compiled
+    """Velocities (k, 2) of k agents' discrete actions, one compiled pass."""
     out = np.empty((actions.shape[0], 2))
     for i in range(actions.shape[0]):
-        ux, uy, _ = _bearing(positions, reference, i)
-        c = cos[actions[i]]
-        s = sin[actions[i]]
-        out[i, 0] = (c * ux - s * uy) * speed
-        out[i, 1] = (s * ux + c * uy) * speed
-    return out
-
-
-@numba.njit(cache=True)
-def _abstract_kernel(
-    actions: NDArray[np.int64],
-    positions: FloatArray,
-    reference: FloatArray,
-    ca: float,
-    sa: float,
-    gain: float,
-    radius: float,
-    speed: float,
-) -> FloatArray:  # pragma: no cover - compiled; pinned to a Python reference by a test
-    """Velocities of abstract actions (module docstring), one compiled pass over the agents.
-
-    ``ca``, ``sa``: cosine and sine of the approach angle; ``gain``, ``radius``: the "go
-    around" gain g and circle radius r_c.
-    """
-    out = np.empty((actions.shape[0], 2))
-    for i in range(actions.shape[0]):
-        ux, uy, dist = _bearing(positions, reference, i)
-        a = actions[i]
-        if a == 0:
-            hx, hy = ux, uy
-        elif a == 1:
-            hx, hy = ca * ux - sa * uy, sa * ux + ca * uy
-        elif a == 2:
-            hx, hy = ca * ux + sa * uy, -sa * ux + ca * uy
-        elif a == 3 or a == 4:
-            pull = gain * (dist - radius) / radius
-            side = 1.0 if a == 3 else -1.0  # +90 deg for left, -90 deg for right
-            hx, hy = -side * uy + pull * ux, side * ux + pull * uy
-        else:  # stop
-            out[i, 0] = 0.0
-            out[i, 1] = 0.0
-            continue
-        norm = hypot(hx, hy)
-        scale = speed / norm if norm > 0.0 else 0.0
-        out[i, 0] = hx * scale
-        out[i, 1] = hy * scale
-    return out
-
-
-def _indices(actions: list[Any], positions: FloatArray, reference: FloatArray) -> NDArray[np.int64]:
-    """The canonical discrete actions as an integer array, after checking what the compiled
-    kernels cannot (they index without bounds checks): one position and one reference point
-    per action, as (k, 2) arrays."""
-    k = len(actions)
-    if positions.shape != (k, 2) or reference.shape != (k, 2):
-        raise ValueError(
-            f"{k} actions need positions and reference points of shape ({k}, 2), got "
-            f"{positions.shape} and {reference.shape}"
+        out[i, 0], out[i, 1] = decode_discrete(
+            kind,
+            actions[i],
+            positions[i, 0],
+            positions[i, 1],
+            reference[i, 0],
+            reference[i, 1],
+            table,
+            coefficients,
         )
-    return np.array(actions) if k else np.zeros(0, dtype=np.int64)
+    return out
 
 
 _ACTION_TYPES: dict[str, type[ActionType]] = {

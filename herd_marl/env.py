@@ -177,6 +177,40 @@ class HerdMarlEnv(ParallelEnv):
             return {}, {}, {}, {}, {}
         world = self.world
         task = self.task
+        fused = None
+        if len(drives) == 1 and drives[0].indices is None:
+            # one role driving its whole group in order: the task may fuse the step
+            drive = drives[0]
+            fused = task.fused_velocities(
+                world, drive.action_type, [canonical[a] for a in drive.agents]
+            )
+        if fused is not None:
+            world.step_all(fused)
+        else:
+            self._step_world(drives, canonical)
+        task.after_step(world, self.np_random)
+        self._cycles += 1
+        outcome = task.evaluate(world, self.agents, first=False)
+        truncated = self.max_cycles is not None and self._cycles >= self.max_cycles
+        truncations = dict.fromkeys(self.agents, truncated)
+        terminations = outcome.terminations
+        if truncated or any(terminations.values()):
+            self.agents = [a for a in self.agents if not (terminations[a] or truncated)]
+        if self.render_mode == "human":
+            self.render()
+        return (
+            outcome.observations,
+            outcome.rewards,
+            terminations,
+            truncations,
+            outcome.infos,
+        )
+
+    def _step_world(self, drives: list[_Drive], canonical: dict[str, Any]) -> None:
+        """Step the world through the task's separate hooks: scripted velocities, then each
+        role's actions about its reference points."""
+        world = self.world
+        task = self.task
         velocities = task.scripted_velocities(world, self.np_random)
         for drive in drives:
             positions = world.positions(drive.group)
@@ -197,23 +231,6 @@ class HerdMarlEnv(ParallelEnv):
                 moved = merged
             velocities[drive.group] = moved
         world.step(velocities)
-        task.after_step(world, self.np_random)
-        self._cycles += 1
-        outcome = task.evaluate(world, self.agents, first=False)
-        truncated = self.max_cycles is not None and self._cycles >= self.max_cycles
-        truncations = dict.fromkeys(self.agents, truncated)
-        terminations = outcome.terminations
-        if truncated or any(terminations.values()):
-            self.agents = [a for a in self.agents if not (terminations[a] or truncated)]
-        if self.render_mode == "human":
-            self.render()
-        return (
-            outcome.observations,
-            outcome.rewards,
-            terminations,
-            truncations,
-            outcome.infos,
-        )
 
     def _drives(self) -> list[_Drive]:
         """How each role's live agents drive their bodies; rebuilt only when the live agents

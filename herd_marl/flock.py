@@ -40,6 +40,7 @@ __all__ = [
     "PotentialField",
     "SheepBehaviour",
     "cap_speed",
+    "field_into",
     "potential_field",
     "potential_field_single",
 ]
@@ -112,8 +113,8 @@ def _unit_norm(dx: float, dy: float) -> tuple[float, float, float]:  # pragma: n
     return 0.0, 0.0, d
 
 
-@numba.njit(cache=True, fastmath=False)
-def _field_kernel(
+@numba.njit(cache=True, inline="always")
+def field_into(
     sheep: FloatArray,
     herders: FloatArray,
     k1: float,
@@ -124,10 +125,13 @@ def _field_kernel(
     max_speed: float,
     arena_radius: float,
     eps: float,
-) -> FloatArray:  # pragma: no cover - compiled; pinned to potential_field by a test
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled; pinned to potential_field by a test
+    """Write eq. 1-4 for ``sheep`` (n, 2) into ``out`` (n, 2): the compiled field, callable
+    from other compiled code (a task's fused step) with the same bits as
+    :func:`potential_field_single`; the scalars are :attr:`PotentialField.kernel_args`."""
     n = sheep.shape[0]
     m = herders.shape[0]
-    out = np.zeros((n, 2))
     for k in range(n):
         xk = sheep[k, 0]
         yk = sheep[k, 1]
@@ -159,6 +163,23 @@ def _field_kernel(
             vy *= s
         out[k, 0] = vx
         out[k, 1] = vy
+
+
+@numba.njit(cache=True)
+def _field_kernel(
+    sheep: FloatArray,
+    herders: FloatArray,
+    k1: float,
+    k2: float,
+    k3: float,
+    k4: float,
+    shift: float,
+    max_speed: float,
+    arena_radius: float,
+    eps: float,
+) -> FloatArray:  # pragma: no cover - compiled; pinned to potential_field by a test
+    out = np.empty((sheep.shape[0], 2))
+    field_into(sheep, herders, k1, k2, k3, k4, shift, max_speed, arena_radius, eps, out)
     return out
 
 
@@ -218,6 +239,11 @@ class PotentialField:
         self.params = params
         self.arena_radius = float(arena_radius)
         self._args = _kernel_args(params, self.arena_radius)  # read once, not every step
+
+    @property
+    def kernel_args(self) -> tuple[float, ...]:
+        """The scalars :func:`field_into` takes after the two position arrays."""
+        return self._args
 
     def __call__(
         self,

@@ -193,9 +193,6 @@ class World:
         self._vel_of: dict[str, FloatArray] = {n: _NO_BODIES for n in names}
         self.escapes = 0
         self.time = 0.0
-        self.version = 0
-        """Counts reads of the bodies' state (every step, reset and removal): a value computed
-        from positions or velocities stays valid while it is unchanged."""
         self.generation = 0
         """Counts re-indexings of the bodies (every reset and removal): what others cache
         about body indices is stale once it changes."""
@@ -310,7 +307,10 @@ class World:
         self._gain = mass / self._substep_dt
         self._force_records = np.zeros((self._n_records, 2))
         self._force_blocks: dict[str, tuple[FloatArray, FloatArray]] | None = None
+        self._force_block_all: tuple[FloatArray, FloatArray] | None = None
         if in_order:
+            n = len(ordered)
+            self._force_block_all = (self._gain[:n], self._force_records[:n])
             self._force_blocks = {
                 name: (self._gain[part], self._force_records[part])
                 for name, part in self._slices.items()
@@ -364,11 +364,6 @@ class World:
         forces = self._force_records
         if blocks is not None and len(velocities) < len(self.groups):
             forces.fill(0.0)  # a group left out is held at rest
-        # Chipmunk integrates positions *before* it solves contacts, so a velocity written
-        # straight into a body would drive it into the wall unopposed. With damping 0 a force
-        # m v / dt makes the velocity exactly v in the velocity step, which comes *before* the
-        # contact solver, so contacts still correct it. Forces are cleared after every pymunk
-        # step, so the same forces are written again before each substep.
         if blocks is not None:
             for name, value in velocities.items():
                 gain, out = blocks[name]
@@ -386,6 +381,33 @@ class World:
             for name, value in velocities.items():
                 records[self._group_perm[name]] = value
             np.multiply(self._gain, records, out=forces)
+        return self._advance()
+
+    def step_all(self, velocities: FloatArray) -> int:
+        """:meth:`step` with the desired velocities of every body as one (n, 2) float64 array
+        in group order (the order of the groups, then of their bodies): one compiled write
+        of all forces, for callers that compute all velocities in one pass."""
+        n = len(self._perm)
+        if type(velocities) is not np.ndarray or velocities.dtype is not _FLOAT64:
+            velocities = np.asarray(velocities, dtype=np.float64)
+        if velocities.shape != (n, 2):
+            raise ValueError(
+                f"velocities of shape {velocities.shape} given, expected ({n}, 2): one row "
+                "per body in group order"
+            )
+        block = self._force_block_all
+        if block is None:  # bodies were removed: groups are scattered over the records
+            return self.step({name: velocities[part] for name, part in self._slices.items()})
+        _scale_rows(block[0], velocities, block[1])
+        return self._advance()
+
+    def _advance(self) -> int:
+        """Run the substeps with the force records as written, then read the state back."""
+        # Chipmunk integrates positions *before* it solves contacts, so a velocity written
+        # straight into a body would drive it into the wall unopposed. With damping 0 a force
+        # m v / dt makes the velocity exactly v in the velocity step, which comes *before* the
+        # contact solver, so contacts still correct it. Forces are cleared after every pymunk
+        # step, so the same forces are written again before each substep.
         for contacts in self._contacts.values():
             contacts.clear()
         dt = self._substep_dt
@@ -428,7 +450,6 @@ class World:
         rows = self._get_rows
         records = rows.copy() if rows is not None else self._get_view[self._perm]
         self._records = records
-        self.version += 1
         # per-group views made once per step: tasks read them several times per step
         pos, vel = self._pos_cols, self._vel_cols
         self._pos_of = {name: records[part, pos] for name, part in self._slices.items()}
@@ -466,7 +487,6 @@ class World:
                 bodies[k].position = (float(pos[row, 0]), float(pos[row, 1]))
                 bodies[k].velocity = (float(vel[row, 0]), float(vel[row, 1]))
                 escaped += 1
-        self.version += 1  # positions changed after the read
         return escaped
 
     def remove(self, group: str, indices: Sequence[int]) -> None:

@@ -240,3 +240,55 @@ def test_any_number_of_herders_observations_stay_finite(num_herders, action_type
         obs, *_ = env.step({a: env.action_space(a).sample() for a in env.agents})
         for o in obs.values():
             assert np.isfinite(o).all() and space.contains(o)
+
+
+def _digest_of(env, seed: int, steps: int) -> str:
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    digest = hashlib.sha256()
+    for _ in range(steps):
+        if not env.agents:
+            env.reset()
+        actions = {a: int(rng.integers(env.action_space(a).n)) for a in env.agents}
+        obs, rewards, *_ = env.step(actions)
+        for agent in sorted(obs):
+            digest.update(obs[agent].tobytes())
+            digest.update(np.float64(rewards[agent]).tobytes())
+        digest.update(env.state().tobytes())
+    return digest.hexdigest()
+
+
+@pytest.mark.parametrize("action_type", ["abstract", "concrete"])
+@pytest.mark.parametrize(("num_herders", "num_sheep"), [(1, 5), (3, 10)])
+def test_fused_step_equals_the_separate_hooks(action_type, num_herders, num_sheep):
+    """The herding task's one-pass velocities give the trajectory of its separate hooks
+    (reference points, scripted field, action decoding), bit for bit."""
+    kwargs = {"num_herders": num_herders, "num_sheep": num_sheep, "action_type": action_type}
+    fused, separate = herding_v0.parallel_env(**kwargs), herding_v0.parallel_env(**kwargs)
+    task = separate.unwrapped.task
+    calls = []
+
+    def decline(*args):
+        calls.append(args)
+        return None
+
+    task.fused_velocities = decline
+    assert _digest_of(fused, 4, 900) == _digest_of(separate, 4, 900)
+    assert calls  # the env offered the fused path, the task declined it
+
+
+def test_fused_step_is_declined_for_continuous_actions_and_custom_flocks():
+    env = herding_v0.parallel_env(action_type="continuous")
+    env.reset(seed=0)
+    task, world = env.unwrapped.task, env.unwrapped.world
+    action_type = env.unwrapped._action_types["herder"]
+    assert task.fused_velocities(world, action_type, [(0.0, 1.0)]) is None
+
+    class Still:
+        def __call__(self, sheep, sheep_velocities, herders, rng):
+            return np.zeros_like(sheep)
+
+    env = herding_v0.parallel_env(behaviour=Still())
+    env.reset(seed=0)
+    action_type = env.unwrapped._action_types["herder"]
+    assert env.unwrapped.task.fused_velocities(env.unwrapped.world, action_type, [0]) is None

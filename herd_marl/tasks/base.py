@@ -13,6 +13,8 @@ Hooks, in the order the env calls them:
 3. Every step: :meth:`Task.reference_points` (where each agent's discrete actions point),
    :meth:`Task.scripted_velocities` (sheep, targets, scripted prey), the world step, then
    :meth:`Task.after_step` (captures, removals: may change the world and the live agents).
+   A task may compute all velocities in one compiled pass instead
+   (:meth:`Task.fused_velocities`), with the same results.
 4. :meth:`Task.evaluate` after reset and after every step: observations, rewards,
    terminations and infos of the live agents, computed once from the world.
 """
@@ -28,6 +30,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from herd_marl.actions import ActionType
 from herd_marl.config import ActionParams, FlockParams, WorldParams
 from herd_marl.world import BodyGroup, World
 
@@ -145,6 +148,19 @@ class Task(ABC):
     @abstractmethod
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
         """Desired velocities of the bodies no learner drives, per group."""
+
+    def fused_velocities(
+        self, world: World, action_type: ActionType, actions: list[Any]
+    ) -> FloatArray | None:
+        """Optional fast path: the desired velocities of *every* body in one pass.
+
+        The env calls it instead of :meth:`reference_points`, :meth:`scripted_velocities` and
+        ``action_type.velocities`` when the task has one role whose live agents drive all
+        bodies of its group in order, with their canonical ``actions`` in agent order. Return
+        an (n, 2) array for all bodies in group order (what :meth:`World.step_all` takes),
+        identical to what those hooks give, or None to use them (the default).
+        """
+        return None
 
     def after_step(self, world: World, rng: np.random.Generator) -> None:  # noqa: B027
         """Rules applied after physics (captures, removals); optional."""

@@ -15,9 +15,10 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from herd_marl.actions import AbstractActions, ActionType, ConcreteActions, decode_discrete
 from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
 from herd_marl.features import com_rows, signed_angle
-from herd_marl.flock import PotentialField, SheepBehaviour
+from herd_marl.flock import PotentialField, SheepBehaviour, field_into
 from herd_marl.starts import flock_then_herders, place_bodies, sample_settled_flock
 from herd_marl.tasks._checks import check_count, herder_and_sheep_options
 from herd_marl.tasks._kernels import (
@@ -90,7 +91,6 @@ class HerdingTask(Task):
         self._prev_d2 = 0.0
         self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
         self._scratch = np.empty((num_herders, self.obs_size))
-        self._com: tuple[int, FloatArray] = (-1, np.zeros((0, 2)))
 
     # --------------------------------------------------------------- declarations
     def body_groups(self) -> list[BodyGroup]:
@@ -212,10 +212,29 @@ class HerdingTask(Task):
 
     # --------------------------------------------------------------- stepping
     def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
-        version, com = self._com
-        if version == world.version and len(agents) == com.shape[0]:
-            return com  # the COM rows the last evaluate computed for this very world state
         return com_rows(world.sheep_positions, len(agents))
+
+    def fused_velocities(
+        self, world: World, action_type: ActionType, actions: list[Any]
+    ) -> FloatArray | None:
+        """Herders' discrete actions and the paper's field in one compiled pass (about a
+        quarter of a step's time less than the separate hooks, with the same bits)."""
+        behaviour = self.behaviour
+        if (
+            type(behaviour) is not PotentialField
+            or not isinstance(action_type, (AbstractActions, ConcreteActions))
+            or len(actions) != self.num_herders
+        ):
+            return None  # a custom flock or continuous actions: the separate hooks
+        return _herding_velocities(
+            world.herder_positions,
+            world.sheep_positions,
+            np.array(actions),
+            action_type.kind,
+            action_type.table,
+            action_type.coefficients,
+            *behaviour.kernel_args,
+        )
 
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
         sheep = world.sheep_positions
@@ -225,7 +244,6 @@ class HerdingTask(Task):
         p = self.params
         obs = self._scratch  # float64 work rows; never handed out
         obs32 = np.empty(obs.shape, _FLOAT32)
-        com = np.empty((self.num_herders, 2))
         d2 = _herding_observation(
             world.herder_positions,
             world.herder_velocities,
@@ -237,9 +255,7 @@ class HerdingTask(Task):
             self._obs_high,
             obs,
             obs32,
-            com,
         )
-        self._com = (world.version, com)
         success = d2 < p.goal_radius
         reward = 0.0
         if not first:
@@ -302,11 +318,9 @@ def _herding_observation(
     high: FloatArray,
     out: FloatArray,
     out32: NDArray[np.float32],
-    com: FloatArray,
 ) -> float:  # pragma: no cover - compiled; checked against numpy in the tests
-    """Fill ``out`` (M, obs_size) with the documented observation, ``out32`` with it as
-    float32 (rounded as ``astype`` rounds) and every row of ``com`` (M, 2) with the flock's
-    COM (as :func:`~herd_marl.features.com_rows` computes it); return d2.
+    """Fill ``out`` (M, obs_size) with the documented observation and ``out32`` with it as
+    float32 (rounded as ``astype`` rounds); return d2.
 
     One compiled pass instead of ~40 numpy calls: the observation is most of a step's cost.
     Nearest sheep are chosen by repeated minimum (ties: lower index first), O(k N).
@@ -320,9 +334,6 @@ def _herding_observation(
         cy += sheep[j, 1]
     cx /= n
     cy /= n
-    for i in range(m):
-        com[i, 0] = cx
-        com[i, 1] = cy
     spread = 0.0
     for j in range(n):
         spread += np.sqrt((sheep[j, 0] - cx) ** 2 + (sheep[j, 1] - cy) ** 2)
@@ -354,6 +365,43 @@ def _herding_observation(
         for c in range(row.shape[0]):
             out32[i, c] = row[c]
     return d2
+
+
+@numba.njit(cache=True)
+def _herding_velocities(
+    herders: FloatArray,
+    sheep: FloatArray,
+    actions: NDArray[np.int64],
+    kind: int,
+    table: FloatArray,
+    coefficients: FloatArray,
+    k1: float,
+    k2: float,
+    k3: float,
+    k4: float,
+    shift: float,
+    max_speed: float,
+    arena_radius: float,
+    eps: float,
+) -> FloatArray:  # pragma: no cover - compiled; pinned to the separate hooks by a test
+    """Velocities (M + N, 2) of the herders (their discrete actions about the flock's COM,
+    computed as :func:`~herd_marl.features.com_rows` does) and then the sheep (eq. 1-4)."""
+    m = herders.shape[0]
+    n = sheep.shape[0]
+    cx = 0.0
+    cy = 0.0
+    for j in range(n):
+        cx += sheep[j, 0]
+        cy += sheep[j, 1]
+    rx = cx / n
+    ry = cy / n
+    out = np.empty((m + n, 2))
+    for i in range(m):
+        out[i, 0], out[i, 1] = decode_discrete(
+            kind, actions[i], herders[i, 0], herders[i, 1], rx, ry, table, coefficients
+        )
+    field_into(sheep, herders, k1, k2, k3, k4, shift, max_speed, arena_radius, eps, out[m:])
+    return out
 
 
 def _check_start(start: Any, name: str = "start") -> None:
