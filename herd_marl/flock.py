@@ -236,9 +236,19 @@ class PotentialField:
     """The paper's flock (eq. 1-4) as a :class:`SheepBehaviour`; deterministic, ignores rng."""
 
     def __init__(self, params: FlockParams, arena_radius: float) -> None:
-        self.params = params
-        self.arena_radius = float(arena_radius)
-        self._args = _kernel_args(params, self.arena_radius)  # read once, not every step
+        self._params = params
+        self._arena_radius = float(arena_radius)
+        self._args = _kernel_args(params, self._arena_radius)  # read once, not every step
+
+    @property
+    def params(self) -> FlockParams:
+        """The field's gains and speed cap (read-only: make a new field to change them)."""
+        return self._params
+
+    @property
+    def arena_radius(self) -> float:
+        """Radius R of the wall the field repels from (m; read-only)."""
+        return self._arena_radius
 
     @property
     def kernel_args(self) -> tuple[float, ...]:

@@ -335,8 +335,9 @@ class World:
             each, raw, iterator, data = self._set_forces._fast  # type: ignore[misc]
             self._direct = (each, raw, iterator, data, self._set_buffer._float_arr, direct[0])
         if self._get_state.fast:
-            floats, ints = self._get_buffer._float_arr, self._get_buffer._int_arr
-            self._direct_read = (*self._get_state._fast, floats, ints)  # type: ignore[misc]
+            # the read asks for no body ids, so only the float array is refilled
+            floats = self._get_buffer._float_arr
+            self._direct_read = (*self._get_state._fast, floats)  # type: ignore[misc]
 
     def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         group_a, group_b = data  # type: ignore[misc]
@@ -433,9 +434,8 @@ class World:
     def _read_back(self) -> None:
         read = self._direct_read
         if read is not None:  # _BatchCall's fast path, without its method call
-            each, raw, iterator, data, floats, ints = read
+            each, raw, iterator, data, floats = read
             floats.num = 0
-            ints.num = 0
             each(raw, iterator, data)
         else:
             self._get_state()

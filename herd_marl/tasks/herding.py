@@ -91,6 +91,11 @@ class HerdingTask(Task):
         self._prev_d2 = 0.0
         self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
         self._scratch = np.empty((num_herders, self.obs_size))
+        self._fused: tuple[ActionType | None, SheepBehaviour | None, FloatArray] = (
+            None,
+            None,
+            np.zeros(0),
+        )
 
     # --------------------------------------------------------------- declarations
     def body_groups(self) -> list[BodyGroup]:
@@ -220,12 +225,15 @@ class HerdingTask(Task):
         """Herders' discrete actions and the paper's field in one compiled pass (about a
         quarter of a step's time less than the separate hooks, with the same bits)."""
         behaviour = self.behaviour
-        if (
-            type(behaviour) is not PotentialField
-            or not isinstance(action_type, (AbstractActions, ConcreteActions))
-            or len(actions) != self.num_herders
-        ):
-            return None  # a custom flock or continuous actions: the separate hooks
+        if action_type is not self._fused[0] or behaviour is not self._fused[1]:
+            if type(behaviour) is not PotentialField or not isinstance(
+                action_type, (AbstractActions, ConcreteActions)
+            ):
+                return None  # a custom flock or continuous actions: the separate hooks
+            # decided once per (action type, behaviour)
+            self._fused = (action_type, behaviour, np.array(behaviour.kernel_args))
+        if len(actions) != self.num_herders:
+            return None
         return _herding_velocities(
             world.herder_positions,
             world.sheep_positions,
@@ -233,7 +241,7 @@ class HerdingTask(Task):
             action_type.kind,
             action_type.table,
             action_type.coefficients,
-            *behaviour.kernel_args,
+            self._fused[2],
         )
 
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
@@ -375,17 +383,11 @@ def _herding_velocities(
     kind: int,
     table: FloatArray,
     coefficients: FloatArray,
-    k1: float,
-    k2: float,
-    k3: float,
-    k4: float,
-    shift: float,
-    max_speed: float,
-    arena_radius: float,
-    eps: float,
+    field: FloatArray,
 ) -> FloatArray:  # pragma: no cover - compiled; pinned to the separate hooks by a test
     """Velocities (M + N, 2) of the herders (their discrete actions about the flock's COM,
-    computed as :func:`~herd_marl.features.com_rows` does) and then the sheep (eq. 1-4)."""
+    computed as :func:`~herd_marl.features.com_rows` does) and then the sheep (eq. 1-4 with
+    ``field`` = :attr:`PotentialField.kernel_args` as an array)."""
     m = herders.shape[0]
     n = sheep.shape[0]
     cx = 0.0
@@ -400,7 +402,19 @@ def _herding_velocities(
         out[i, 0], out[i, 1] = decode_discrete(
             kind, actions[i], herders[i, 0], herders[i, 1], rx, ry, table, coefficients
         )
-    field_into(sheep, herders, k1, k2, k3, k4, shift, max_speed, arena_radius, eps, out[m:])
+    field_into(
+        sheep,
+        herders,
+        field[0],
+        field[1],
+        field[2],
+        field[3],
+        field[4],
+        field[5],
+        field[6],
+        field[7],
+        out[m:],
+    )
     return out
 
 
