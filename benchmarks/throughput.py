@@ -8,9 +8,11 @@ per live agent from its space, step, reset when the episode is over.
 
 Usage::
 
-    python -m benchmarks.throughput [--seconds 3] [--out results/throughput.json]
+    python -m benchmarks.throughput [--seconds 3] [--rounds 3] [--out results/throughput.json]
+    python -m benchmarks.throughput --seconds 4 --docs docs   # the README's table
 
-Writes the JSON file and a Markdown table next to it (``.md``) and prints the table.
+Writes the JSON file and a Markdown table next to it (``.md``) and prints the table; with
+``--docs`` also ``throughput.md`` in that folder.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -33,6 +36,8 @@ from herd_marl.flock import potential_field, potential_field_single
 SHEEP = (5, 10, 30, 100)
 HERDERS = (1, 3)
 TARGET_RATIO = 15.0
+REFERENCE = ("abstract", 10, 1)
+"""(action type, sheep, herders) of the row compared with MPE2."""
 
 
 def steps_per_second(make_env: Callable[[], Any], seconds: float, seed: int = 0) -> float:
@@ -74,6 +79,29 @@ def kernel_microseconds(num_sheep: int, repeats: int = 2000) -> dict[str, float]
     return out
 
 
+def reset_memory_growth(resets: int = 10_000, warm_up: int = 10_000) -> float | None:
+    """Growth of the process's peak resident memory (bytes) per ``env.reset()`` over
+    ``resets`` resets after ``warm_up`` ones (the allocator's and the garbage collector's
+    working set settles within ~8,000 resets), or None where ``resource`` is missing.
+
+    Every reset rebuilds the pymunk space; a leak there shows up here (pymunk never frees
+    its batch Buffers, which the world therefore keeps for its whole life).
+    """
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - Windows
+        return None
+    env = herding_v0.parallel_env(num_herders=1, num_sheep=10)
+    env.reset(seed=0)
+    for _ in range(warm_up):
+        env.reset()
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    for _ in range(resets):
+        env.reset()
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return (after - before) * 1024.0 / resets
+
+
 def _mpe2_factory() -> Callable[[], Any] | None:
     try:
         from mpe2 import simple_tag_v3
@@ -82,8 +110,8 @@ def _mpe2_factory() -> Callable[[], Any] | None:
     return lambda: simple_tag_v3.parallel_env(max_cycles=25)
 
 
-def run(seconds: float) -> dict[str, Any]:
-    """Measure every configuration; return the rows and the ratio to MPE2."""
+def _configs() -> list[tuple[str, int, int, Callable[[], Any]]]:
+    """(action type, sheep, herders, env factory) of every herding_v0 row."""
     configs: list[tuple[str, int, int, Callable[[], Any]]] = []
     for n in SHEEP:
         for m in HERDERS:
@@ -106,39 +134,60 @@ def run(seconds: float) -> dict[str, Any]:
                 ),
             )
         )
+    return configs
+
+
+def run(seconds: float, rounds: int = 3) -> dict[str, Any]:
+    """Measure every configuration; return the rows and the ratio to MPE2.
+
+    The ratio's two envs (herding_v0 with 10 sheep, 1 herder, abstract actions, and MPE2's
+    simple_tag_v3) are measured in ``rounds`` alternating rounds and compared by their
+    medians, so a slow spell of a shared machine hits both; each round's ratio is kept too.
+    """
+    configs = _configs()
     mpe2 = _mpe2_factory()
-    rows = []
-    mpe2_rate = None
-    jobs = len(configs) + (1 if mpe2 else 0)
-    with tqdm(total=jobs, desc="throughput", unit="config") as bar:
-        if mpe2 is not None:
-            mpe2_rate = steps_per_second(mpe2, seconds)
+    reference = next(c for c in configs if c[:3] == REFERENCE)
+    jobs = len(configs) - 1 + rounds * (2 if mpe2 else 1)
+    reference_rates: list[float] = []
+    mpe2_rates: list[float] = []
+    rates: dict[tuple[str, int, int], float] = {}
+    with tqdm(total=jobs, desc="throughput", unit="run") as bar:
+        for _ in range(rounds):
+            if mpe2 is not None:
+                mpe2_rates.append(steps_per_second(mpe2, seconds))
+                bar.update()
+            reference_rates.append(steps_per_second(reference[3], seconds))
             bar.update()
+        rates[REFERENCE] = statistics.median(reference_rates)
         for action_type, n, m, make in configs:
-            rate = steps_per_second(make, seconds)
-            rows.append(
-                {
-                    "env": "herding_v0",
-                    "action_type": action_type,
-                    "num_sheep": n,
-                    "num_herders": m,
-                    "steps_per_s": rate,
-                }
-            )
-            bar.update()
-    kernels = {n: kernel_microseconds(n) for n in SHEEP}
-    reference = next(
-        r["steps_per_s"]
-        for r in rows
-        if (r["action_type"], r["num_sheep"], r["num_herders"]) == ("abstract", 10, 1)
-    )
+            if (action_type, n, m) != REFERENCE:
+                rates[(action_type, n, m)] = steps_per_second(make, seconds)
+                bar.update()
+    rows = [
+        {
+            "env": "herding_v0",
+            "action_type": action_type,
+            "num_sheep": n,
+            "num_herders": m,
+            "steps_per_s": rates[(action_type, n, m)],
+        }
+        for action_type, n, m, _ in configs
+    ]
+    mpe2_rate = statistics.median(mpe2_rates) if mpe2_rates else None
     return {
         "seconds_per_config": seconds,
+        "rounds": rounds,
         "machine": {"python": platform.python_version(), "processor": platform.processor()},
         "rows": rows,
-        "flock_kernel_us": kernels,
+        "flock_kernel_us": {n: kernel_microseconds(n) for n in SHEEP},
+        "peak_memory_growth_bytes_per_reset": reset_memory_growth(),
+        "reference_steps_per_s_by_round": reference_rates,
+        "mpe2_simple_tag_v3_steps_per_s_by_round": mpe2_rates,
         "mpe2_simple_tag_v3_steps_per_s": mpe2_rate,
-        "ratio_10_sheep_1_herder_abstract_vs_mpe2": (reference / mpe2_rate) if mpe2_rate else None,
+        "ratio_by_round": [h / m for h, m in zip(reference_rates, mpe2_rates, strict=False)],
+        "ratio_10_sheep_1_herder_abstract_vs_mpe2": (
+            rates[REFERENCE] / mpe2_rate if mpe2_rate else None
+        ),
         "target_ratio": TARGET_RATIO,
     }
 
@@ -158,14 +207,24 @@ def to_markdown(result: dict[str, Any]) -> str:
     if mpe2:
         lines.append(f"| MPE2 simple_tag_v3 | discrete | - | 4 agents | {mpe2:,.0f} |")
         ratio = result["ratio_10_sheep_1_herder_abstract_vs_mpe2"]
+        by_round = ", ".join(f"{r:.1f}x" for r in result["ratio_by_round"])
         lines.append("")
         lines.append(
             f"herding_v0 (10 sheep, 1 herder, abstract) / MPE2 simple_tag_v3 = **{ratio:.1f}x** "
-            f"in the same run (target {result['target_ratio']:.0f}x)."
+            f"(target {result['target_ratio']:.0f}x): medians of {result['rounds']} alternating "
+            f"rounds of {result['seconds_per_config']:g} s each in the same run (rounds: "
+            f"{by_round})."
         )
     else:
         lines.append("")
         lines.append("MPE2 not installed (`pip install -e .[bench]`): no comparison.")
+    growth = result.get("peak_memory_growth_bytes_per_reset")
+    if growth is not None:
+        lines.append("")
+        lines.append(
+            f"Peak memory growth over 10,000 resets of herding_v0 (10 sheep, after 10,000 "
+            f"warm-up resets): {growth:,.0f} bytes per reset."
+        )
     lines += [
         "",
         "| sheep | eq. 1-4 numpy (us) | eq. 1-4 numba (us) | ratio |",
@@ -181,15 +240,27 @@ def to_markdown(result: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="wall time per configuration")
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="alternating rounds of the MPE2 comparison"
+    )
     parser.add_argument("--out", type=Path, default=Path("results/throughput.json"))
+    parser.add_argument(
+        "--docs", default="", help="folder that also receives throughput.md (the README's table)"
+    )
     args = parser.parse_args(argv)
     if args.seconds <= 0:
         parser.error(f"--seconds must be > 0, got {args.seconds}")
-    result = run(args.seconds)
+    if args.rounds < 1:
+        parser.error(f"--rounds must be >= 1, got {args.rounds}")
+    result = run(args.seconds, args.rounds)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))
     table = to_markdown(result)
     args.out.with_suffix(".md").write_text(table)
+    if args.docs:
+        docs = Path(args.docs)
+        docs.mkdir(parents=True, exist_ok=True)
+        (docs / "throughput.md").write_text(table)
     print(table)
 
 

@@ -158,3 +158,16 @@ def test_step_all_names_the_expected_shape():
     world = _world([[0.0, 0.0]], [[1.0, 0.0], [2.0, 0.0]])
     with pytest.raises(ValueError, match=r"expected \(3, 2\): one row per body in group order"):
         world.step_all(np.zeros((2, 2)))
+
+
+def test_batch_buffers_live_as_long_as_the_world():
+    """pymunk never frees a batch Buffer's C arrays: a world that made new ones per reset
+    leaked about 1 KB per episode. It keeps its three for its whole life."""
+    world = _world([[0.0, 0.0]], [[1.0, 0.0]])
+    buffers = (world._id_buffer, world._set_buffer, world._get_buffer)
+    for _ in range(3):
+        world.reset({"herder": np.zeros((1, 2)), "sheep": np.ones((1, 2))})
+        world.step({})
+    world.remove("sheep", [0])
+    now = (world._id_buffer, world._set_buffer, world._get_buffer)
+    assert all(a is b for a, b in zip(buffers, now, strict=True))

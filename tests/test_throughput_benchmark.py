@@ -1,0 +1,59 @@
+"""benchmarks/throughput.py: the rows, the alternating MPE2 rounds and the ratio of medians."""
+
+import statistics
+
+import pytest
+
+from benchmarks import throughput
+from herd_marl.envs import herding_v0
+
+
+@pytest.fixture()
+def stand_in_for_mpe2(monkeypatch):
+    """MPE2 is an optional extra: a 1-sheep herding_v0 stands in for it, so the comparison's
+    bookkeeping is tested everywhere."""
+    monkeypatch.setattr(
+        throughput, "_mpe2_factory", lambda: lambda: herding_v0.parallel_env(num_sheep=1)
+    )
+    monkeypatch.setattr(throughput, "SHEEP", (5, 10))
+    monkeypatch.setattr(throughput, "kernel_microseconds", lambda n: {"numpy": 2.0, "numba": 1.0})
+    monkeypatch.setattr(throughput, "reset_memory_growth", lambda: 0.0)
+
+
+def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mpe2, tmp_path):
+    result = throughput.run(seconds=0.05, rounds=3)
+    keys = {(r["action_type"], r["num_sheep"], r["num_herders"]) for r in result["rows"]}
+    assert keys == {
+        ("abstract", 5, 1),
+        ("abstract", 5, 3),
+        ("abstract", 10, 1),
+        ("abstract", 10, 3),
+        ("continuous", 10, 1),
+        ("continuous", 10, 3),
+    }
+    assert all(r["steps_per_s"] > 0 for r in result["rows"])
+    reference = statistics.median(result["reference_steps_per_s_by_round"])
+    mpe2 = statistics.median(result["mpe2_simple_tag_v3_steps_per_s_by_round"])
+    assert len(result["ratio_by_round"]) == 3
+    assert result["ratio_10_sheep_1_herder_abstract_vs_mpe2"] == pytest.approx(reference / mpe2)
+    row = next(r for r in result["rows"] if (r["num_sheep"], r["num_herders"]) == (10, 1))
+    assert row["steps_per_s"] == reference
+    table = throughput.to_markdown(result)
+    assert "medians of 3 alternating rounds" in table
+    assert f"{result['ratio_10_sheep_1_herder_abstract_vs_mpe2']:.1f}x" in table
+
+
+def test_cli_writes_results_and_the_docs_table(stand_in_for_mpe2, tmp_path):
+    out = tmp_path / "results" / "throughput.json"
+    throughput.main(
+        ["--seconds", "0.02", "--rounds", "1", "--out", str(out), "--docs", str(tmp_path)]
+    )
+    assert out.exists() and out.with_suffix(".md").exists()
+    assert (tmp_path / "throughput.md").read_text() == out.with_suffix(".md").read_text()
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--seconds", "0"), ("--rounds", "0")])
+def test_cli_rejects_bad_arguments(flag, value, capsys):
+    with pytest.raises(SystemExit):
+        throughput.main([flag, value])
+    assert flag in capsys.readouterr().err
