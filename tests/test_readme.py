@@ -40,6 +40,7 @@ def test_readme_shows_the_committed_benchmark_tables():
     docs = Path(__file__).resolve().parents[1] / "docs"
     for name in (
         "multi_herder.md",
+        "throughput.md",
         "single_herder/summary.md",
         "single_herder_variants/summary.md",
     ):
