@@ -46,6 +46,19 @@ _NO_BODIES: FloatArray = np.zeros((0, 2))
 _NO_BODIES.flags.writeable = False
 """The (0, 2) positions or velocities of a group that has no bodies (or does not exist)."""
 
+_C_STATE = (
+    "_id_buffer",
+    "_set_buffer",
+    "_get_buffer",
+    "_set_forces",
+    "_get_state",
+    "_direct",
+    "_direct_read",
+    "_get_view",
+    "_get_rows",
+)
+"""World attributes that hold pymunk batch buffers or C pointers: not pickled, rebuilt."""
+
 _COLLISION_SLOP = 0.002
 """Allowed overlap of shapes (m); pymunk's default of 0.1 is meant for pixels, not metres."""
 
@@ -205,6 +218,24 @@ class World:
             pymunk.Segment(self._wall_body, a, b, params.wall_thickness)
             for a, b in self._wall_chords()
         ]
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self) -> dict[str, object]:
+        """Everything but the C-level batch buffers and prepared calls (cffi objects cannot be
+        pickled; vector-env wrappers such as SuperSuit's copy envs by pickling them)."""
+        state = self.__dict__.copy()
+        for key in _C_STATE:
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._id_buffer = pb.Buffer()
+        self._set_buffer = pb.Buffer()
+        self._get_buffer = pb.Buffer()
+        if any(self._bodies.values()):  # pickled after a reset: index the unpickled space
+            self._index_bodies()
+            self._read_back()
 
     # ------------------------------------------------------------------ building
     def record_contacts(self, group_a: str, group_b: str) -> None:

@@ -292,3 +292,22 @@ def test_fused_step_is_declined_for_continuous_actions_and_custom_flocks():
     env.reset(seed=0)
     action_type = env.unwrapped._action_types["herder"]
     assert env.unwrapped.task.fused_velocities(env.unwrapped.world, action_type, [0]) is None
+
+
+@pytest.mark.parametrize("when", ["before reset", "after steps"])
+def test_env_pickles_and_the_copy_runs_the_same_episode(when):
+    """Vector-env wrappers (SuperSuit's among them) copy envs by pickling; the world drops
+    its C-level batch buffers for that and rebuilds them."""
+    import pickle
+
+    env = herding_v0.parallel_env(num_herders=2)
+    if when == "after steps":
+        env.reset(seed=1)
+        for _ in range(10):
+            env.step({a: 0 for a in env.agents})
+    copy = pickle.loads(pickle.dumps(env))
+    if when == "after steps":
+        world, twin = env.unwrapped.world, copy.unwrapped.world
+        assert np.array_equal(world.sheep_positions, twin.sheep_positions)
+        assert np.array_equal(world.herder_velocities, twin.herder_velocities)
+    assert _digest_of(copy, 6, 300) == _digest_of(env, 6, 300)
