@@ -11,8 +11,8 @@ Usage::
     python -m benchmarks.throughput [--seconds 3] [--rounds 3] [--out results/throughput.json]
     python -m benchmarks.throughput --seconds 4 --docs docs   # the README's table
 
-Writes the JSON file and a Markdown table next to it (``.md``) and prints the table; with
-``--docs`` also ``throughput.md`` in that folder.
+Writes the JSON file, a Markdown table (``.md``) and a plot (``.png``) next to it and prints
+the table; with ``--docs`` also ``throughput.md`` and ``throughput.png`` in that folder.
 """
 
 from __future__ import annotations
@@ -237,6 +237,45 @@ def to_markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plot(result: dict[str, Any], path: Path) -> None:
+    """Steps per second against the number of sheep, one line per (action type, herders),
+    with MPE2's simple_tag_v3 and 15x it as horizontal references (log-log axes)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    series = sorted({(r["action_type"], r["num_herders"]) for r in result["rows"]})
+    for k, (action_type, m) in enumerate(series):
+        mine = sorted(
+            (r["num_sheep"], r["steps_per_s"])
+            for r in result["rows"]
+            if (r["action_type"], r["num_herders"]) == (action_type, m)
+        )
+        xs, ys = zip(*mine, strict=True)
+        style = "o-" if action_type == "abstract" else "s--"
+        ax.plot(xs, ys, style, color=f"C{k}", label=f"herding_v0, {action_type}, {m} herder(s)")
+    mpe2 = result["mpe2_simple_tag_v3_steps_per_s"]
+    if mpe2:
+        ax.axhline(mpe2, color="black", lw=1, label="MPE2 simple_tag_v3")
+        ax.axhline(
+            TARGET_RATIO * mpe2, color="grey", lw=1, ls=":", label=f"{TARGET_RATIO:.0f}x MPE2"
+        )
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xticks(SHEEP, [str(n) for n in SHEEP])
+    ax.set_xlabel("sheep")
+    ax.set_ylabel("env steps per second")
+    ax.set_title("random actions, resets included; one process", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="wall time per configuration")
@@ -245,7 +284,9 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--out", type=Path, default=Path("results/throughput.json"))
     parser.add_argument(
-        "--docs", default="", help="folder that also receives throughput.md (the README's table)"
+        "--docs",
+        default="",
+        help="folder that also receives throughput.md and throughput.png (the README's)",
     )
     args = parser.parse_args(argv)
     if args.seconds <= 0:
@@ -257,10 +298,12 @@ def main(argv: list[str] | None = None) -> None:
     args.out.write_text(json.dumps(result, indent=2))
     table = to_markdown(result)
     args.out.with_suffix(".md").write_text(table)
+    plot(result, args.out.with_suffix(".png"))
     if args.docs:
         docs = Path(args.docs)
         docs.mkdir(parents=True, exist_ok=True)
         (docs / "throughput.md").write_text(table)
+        plot(result, docs / "throughput.png")
     print(table)
 
 

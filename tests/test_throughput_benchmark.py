@@ -50,6 +50,8 @@ def test_cli_writes_results_and_the_docs_table(stand_in_for_mpe2, tmp_path):
     )
     assert out.exists() and out.with_suffix(".md").exists()
     assert (tmp_path / "throughput.md").read_text() == out.with_suffix(".md").read_text()
+    for png in (out.with_suffix(".png"), tmp_path / "throughput.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.mark.parametrize(("flag", "value"), [("--seconds", "0"), ("--rounds", "0")])
