@@ -12,7 +12,15 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["com", "com_rows", "herding_features", "signed_angle", "spread", "wrap_angle"]
+__all__ = [
+    "com",
+    "com_rows",
+    "com_xy",
+    "herding_features",
+    "signed_angle",
+    "spread",
+    "wrap_angle",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -22,20 +30,29 @@ def com(points: FloatArray) -> FloatArray:
     return np.mean(points, axis=-2)
 
 
-@numba.njit(cache=True)
-def com_rows(points: FloatArray, k: int) -> FloatArray:  # pragma: no cover - compiled
-    """The COM of ``points`` (n, 2) repeated as ``k`` rows (k, 2): the reference point of k
-    herders' discrete actions, in one compiled call (``np.mean`` + broadcast cost ~5 us)."""
+@numba.njit(cache=True, inline="always")
+def com_xy(points: FloatArray) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The COM (x, y) of ``points`` (n >= 1, 2) for compiled code: the coordinates summed in
+    index order, then divided by n (every kernel that needs the flock's COM uses this one, so
+    all agree to the bit)."""
     cx = 0.0
     cy = 0.0
     n = points.shape[0]
     for j in range(n):
         cx += points[j, 0]
         cy += points[j, 1]
+    return cx / n, cy / n
+
+
+@numba.njit(cache=True)
+def com_rows(points: FloatArray, k: int) -> FloatArray:  # pragma: no cover - compiled
+    """The COM of ``points`` (n, 2) repeated as ``k`` rows (k, 2): the reference point of k
+    herders' discrete actions, in one compiled call (``np.mean`` + broadcast cost ~5 us)."""
+    cx, cy = com_xy(points)
     out = np.empty((k, 2))
     for i in range(k):
-        out[i, 0] = cx / n
-        out[i, 1] = cy / n
+        out[i, 0] = cx
+        out[i, 1] = cy
     return out
 
 

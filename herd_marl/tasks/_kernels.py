@@ -7,8 +7,9 @@ operations in the same order as when the loops were written out in it, and its o
 bit-for-bit the same.
 
 Numba's on-disk cache (``cache=True``) of a calling kernel is keyed on the caller's own source
-file: after editing a helper here, clear the ``__pycache__`` entries of the task modules so their
-kernels are recompiled with the new helper.
+file: after editing a helper here (or any compiled helper another module inlines), clear the
+``*.nbi``/``*.nbc`` files under ``herd_marl/`` so the callers are recompiled; the test suite does
+so by itself whenever a source of the package changed (``tests/conftest.py``).
 """
 
 from __future__ import annotations

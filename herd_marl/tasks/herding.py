@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from herd_marl.actions import AbstractActions, ActionType, ConcreteActions, decode_discrete
 from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
-from herd_marl.features import com_rows, signed_angle
+from herd_marl.features import com_rows, com_xy, signed_angle
 from herd_marl.flock import PotentialField, SheepBehaviour, field_into
 from herd_marl.starts import flock_then_herders, place_bodies, sample_settled_flock
 from herd_marl.tasks._checks import check_count, herder_and_sheep_options
@@ -335,13 +335,7 @@ def _herding_observation(
     """
     m = herders.shape[0]
     n = sheep.shape[0]
-    cx = 0.0
-    cy = 0.0
-    for j in range(n):
-        cx += sheep[j, 0]
-        cy += sheep[j, 1]
-    cx /= n
-    cy /= n
+    cx, cy = com_xy(sheep)
     spread = 0.0
     for j in range(n):
         spread += np.sqrt((sheep[j, 0] - cx) ** 2 + (sheep[j, 1] - cy) ** 2)
@@ -386,17 +380,11 @@ def _herding_velocities(
     field: FloatArray,
 ) -> FloatArray:  # pragma: no cover - compiled; pinned to the separate hooks by a test
     """Velocities (M + N, 2) of the herders (their discrete actions about the flock's COM,
-    computed as :func:`~herd_marl.features.com_rows` does) and then the sheep (eq. 1-4 with
+    :func:`~herd_marl.features.com_xy`) and then the sheep (eq. 1-4 with
     ``field`` = :attr:`PotentialField.kernel_args` as an array)."""
     m = herders.shape[0]
     n = sheep.shape[0]
-    cx = 0.0
-    cy = 0.0
-    for j in range(n):
-        cx += sheep[j, 0]
-        cy += sheep[j, 1]
-    rx = cx / n
-    ry = cy / n
+    rx, ry = com_xy(sheep)
     out = np.empty((m + n, 2))
     for i in range(m):
         out[i, 0], out[i, 1] = decode_discrete(
