@@ -5,7 +5,7 @@ herders into a vector env of M slots (one per herder; all herders have identical
 requires), and ``concat_vec_envs_v1`` stacks several copies into one SB3 ``VecEnv``. SB3's PPO
 then trains ONE policy on every herder's experience: parameter sharing with no glue code.
 
-Two SuperSuit details are handled here, neither needing a change to herding_v0:
+Three SuperSuit details are handled here, none needing a change to herding_v0:
 - Seeding: SB3's ``PPO(seed=...)`` calls ``VecEnv.seed()``, which SuperSuit's concatenated env
   lacks. So torch/NumPy/Python are seeded with SB3's ``set_random_seed`` and the envs with one
   ``reset(seed=...)`` of SuperSuit's inner vector env (env copy k gets seed + k).
@@ -13,6 +13,10 @@ Two SuperSuit details are handled here, neither needing a change to herding_v0:
   reset infos over the last step's, so ``info["success"]`` of the last step is lost. The last
   observation survives as ``info["terminal_observation"]``; its index 10 is d2, the COM-to-goal
   distance, and the episode succeeded iff d2 < goal_radius.
+- Time limits: SuperSuit's SB3 wrapper merges truncation into ``done`` and drops it, so PPO
+  would treat the 400-step limit as a terminal state and never bootstrap its value.
+  :class:`TimeLimitAwareVecEnv` marks truncated slots with ``info["TimeLimit.truncated"]``,
+  which SB3 reads to bootstrap from ``info["terminal_observation"]``.
 
 Logs (SB3's logger, stdout and ``<output-dir>/progress.csv``): SB3's ``train/*`` losses,
 ``rollout/ep_rew_mean`` (the team return, which every herder shares) and
@@ -40,6 +44,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 from herd_marl.envs import herding_v0
 
@@ -62,9 +67,25 @@ def make_vec_env(
         max_cycles=max_cycles,
     )
     vec = ss.pettingzoo_env_to_vec_env_v1(env)
-    vec = ss.concat_vec_envs_v1(vec, num_vec_envs, num_cpus=0, base_class="stable_baselines3")
+    vec = TimeLimitAwareVecEnv(ss.concat_vec_envs_v1(vec, num_vec_envs, num_cpus=0))
     vec.venv.reset(seed=seed)  # SuperSuit's ConcatVecEnv has no seed(); reset(seed) seeds it
     return VecMonitor(vec)
+
+
+class TimeLimitAwareVecEnv(SB3VecEnvWrapper):
+    """SuperSuit's SB3 wrapper that keeps a time limit apart from a termination.
+
+    ``done`` is still ``terminated or truncated`` (SB3's VecEnv contract), and a slot that was
+    truncated without terminating carries ``info["TimeLimit.truncated"] = True``: SB3's
+    on-policy algorithms then add ``gamma * V(info["terminal_observation"])`` to its reward
+    instead of treating the time limit as the end of the task.
+    """
+
+    def step_wait(self):  # type: ignore[no-untyped-def]
+        observations, rewards, terminations, truncations, infos = self.venv.step_wait()
+        for slot, info in enumerate(infos):
+            info["TimeLimit.truncated"] = bool(truncations[slot] and not terminations[slot])
+        return observations, rewards, np.logical_or(terminations, truncations), infos
 
 
 class HerdingStats(BaseCallback):

@@ -195,6 +195,38 @@ def test_sb3_success_is_read_from_the_terminal_observation() -> None:
     )
 
 
+def test_sb3_time_limit_is_kept_apart_from_termination() -> None:
+    """A truncated episode is done for SB3 and marked TimeLimit.truncated (so PPO bootstraps
+    its value); an episode that ends by success is done and not marked."""
+    _skip_without("stable_baselines3", "sb3")
+    _skip_without("supersuit", "sb3")
+    import numpy as np
+
+    example = load_example("sb3_supersuit")
+    vec = example.make_vec_env(num_herders=2, num_sheep=5, max_cycles=3, num_vec_envs=2)
+    vec.reset()
+    for step in range(3):
+        _, _, dones, infos = vec.step(np.zeros((vec.num_envs, 2), dtype=np.float32))
+        truncated = [info["TimeLimit.truncated"] for info in infos]
+        if step < 2:
+            assert not dones.any() and not any(truncated)
+    assert dones.all() and all(truncated)
+    assert all("terminal_observation" in info for info in infos)
+    # a success: the flock placed on the goal terminates at the first step
+    from herd_marl.envs import herding_v0
+
+    env = herding_v0.parallel_env(num_herders=1, num_sheep=5, action_type="continuous")
+    import supersuit as ss
+
+    inner = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), 1, num_cpus=0)
+    vec = example.TimeLimitAwareVecEnv(inner)
+    goal = env.unwrapped.task.goal
+    par = inner.vec_envs[0].par_env
+    par.reset(seed=0, options={"sheep_positions": goal + 0.05 * np.eye(5, 2)})
+    _, _, dones, infos = vec.step(np.zeros((1, 2), dtype=np.float32))
+    assert dones.all() and not infos[0]["TimeLimit.truncated"]
+
+
 # ----------------------------------------------------------------------------- CleanRL-style
 def test_cleanrl_snippet(tmp_path: Path) -> None:
     _skip_without("torch", "torch")
