@@ -88,7 +88,7 @@ def test_killed_run_resumes_to_identical_results(tmp_path):
         "--methods",
         "AA+DTB",
         "--trials",
-        "60",
+        "200",  # killed after 20: a long tail, so a fast machine cannot finish first
         "--set",
         "eval_episodes=3",
         "--set",
@@ -113,6 +113,7 @@ def test_killed_run_resumes_to_identical_results(tmp_path):
         if pointer.exists() and json.loads(pointer.read_text())["trials"] >= 20:
             break
         time.sleep(0.05)
+    assert process.poll() is None, "the run ended before it could be killed"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     assert not (killed / "summary.json").exists()
