@@ -163,3 +163,49 @@ def test_ray_gives_the_same_results_as_the_local_pool(tmp_path):
         a = _result_without_timing(local / "jobs" / job)
         b = _result_without_timing(remote / "jobs" / job)
         assert a == b
+
+
+def test_validation_set_is_a_third_set_of_starts(tmp_path):
+    """``eval_set=validation`` evaluates on the validation seeds, never the held-out ones, and
+    says so in the summary; a held-out run keeps its keys."""
+    from benchmarks.single_herder.cases import (
+        HELD_OUT_CONSTRAINED,
+        HELD_OUT_UNCONSTRAINED,
+        VALIDATION,
+        evaluation_sets,
+    )
+
+    held_out, validation = evaluation_sets(3), evaluation_sets(3, "validation")
+    assert held_out["held_out_constrained"] == (
+        "constrained",
+        [HELD_OUT_CONSTRAINED + k for k in range(3)],
+    )
+    assert held_out["held_out_unconstrained"][1][0] == HELD_OUT_UNCONSTRAINED
+    assert validation == {
+        "validation_constrained": ("constrained", [VALIDATION, VALIDATION + 1, VALIDATION + 2]),
+        "validation_unconstrained": ("unconstrained", [VALIDATION, VALIDATION + 1, VALIDATION + 2]),
+    }
+    with pytest.raises(ValueError, match="which='test'"):
+        evaluation_sets(3, "test")
+
+    out = tmp_path / "validation"
+    assert main(["--methods", "AA", "--out", str(out), "--set", "eval_set=validation", *TINY]) == 0
+    result = json.loads((out / "jobs" / "AA_seed0" / "result.json").read_text())
+    assert set(result["evaluation"]) == {"validation_constrained", "validation_unconstrained"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["eval_set"] == "validation"
+    assert "greedy_validation_constrained" in summary["methods"]["AA"]
+    assert "greedy validation constrained" in (out / "summary.md").read_text()
+    assert main(["--set", "eval_set=test", "--out", str(tmp_path / "bad"), *TINY]) == 2
+
+
+def test_run_folders_from_before_eval_set_resume(tmp_path):
+    """A config.json written before the eval_set option (held-out evaluation) still resumes."""
+    out = tmp_path / "run"
+    assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
+    config = json.loads((out / "config.json").read_text())
+    del config["settings"]["eval_set"]
+    (out / "config.json").write_text(json.dumps(config))
+    assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert "eval_set" not in summary and "greedy_held_out_constrained" in summary["methods"]["AA"]

@@ -56,7 +56,8 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a parameter (env, learner alpha/gamma/epsilon, grid_*, tree_*)",
+        help="override a parameter (env, learner alpha/gamma/epsilon, grid_*, tree_*, "
+        "eval_episodes, checkpoint_every, eval_set=held_out|validation)",
     )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     return p
@@ -114,6 +115,8 @@ def _write_config(out: Path, args: argparse.Namespace, settings: dict[str, Any])
     path = out / "config.json"
     if path.exists():
         previous = json.loads(path.read_text())
+        # run folders from before the eval_set option evaluated on the held-out starts
+        previous["settings"].setdefault("eval_set", "held_out")
         keys = ("methods", "trials", "seeds", "settings")
         # compare as JSON would store them (tuples become lists)
         current = json.loads(json.dumps({k: config[k] for k in keys}))

@@ -18,11 +18,14 @@ import numpy as np
 from herd_marl.config import FlockParams
 from herd_marl.starts import settled_formation
 
-__all__ = ["CASES", "Case", "case_options", "evaluation_sets", "training_seed"]
+__all__ = ["CASES", "EVAL_SETS", "Case", "case_options", "evaluation_sets", "training_seed"]
 
 HELD_OUT_CONSTRAINED = 1_000_000
 HELD_OUT_UNCONSTRAINED = 2_000_000
 VALIDATION = 3_000_000
+
+EVAL_SETS = ("held_out", "validation")
+"""The evaluation start sets a run can use (``--set eval_set=...``)."""
 
 
 @dataclass(frozen=True)
@@ -57,15 +60,19 @@ def training_seed(job_seed: int, trial: int) -> int:
     return 10_000_000 * (job_seed + 1) + trial
 
 
-def evaluation_sets(episodes: int) -> dict[str, tuple[str, list[int]]]:
-    """Named start sets: ``{name: (start distribution, reset seeds)}``."""
+def evaluation_sets(episodes: int, which: str = "held_out") -> dict[str, tuple[str, list[int]]]:
+    """Named start sets: ``{name: (start distribution, reset seeds)}``.
+
+    ``which`` is ``"held_out"`` (the reported evaluation) or ``"validation"`` (for choosing
+    parameters); the names are ``<which>_constrained`` and ``<which>_unconstrained``.
+    """
+    if which not in EVAL_SETS:
+        raise ValueError(f"which={which!r} is invalid: expected one of {list(EVAL_SETS)}")
+    first = {
+        "held_out": (HELD_OUT_CONSTRAINED, HELD_OUT_UNCONSTRAINED),
+        "validation": (VALIDATION, VALIDATION),
+    }[which]
     return {
-        "held_out_constrained": (
-            "constrained",
-            [HELD_OUT_CONSTRAINED + k for k in range(episodes)],
-        ),
-        "held_out_unconstrained": (
-            "unconstrained",
-            [HELD_OUT_UNCONSTRAINED + k for k in range(episodes)],
-        ),
+        f"{which}_{start}": (start, [base + k for k in range(episodes)])
+        for start, base in zip(("constrained", "unconstrained"), first, strict=True)
     }

@@ -201,7 +201,9 @@ def _finish(
     save(learner, policy_dir / f"{folder.name}.npz")
     evaluation = {
         name: evaluate_starts(env, learner, start, seeds)
-        for name, (start, seeds) in evaluation_sets(int(spec.settings["eval_episodes"])).items()
+        for name, (start, seeds) in evaluation_sets(
+            int(spec.settings["eval_episodes"]), spec.settings.get("eval_set", "held_out")
+        ).items()
     }
     stats = learner.representation.stats()
     result = {

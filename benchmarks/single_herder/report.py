@@ -54,8 +54,10 @@ def _range(values: list[float | None]) -> dict[str, float] | None:
 def summarise(
     out: Path, results: list[dict[str, Any]], elapsed: float, jobs_run: int
 ) -> dict[str, Any]:
-    """Per method: seed ranges of every reported quantity."""
+    """Per method: seed ranges of every reported quantity (greedy success on the start set
+    the jobs were evaluated on: held-out, or validation)."""
     trials = _per_job_trials(out)
+    which = _eval_set(results)
     by_method: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in results:
         by_method[r["method"]].append(r)
@@ -86,20 +88,32 @@ def summarise(
             "training_success_at_5000": _range(
                 [_window_success(s["success"], 5000) for s in series]
             ),
-            "greedy_held_out_constrained": _range(
-                [r["evaluation"]["held_out_constrained"]["success_rate"] for r in runs]
+            f"greedy_{which}_constrained": _range(
+                [r["evaluation"][f"{which}_constrained"]["success_rate"] for r in runs]
             ),
-            "greedy_held_out_unconstrained": _range(
-                [r["evaluation"]["held_out_unconstrained"]["success_rate"] for r in runs]
+            f"greedy_{which}_unconstrained": _range(
+                [r["evaluation"][f"{which}_unconstrained"]["success_rate"] for r in runs]
             ),
             "mean_time_to_goal_constrained_s": _range(
-                [r["evaluation"]["held_out_constrained"]["mean_time_to_goal_s"] for r in runs]
+                [r["evaluation"][f"{which}_constrained"]["mean_time_to_goal_s"] for r in runs]
             ),
             "cases_solved": _range([float(sum(c["success"] for c in r["cases"])) for r in runs]),
             "train_seconds": _range([r["train_seconds"] for r in runs]),
             "paper": PAPER.get(name, {}),
         }
-    return {"wall_seconds": elapsed, "jobs_run": jobs_run, "methods": methods}
+    summary: dict[str, Any] = {"wall_seconds": elapsed, "jobs_run": jobs_run}
+    if which != "held_out":  # summaries of held-out runs keep their original keys
+        summary["eval_set"] = which
+    summary["methods"] = methods
+    return summary
+
+
+def _eval_set(results: list[dict[str, Any]]) -> str:
+    """The evaluation set of a run's results ("held_out" or "validation"), one for all."""
+    names = {name.rsplit("_", 1)[0] for r in results for name in r["evaluation"]}
+    if len(names) != 1:
+        raise ValueError(f"results evaluated on different start sets: {sorted(names)}")
+    return names.pop()
 
 
 def _fmt(value: dict[str, float] | None, digits: int = 2) -> str:
@@ -127,18 +141,21 @@ def to_markdown(summary: dict[str, Any]) -> str:
             f"({paper.get('nodes_created', '-')}) | {_fmt(m['depth'], 0)} "
             f"({paper.get('depth', '-')}) |"
         )
+    which = summary.get("eval_set", "held_out")
+    label = which.replace("_", "-")
     lines += [
         "",
-        "| method | train success @2k | @5k | last 500 trials | greedy held-out constrained "
-        "| greedy held-out unconstrained | six cases solved | train time (s) |",
+        f"| method | train success @2k | @5k | last 500 trials | greedy {label} constrained "
+        f"| greedy {label} unconstrained | six cases solved | train time (s) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, m in summary["methods"].items():
         lines.append(
             f"| {name} | {_fmt(m['training_success_at_2000'])} "
             f"| {_fmt(m['training_success_at_5000'])} "
-            f"| {_fmt(m['training_success_last_500'])} | {_fmt(m['greedy_held_out_constrained'])} "
-            f"| {_fmt(m['greedy_held_out_unconstrained'])} | {_fmt(m['cases_solved'], 0)} / 6 "
+            f"| {_fmt(m['training_success_last_500'])} "
+            f"| {_fmt(m[f'greedy_{which}_constrained'])} "
+            f"| {_fmt(m[f'greedy_{which}_unconstrained'])} | {_fmt(m['cases_solved'], 0)} / 6 "
             f"| {_fmt(m['train_seconds'], 0)} |"
         )
     if summary["jobs_run"]:

@@ -16,6 +16,8 @@ from typing import Any
 from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
 from policies import GridRepresentation, TreeRepresentation
 
+from .cases import EVAL_SETS
+
 __all__ = ["Settings", "parse_overrides"]
 
 _ENV_EXTRA = {"num_sheep": 5, "max_cycles": 400}
@@ -50,6 +52,10 @@ class Settings:
     tree: dict[str, Any] = field(default_factory=lambda: dict(_TREE))
     eval_episodes: int = 500
     checkpoint_every: int = 500
+    eval_set: str = "held_out"
+    """Where the learned policies are evaluated: ``"held_out"`` (the reported numbers) or
+    ``"validation"`` (other fixed starts, for choosing parameters without looking at the
+    held-out ones; see :mod:`benchmarks.single_herder.cases`)."""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for config.json (every default made explicit)."""
@@ -62,6 +68,7 @@ class Settings:
             "tree": {**tree_defaults, **self.tree},
             "eval_episodes": self.eval_episodes,
             "checkpoint_every": self.checkpoint_every,
+            "eval_set": self.eval_set,
         }
 
 
@@ -79,7 +86,7 @@ def parse_overrides(items: list[str]) -> Settings:
     grid_keys = {f"grid_{k}" for k in _init_defaults(GridRepresentation)}
     tree_keys = {f"tree_{k}" for k in _init_defaults(TreeRepresentation)}
     run_keys = {"eval_episodes", "checkpoint_every"}
-    valid = sorted(env_keys | set(_LEARNER) | grid_keys | tree_keys | run_keys)
+    valid = sorted(env_keys | set(_LEARNER) | grid_keys | tree_keys | run_keys | {"eval_set"})
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or not key:
@@ -93,6 +100,12 @@ def parse_overrides(items: list[str]) -> Settings:
             settings.grid[key[len("grid_") :]] = value
         elif key in tree_keys:
             settings.tree[key[len("tree_") :]] = value
+        elif key == "eval_set":
+            if text not in EVAL_SETS:
+                raise ValueError(
+                    f"--set eval_set={text} is invalid: expected one of {list(EVAL_SETS)}"
+                )
+            settings.eval_set = text
         elif key in run_keys:
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"--set {key}={text} is invalid: expected an integer >= 1")
