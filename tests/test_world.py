@@ -171,3 +171,18 @@ def test_batch_buffers_live_as_long_as_the_world():
     world.remove("sheep", [0])
     now = (world._id_buffer, world._set_buffer, world._get_buffer)
     assert all(a is b for a, b in zip(buffers, now, strict=True))
+
+
+def test_fast_paths_are_taken_after_a_reset():
+    """Right after a reset Chipmunk's records are in our order, so forces are written per
+    block and the direct step and read are used; collision handlers switch the direct step
+    off (their callbacks need pymunk's Space.step), and a removal scatters the records."""
+    world = _world([[0.0, 0.0], [1.0, 0.0]], [[2.0, 0.0], [0.0, 2.0], [-2.0, 0.0]])
+    assert world._force_blocks is not None and world._force_block_all is not None
+    assert world._direct is not None and world._direct_read is not None
+    world.remove("sheep", [0])
+    assert world._force_blocks is None  # Chipmunk moved its last body into the gap
+    recording = World(PARAMS, GROUPS)
+    recording.record_contacts("herder", "sheep")
+    recording.reset({"herder": np.zeros((1, 2)), "sheep": np.ones((1, 2))})
+    assert recording._direct is None and recording._force_blocks is not None
