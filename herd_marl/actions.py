@@ -45,10 +45,12 @@ __all__ = [
     "ABSTRACT",
     "ABSTRACT_COMMANDS",
     "CONCRETE",
+    "CONTINUOUS",
     "AbstractActions",
     "ActionType",
     "ConcreteActions",
     "ContinuousActions",
+    "decode_continuous",
     "decode_discrete",
     "make_action_type",
 ]
@@ -70,6 +72,8 @@ CONCRETE = 0
 """``kind`` of :class:`ConcreteActions` for :func:`decode_discrete`."""
 ABSTRACT = 1
 """``kind`` of :class:`AbstractActions` for :func:`decode_discrete`."""
+CONTINUOUS = 2
+"""``kind`` of :class:`ContinuousActions` (decoded by :func:`decode_continuous`)."""
 
 _PLAIN_INTEGERS = frozenset({int, np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16})
 """Integer scalar types whose every value is an integer action (``bool`` is not one)."""
@@ -81,10 +85,16 @@ def _rows(velocities: list[tuple[float, float]]) -> FloatArray:
 
 
 class ActionType(ABC):
-    """One way of turning agents' actions into velocities."""
+    """One way of turning agents' actions into velocities.
+
+    ``kind`` (:data:`CONCRETE`, :data:`ABSTRACT` or :data:`CONTINUOUS`) and ``coefficients``
+    (speed first) tell compiled code that fuses a task's step how to decode the actions.
+    """
 
     name: str
+    kind: int
     space: spaces.Space
+    coefficients: FloatArray
 
     def __init__(self, max_speed: float, params: ActionParams) -> None:
         self.max_speed = float(max_speed)
@@ -112,9 +122,7 @@ class _DiscreteActions(ActionType):
     compiled :func:`decode_discrete`, configured by ``kind``, ``table`` and ``coefficients``."""
 
     n: int
-    kind: int
     table: FloatArray
-    coefficients: FloatArray
 
     def velocities(
         self, actions: list[Any], positions: FloatArray, reference: FloatArray
@@ -156,10 +164,12 @@ class ContinuousActions(ActionType):
     """
 
     name = "continuous"
+    kind = CONTINUOUS
 
     def __init__(self, max_speed: float, params: ActionParams) -> None:
         super().__init__(max_speed, params)
         self.space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self.coefficients = np.array([self.max_speed, 0.0, 0.0, 0.0, 0.0])
 
     def validate(self, agent: str, action: Any) -> tuple[float, float]:
         try:
@@ -283,6 +293,17 @@ def decode_discrete(
     norm = hypot(hx, hy)
     scale = speed / norm if norm > 0.0 else 0.0
     return hx * scale, hy * scale
+
+
+@numba.njit(cache=True, inline="always")
+def decode_continuous(
+    x: float, y: float, speed: float
+) -> tuple[float, float]:  # pragma: no cover - compiled; pinned to the Python loop by a test
+    """The velocity of a canonical continuous action (x, y) (already clipped to the box):
+    scaled to ``speed``, its norm capped at ``speed``; the bits of
+    :meth:`ContinuousActions.velocities`."""
+    d = max(math.sqrt(x * x + y * y), 1.0)
+    return x / d * speed, y / d * speed
 
 
 @numba.njit(cache=True)

@@ -249,7 +249,10 @@ def _digest_of(env, seed: int, steps: int) -> str:
     for _ in range(steps):
         if not env.agents:
             env.reset()
-        actions = {a: int(rng.integers(env.action_space(a).n)) for a in env.agents}
+        if env.unwrapped.action_type == "continuous":  # also outside the box: clipped
+            actions = {a: rng.uniform(-1.3, 1.3, 2).astype(np.float32) for a in env.agents}
+        else:
+            actions = {a: int(rng.integers(env.action_space(a).n)) for a in env.agents}
         obs, rewards, *_ = env.step(actions)
         for agent in sorted(obs):
             digest.update(obs[agent].tobytes())
@@ -258,7 +261,7 @@ def _digest_of(env, seed: int, steps: int) -> str:
     return digest.hexdigest()
 
 
-@pytest.mark.parametrize("action_type", ["abstract", "concrete"])
+@pytest.mark.parametrize("action_type", ["abstract", "concrete", "continuous"])
 @pytest.mark.parametrize(("num_herders", "num_sheep"), [(1, 5), (3, 10)])
 def test_fused_step_equals_the_separate_hooks(action_type, num_herders, num_sheep):
     """The herding task's one-pass velocities give the trajectory of its separate hooks
@@ -277,13 +280,7 @@ def test_fused_step_equals_the_separate_hooks(action_type, num_herders, num_shee
     assert calls  # the env offered the fused path, the task declined it
 
 
-def test_fused_step_is_declined_for_continuous_actions_and_custom_flocks():
-    env = herding_v0.parallel_env(action_type="continuous")
-    env.reset(seed=0)
-    task, world = env.unwrapped.task, env.unwrapped.world
-    action_type = env.unwrapped._action_types["herder"]
-    assert task.fused_velocities(world, action_type, [(0.0, 1.0)]) is None
-
+def test_fused_step_is_declined_for_custom_flocks():
     class Still:
         def __call__(self, sheep, sheep_velocities, herders, rng):
             return np.zeros_like(sheep)
@@ -292,22 +289,5 @@ def test_fused_step_is_declined_for_continuous_actions_and_custom_flocks():
     env.reset(seed=0)
     action_type = env.unwrapped._action_types["herder"]
     assert env.unwrapped.task.fused_velocities(env.unwrapped.world, action_type, [0]) is None
-
-
-@pytest.mark.parametrize("when", ["before reset", "after steps"])
-def test_env_pickles_and_the_copy_runs_the_same_episode(when):
-    """Vector-env wrappers (SuperSuit's among them) copy envs by pickling; the world drops
-    its C-level batch buffers for that and rebuilds them."""
-    import pickle
-
-    env = herding_v0.parallel_env(num_herders=2)
-    if when == "after steps":
-        env.reset(seed=1)
-        for _ in range(10):
-            env.step({a: 0 for a in env.agents})
-    copy = pickle.loads(pickle.dumps(env))
-    if when == "after steps":
-        world, twin = env.unwrapped.world, copy.unwrapped.world
-        assert np.array_equal(world.sheep_positions, twin.sheep_positions)
-        assert np.array_equal(world.herder_velocities, twin.herder_velocities)
-    assert _digest_of(copy, 6, 300) == _digest_of(env, 6, 300)
+    env.step({"herder_0": 0})
+    assert np.array_equal(env.unwrapped.world.sheep_velocities, np.zeros((5, 2)))

@@ -15,7 +15,15 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from herd_marl.actions import AbstractActions, ActionType, ConcreteActions, decode_discrete
+from herd_marl.actions import (
+    CONTINUOUS,
+    AbstractActions,
+    ActionType,
+    ConcreteActions,
+    ContinuousActions,
+    decode_continuous,
+    decode_discrete,
+)
 from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
 from herd_marl.features import com_rows, com_xy, signed_angle
 from herd_marl.flock import PotentialField, SheepBehaviour, field_into
@@ -34,6 +42,10 @@ __all__ = ["START_DISTRIBUTIONS", "HerdingTask"]
 
 FloatArray = NDArray[np.float64]
 _FLOAT32 = np.dtype(np.float32)
+_NO_INDICES = np.zeros(0, dtype=np.int64)
+_NO_MOVES = np.zeros((0, 2))
+_NO_TABLE = np.zeros((2, 0))
+"""Placeholders for the fused kernel's argument that the action type does not use."""
 
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
@@ -222,24 +234,29 @@ class HerdingTask(Task):
     def fused_velocities(
         self, world: World, action_type: ActionType, actions: list[Any]
     ) -> FloatArray | None:
-        """Herders' discrete actions and the paper's field in one compiled pass (about a
-        quarter of a step's time less than the separate hooks, with the same bits)."""
+        """Herders' actions and the paper's field in one compiled pass (about a quarter of a
+        step's time less than the separate hooks, with the same bits)."""
         behaviour = self.behaviour
         if action_type is not self._fused[0] or behaviour is not self._fused[1]:
             if type(behaviour) is not PotentialField or not isinstance(
-                action_type, (AbstractActions, ConcreteActions)
+                action_type, (AbstractActions, ConcreteActions, ContinuousActions)
             ):
-                return None  # a custom flock or continuous actions: the separate hooks
+                return None  # a custom flock or action type: the separate hooks
             # decided once per (action type, behaviour)
             self._fused = (action_type, behaviour, np.array(behaviour.kernel_args))
         if len(actions) != self.num_herders:
             return None
+        if action_type.kind == CONTINUOUS:
+            indices, moves, table = _NO_INDICES, np.array(actions), _NO_TABLE
+        else:
+            indices, moves, table = np.array(actions), _NO_MOVES, action_type.table
         return _herding_velocities(
             world.herder_positions,
             world.sheep_positions,
-            np.array(actions),
             action_type.kind,
-            action_type.table,
+            indices,
+            moves,
+            table,
             action_type.coefficients,
             self._fused[2],
         )
@@ -373,23 +390,28 @@ def _herding_observation(
 def _herding_velocities(
     herders: FloatArray,
     sheep: FloatArray,
-    actions: NDArray[np.int64],
     kind: int,
+    indices: NDArray[np.int64],
+    moves: FloatArray,
     table: FloatArray,
     coefficients: FloatArray,
     field: FloatArray,
 ) -> FloatArray:  # pragma: no cover - compiled; pinned to the separate hooks by a test
-    """Velocities (M + N, 2) of the herders (their discrete actions about the flock's COM,
-    :func:`~herd_marl.features.com_xy`) and then the sheep (eq. 1-4 with
-    ``field`` = :attr:`PotentialField.kernel_args` as an array)."""
+    """Velocities (M + N, 2) of the herders and then the sheep (eq. 1-4 with ``field`` =
+    :attr:`PotentialField.kernel_args` as an array). The herders' actions are ``moves``
+    (M, 2) if ``kind`` is continuous, else ``indices`` (M,) about the flock's COM
+    (:func:`~herd_marl.features.com_xy`)."""
     m = herders.shape[0]
     n = sheep.shape[0]
     rx, ry = com_xy(sheep)
     out = np.empty((m + n, 2))
     for i in range(m):
-        out[i, 0], out[i, 1] = decode_discrete(
-            kind, actions[i], herders[i, 0], herders[i, 1], rx, ry, table, coefficients
-        )
+        if kind == CONTINUOUS:
+            out[i, 0], out[i, 1] = decode_continuous(moves[i, 0], moves[i, 1], coefficients[0])
+        else:
+            out[i, 0], out[i, 1] = decode_discrete(
+                kind, indices[i], herders[i, 0], herders[i, 1], rx, ry, table, coefficients
+            )
     field_into(
         sheep,
         herders,
