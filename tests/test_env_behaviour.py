@@ -13,23 +13,31 @@ from herd_marl.envs import herding_v0
 from herd_marl.features import herding_features, spread
 
 
-def _rollout_digest(seed: int, steps: int, action_type: str = "abstract") -> str:
-    env = herding_v0.parallel_env(num_herders=2, action_type=action_type, max_cycles=None)
-    obs, _ = env.reset(seed=seed)
+def _digest_of(env, seed: int, steps: int) -> str:
+    """Digest of ``steps`` steps of ``env`` from ``reset(seed)`` with seeded random actions
+    (continuous ones also outside the box); observations, rewards and the state."""
+    env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     digest = hashlib.sha256()
     for _ in range(steps):
         if not env.agents:
-            obs, _ = env.reset()
-        if action_type == "continuous":
-            actions = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents}
+            env.reset()
+        if env.unwrapped.action_type == "continuous":  # also outside the box: clipped
+            actions = {a: rng.uniform(-1.3, 1.3, 2).astype(np.float32) for a in env.agents}
         else:
             actions = {a: int(rng.integers(env.action_space(a).n)) for a in env.agents}
         obs, rewards, *_ = env.step(actions)
         for agent in sorted(obs):
             digest.update(obs[agent].tobytes())
             digest.update(np.float64(rewards[agent]).tobytes())
+        digest.update(env.state().tobytes())
     return digest.hexdigest()
+
+
+def _rollout_digest(seed: int, steps: int, action_type: str = "abstract") -> str:
+    """Digest of a 2-herder rollout with seeded random actions (observations, rewards, state)."""
+    env = herding_v0.parallel_env(num_herders=2, action_type=action_type, max_cycles=None)
+    return _digest_of(env, seed, steps)
 
 
 @pytest.mark.parametrize("action_type", ["abstract", "continuous"])
@@ -240,25 +248,6 @@ def test_any_number_of_herders_observations_stay_finite(num_herders, action_type
         obs, *_ = env.step({a: env.action_space(a).sample() for a in env.agents})
         for o in obs.values():
             assert np.isfinite(o).all() and space.contains(o)
-
-
-def _digest_of(env, seed: int, steps: int) -> str:
-    env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    digest = hashlib.sha256()
-    for _ in range(steps):
-        if not env.agents:
-            env.reset()
-        if env.unwrapped.action_type == "continuous":  # also outside the box: clipped
-            actions = {a: rng.uniform(-1.3, 1.3, 2).astype(np.float32) for a in env.agents}
-        else:
-            actions = {a: int(rng.integers(env.action_space(a).n)) for a in env.agents}
-        obs, rewards, *_ = env.step(actions)
-        for agent in sorted(obs):
-            digest.update(obs[agent].tobytes())
-            digest.update(np.float64(rewards[agent]).tobytes())
-        digest.update(env.state().tobytes())
-    return digest.hexdigest()
 
 
 @pytest.mark.parametrize("action_type", ["abstract", "concrete", "continuous"])
