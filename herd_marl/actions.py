@@ -79,21 +79,19 @@ _PLAIN_INTEGERS = frozenset({int, np.int64, np.int32, np.int16, np.int8, np.uint
 """Integer scalar types whose every value is an integer action (``bool`` is not one)."""
 
 
-def _rows(velocities: list[tuple[float, float]]) -> FloatArray:
-    """The (k, 2) float64 array of k velocity pairs of plain floats (also for k = 0)."""
-    return np.array(velocities) if velocities else np.zeros((0, 2))
-
-
 class ActionType(ABC):
     """One way of turning agents' actions into velocities.
 
-    ``kind`` (:data:`CONCRETE`, :data:`ABSTRACT` or :data:`CONTINUOUS`) and ``coefficients``
-    (speed first) tell compiled code that fuses a task's step how to decode the actions.
+    ``kind`` (:data:`CONCRETE`, :data:`ABSTRACT` or :data:`CONTINUOUS`), ``table`` (the
+    concrete headings' cosines and sines; empty otherwise) and ``coefficients`` (speed first)
+    tell compiled code how to decode the actions (:func:`decode_discrete`,
+    :func:`decode_continuous`), in an action type's own kernel or in a task's fused step.
     """
 
     name: str
     kind: int
     space: spaces.Space
+    table: FloatArray = np.zeros((2, 0))
     coefficients: FloatArray
 
     def __init__(self, max_speed: float, params: ActionParams) -> None:
@@ -122,7 +120,6 @@ class _DiscreteActions(ActionType):
     compiled :func:`decode_discrete`, configured by ``kind``, ``table`` and ``coefficients``."""
 
     n: int
-    table: FloatArray
 
     def velocities(
         self, actions: list[Any], positions: FloatArray, reference: FloatArray
@@ -188,12 +185,8 @@ class ContinuousActions(ActionType):
     def velocities(
         self, actions: list[Any], positions: FloatArray, reference: FloatArray
     ) -> FloatArray:
-        out = []
-        speed = self.max_speed
-        for x, y in actions:
-            d = max(math.sqrt(x * x + y * y), 1.0)
-            out.append((x / d * speed, y / d * speed))
-        return _rows(out)
+        moves = np.array(actions) if actions else np.zeros((0, 2))
+        return _continuous_kernel(moves, self.max_speed)
 
 
 class ConcreteActions(_DiscreteActions):
@@ -227,7 +220,6 @@ class AbstractActions(_DiscreteActions):
     def __init__(self, max_speed: float, params: ActionParams) -> None:
         super().__init__(max_speed, params)
         self.space = spaces.Discrete(self.n)
-        self.table = np.zeros((2, 0))
         self.coefficients = np.array(
             [
                 self.max_speed,
@@ -298,12 +290,22 @@ def decode_discrete(
 @numba.njit(cache=True, inline="always")
 def decode_continuous(
     x: float, y: float, speed: float
-) -> tuple[float, float]:  # pragma: no cover - compiled; pinned to the Python loop by a test
+) -> tuple[float, float]:  # pragma: no cover - compiled; pinned to a Python reference by a test
     """The velocity of a canonical continuous action (x, y) (already clipped to the box):
-    scaled to ``speed``, its norm capped at ``speed``; the bits of
-    :meth:`ContinuousActions.velocities`."""
+    scaled to ``speed``, its norm capped at ``speed`` (class :class:`ContinuousActions`)."""
     d = max(math.sqrt(x * x + y * y), 1.0)
     return x / d * speed, y / d * speed
+
+
+@numba.njit(cache=True)
+def _continuous_kernel(
+    moves: FloatArray, speed: float
+) -> FloatArray:  # pragma: no cover - compiled
+    """Velocities (k, 2) of k agents' canonical continuous actions ``moves`` (k, 2)."""
+    out = np.empty((moves.shape[0], 2))
+    for i in range(moves.shape[0]):
+        out[i, 0], out[i, 1] = decode_continuous(moves[i, 0], moves[i, 1], speed)
+    return out
 
 
 @numba.njit(cache=True)

@@ -110,3 +110,19 @@ def test_decoding_needs_one_position_and_reference_per_action(name):
     with pytest.raises(ValueError, match=r"2 actions need positions and reference points"):
         action_type.velocities([0, 1], np.zeros((1, 2)), np.zeros((2, 2)))
     assert action_type.velocities([], np.zeros((0, 2)), np.zeros((0, 2))).shape == (0, 2)
+
+
+def test_compiled_continuous_decoding_equals_the_python_reference():
+    """A velocity as a fraction of top speed, its norm capped at top speed (class docstring)."""
+    action_type = make_action_type("continuous", SPEED, PARAMS)
+    rng = np.random.default_rng(2)
+    for k in (1, 3):
+        for _ in range(300):
+            moves = [action_type.validate("a", rng.uniform(-1.5, 1.5, 2)) for _ in range(k)]
+            expected = []
+            for x, y in moves:
+                d = max(math.sqrt(x * x + y * y), 1.0)
+                expected.append((x / d * SPEED, y / d * SPEED))
+            got = action_type.velocities(moves, np.zeros((k, 2)), np.zeros((k, 2)))
+            assert np.array_equal(got, np.array(expected))
+    assert action_type.velocities([], np.zeros((0, 2)), np.zeros((0, 2))).shape == (0, 2)

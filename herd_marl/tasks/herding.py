@@ -44,8 +44,7 @@ FloatArray = NDArray[np.float64]
 _FLOAT32 = np.dtype(np.float32)
 _NO_INDICES = np.zeros(0, dtype=np.int64)
 _NO_MOVES = np.zeros((0, 2))
-_NO_TABLE = np.zeros((2, 0))
-"""Placeholders for the fused kernel's argument that the action type does not use."""
+"""Placeholders for the fused kernel's action argument that the action type does not use."""
 
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
@@ -247,16 +246,16 @@ class HerdingTask(Task):
         if len(actions) != self.num_herders:
             return None
         if action_type.kind == CONTINUOUS:
-            indices, moves, table = _NO_INDICES, np.array(actions), _NO_TABLE
+            indices, moves = _NO_INDICES, np.array(actions)
         else:
-            indices, moves, table = np.array(actions), _NO_MOVES, action_type.table
+            indices, moves = np.array(actions), _NO_MOVES
         return _herding_velocities(
             world.herder_positions,
             world.sheep_positions,
             action_type.kind,
             indices,
             moves,
-            table,
+            action_type.table,
             action_type.coefficients,
             self._fused[2],
         )
