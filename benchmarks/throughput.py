@@ -297,13 +297,11 @@ def main(argv: list[str] | None = None) -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))
     table = to_markdown(result)
-    args.out.with_suffix(".md").write_text(table)
-    plot(result, args.out.with_suffix(".png"))
-    if args.docs:
-        docs = Path(args.docs)
-        docs.mkdir(parents=True, exist_ok=True)
-        (docs / "throughput.md").write_text(table)
-        plot(result, docs / "throughput.png")
+    targets = [args.out.with_suffix("")] + ([Path(args.docs) / "throughput"] if args.docs else [])
+    for stem in targets:
+        stem.parent.mkdir(parents=True, exist_ok=True)
+        stem.with_suffix(".md").write_text(table)
+        plot(result, stem.with_suffix(".png"))
     print(table)
 
 

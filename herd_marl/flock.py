@@ -198,7 +198,7 @@ def _kernel_args(params: FlockParams, arena_radius: float) -> tuple[float, ...]:
 
 
 def _as_float64(points: FloatArray) -> FloatArray:
-    return points if points.dtype == np.float64 else np.asarray(points, dtype=np.float64)
+    return points if points.dtype is _FLOAT64 else np.asarray(points, dtype=np.float64)
 
 
 def potential_field_single(
@@ -262,6 +262,4 @@ class PotentialField:
         herders: FloatArray,
         rng: np.random.Generator,
     ) -> FloatArray:
-        if sheep.dtype is _FLOAT64 and herders.dtype is _FLOAT64:  # the world's arrays
-            return _field_kernel(sheep, herders, *self._args)
         return _field_kernel(_as_float64(sheep), _as_float64(herders), *self._args)

@@ -70,7 +70,7 @@ class _BatchCall:
     enum on every call (~1.5 us each, three calls per control step). This builds the struct once
     per space and calls Chipmunk's iterator directly, exactly as those functions do; where
     pymunk's internals are not as expected it falls back to the public functions
-    (:attr:`fast` is then False).
+    (:attr:`prepared` is then None).
     """
 
     def __init__(self, space: pymunk.Space, fields: pb.BodyFields, buffer: pb.Buffer, kind: str):
@@ -96,9 +96,10 @@ class _BatchCall:
             self._fast = None
 
     @property
-    def fast(self) -> bool:
-        """Whether the call goes straight to Chipmunk's iterator."""
-        return self._fast is not None
+    def prepared(self) -> tuple[object, ...] | None:
+        """``(cpSpaceEachBody, space handle, iterator, data)`` of the direct call, or None when
+        the call falls back to pymunk's public functions."""
+        return self._fast
 
     def __call__(self) -> None:
         fast = self._fast
@@ -118,8 +119,8 @@ class _BatchCall:
         each(space, iterator, data)
 
 
-def _direct_step(space: pymunk.Space) -> tuple[Callable[..., None], object] | None:
-    """Chipmunk's ``cpSpaceStep`` and the space's C handle, or None if pymunk's internals differ.
+def _direct_step() -> Callable[..., None] | None:
+    """Chipmunk's ``cpSpaceStep(space, dt)``, or None if pymunk's internals differ.
 
     ``pymunk.Space.step`` wraps it in ~0.7 us of Python that only matters when bodies were
     added, removed or scheduled from inside a step (post-step callbacks, deferred adds), which
@@ -128,10 +129,9 @@ def _direct_step(space: pymunk.Space) -> tuple[Callable[..., None], object] | No
     try:
         from pymunk._chipmunk import lib
 
-        raw, step = space._space, lib.cpSpaceStep
+        return lib.cpSpaceStep
     except (ImportError, AttributeError):  # pragma: no cover - other pymunk
         return None
-    return step, raw
 
 
 @numba.njit(cache=True)
@@ -360,15 +360,14 @@ class World:
         self._get_rows = self._get_view[: len(ordered)] if in_order else None
         # the leanest step: Chipmunk's iterator and step called directly, no pymunk wrappers;
         # only without collision handlers (their Python callbacks expect Space.step's locking)
-        direct = _direct_step(self.space)
+        cp_step = _direct_step()
+        set_call, get_call = self._set_forces.prepared, self._get_state.prepared
         self._direct: tuple[object, ...] | None = None
-        if self._set_forces.fast and direct is not None and not self._contact_pairs:
-            each, raw, iterator, data = self._set_forces._fast  # type: ignore[misc]
-            self._direct = (each, raw, iterator, data, self._set_buffer._float_arr, direct[0])
-        if self._get_state.fast:
+        if set_call is not None and cp_step is not None and not self._contact_pairs:
+            self._direct = (*set_call, self._set_buffer._float_arr, cp_step)
+        if get_call is not None:
             # the read asks for no body ids, so only the float array is refilled
-            floats = self._get_buffer._float_arr
-            self._direct_read = (*self._get_state._fast, floats)  # type: ignore[misc]
+            self._direct_read = (*get_call, self._get_buffer._float_arr)
 
     def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         group_a, group_b = data  # type: ignore[misc]
@@ -394,9 +393,9 @@ class World:
         """
         blocks = self._force_blocks
         forces = self._force_records
-        if blocks is not None and len(velocities) < len(self.groups):
-            forces.fill(0.0)  # a group left out is held at rest
         if blocks is not None:
+            if len(velocities) < len(self.groups):
+                forces.fill(0.0)  # a group left out is held at rest
             for name, value in velocities.items():
                 gain, out = blocks[name]
                 if (
@@ -486,22 +485,13 @@ class World:
         self._pos_of = {name: records[part, pos] for name, part in self._slices.items()}
         self._vel_of = {name: records[part, vel] for name, part in self._slices.items()}
 
-    @property
-    def _pos_all(self) -> FloatArray:
-        """Positions of all bodies in group order (n, 2), a view of this step's records."""
-        return self._records[:, self._pos_cols]
-
-    @property
-    def _vel_all(self) -> FloatArray:
-        """Velocities of all bodies in group order (n, 2), a view of this step's records."""
-        return self._records[:, self._vel_cols]
-
     def _contain(self) -> int:
         """Project bodies whose centre crossed the wall back inside; return how many."""
         if _max_radius(self._records, self._pos_col) <= self.arena_radius:
             return 0
-        pos = self._pos_all
-        vel = self._vel_all
+        # views of this step's records (all bodies, group order): corrections land in them
+        pos = self._records[:, self._pos_cols]
+        vel = self._records[:, self._vel_cols]
         radius_sq = pos[:, 0] * pos[:, 0] + pos[:, 1] * pos[:, 1]
         escaped = 0
         for name, part in self._slices.items():
