@@ -33,6 +33,17 @@ by default:
 - ``merge_siblings``: at a leaf's check, if its sibling is also a leaf, both have had at least
   ``n_s`` visits since they were created and their greedy action sets agree, merge them back
   into the parent (Q row: visit-weighted mean, so the greedy policy is unchanged).
+- ``split_rule="value"``: the *value-of-split* criterion of :mod:`policies.value_split` instead
+  of eq. 8. A candidate qualifies where the two sides' best actions differ; the leaf splits at
+  the qualifying candidate of largest gain (record-weighted return improvement of acting by side
+  over the leaf's best action) if the gain exceeds ``value_delta``, its z exceeds ``value_z``
+  and the gain times the leaf's share of all visits exceeds ``value_cost`` (a cost per leaf, in
+  return units per step of the whole policy, that stops refinement where few visits land).
+  ``value_target="mc"`` (default) judges on Monte Carlo returns-to-go, joined when the episode
+  ends (``end_episode``, or a terminal step; truncated episodes bootstrap their tail with the
+  learner's value of the last state), clustered by episode; ``"td"`` on the one-step TD targets,
+  as independent records. ``value_honest`` chooses the best actions on the records of even
+  episodes and measures gain and z on the odd ones.
 - ``max_nodes`` / ``max_depth``: guards; no split that would exceed them. (DESIGN.md's table
   suggests a 1,023-node guard; the issue asks for guards off by default.)
 
@@ -55,11 +66,18 @@ import numpy as np
 from policies.representation import QTable
 from policies.similarity import min_similarity_over_actions, policy_gate
 from policies.tabular import DEFAULT_HIGH, DEFAULT_LOW, _check_box
+from policies.value_split import model_value_of_split, value_of_split
 
 LEAF = -1
 """``dim`` of a node that is a leaf in use."""
 REMOVED = -2
 """``dim`` of a node merged back into its parent (no longer in the tree)."""
+RECORD_EXTRA = 4
+"""Columns of a record after the features: action, delta-Q, target, episode."""
+VALUE_TARGETS = ("mc", "td", "model")
+"""What the value rule judges on: Monte Carlo returns, TD targets, or the leaf's transitions."""
+MAX_PENDING = 100_000
+"""Monte Carlo mode: steps kept before their returns are joined without an episode end."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +95,8 @@ class SplitEvent:
             comparable and strict JSON.
         left, right: ids of the two children.
         depth: depth of the children (root: 0).
+        gain, z: with ``split_rule="value"``, the chosen candidate's gain (return units per
+            visit of the leaf) and its z; ``None`` otherwise.
     """
 
     visit: int
@@ -88,6 +108,8 @@ class SplitEvent:
     left: int
     right: int
     depth: int
+    gain: float | None = None
+    z: float | None = None
 
 
 @dataclass(frozen=True)
@@ -140,6 +162,16 @@ class TreeRepresentation:
         merge_siblings: merge sibling leaves whose greedy actions agree (default False).
         max_nodes: never create more nodes than this (default ``None``: no guard).
         max_depth: never split a leaf at this depth (default ``None``: no guard).
+        split_rule: ``"similarity"`` (eq. 8, the paper's; default) or ``"value"``.
+        value_target: ``"mc"`` (Monte Carlo returns-to-go; default) or ``"td"`` (TD targets).
+        value_delta: least gain per visit of the leaf (return units) for a value split (0).
+        value_z: least z of the gain for a value split (3).
+        value_cost: least gain times the leaf's share of all visits for a value split (0).
+        value_honest: choose the sides' actions and measure their gain on disjoint halves of
+            the records (True).
+        value_min_records: fewest records of an action on a side (in each half) for the value
+            rule to use it (10). The value rule needs a larger ``buffer_size`` than eq. 8: the
+            non-greedy actions get only epsilon / n_actions of a leaf's records.
     """
 
     def __init__(
@@ -162,6 +194,13 @@ class TreeRepresentation:
         merge_siblings: bool = False,
         max_nodes: int | None = None,
         max_depth: int | None = None,
+        split_rule: str = "similarity",
+        value_target: str = "mc",
+        value_delta: float = 0.0,
+        value_z: float = 3.0,
+        value_cost: float = 0.0,
+        value_honest: bool = True,
+        value_min_records: int = 10,
     ) -> None:
         if len(tuple(low)) == 0:
             raise ValueError(f"low={low!r} is not valid; expected at least one feature")
@@ -217,6 +256,31 @@ class TreeRepresentation:
         if max_depth is not None:
             max_depth = _positive_int("max_depth", max_depth, minimum=0)
         self.max_depth = max_depth
+        if split_rule not in ("similarity", "value"):
+            raise ValueError(
+                f"split_rule={split_rule!r} is not valid; expected 'similarity' or 'value'"
+            )
+        if split_rule == "value" and (policy_gate_z is not None or self.m_o_permutations):
+            raise ValueError(
+                f"split_rule={split_rule!r} is not valid with policy_gate_z or m_o_permutations "
+                "(options of the similarity rule); choose one rule"
+            )
+        self.split_rule = split_rule
+        if value_target not in VALUE_TARGETS:
+            raise ValueError(
+                f"value_target={value_target!r} is not valid; expected one of {VALUE_TARGETS}"
+            )
+        self.value_target = value_target
+        self.value_delta = _number("value_delta", value_delta, 0.0, math.inf, "a number >= 0")
+        self.value_z = _number("value_z", value_z, 0.0, math.inf, "a number >= 0")
+        self.value_cost = _number("value_cost", value_cost, 0.0, math.inf, "a number >= 0")
+        if not isinstance(value_honest, bool):
+            raise ValueError(f"value_honest={value_honest!r} is not valid; expected a bool")
+        self.value_honest = value_honest
+        self.value_min_records = _positive_int("value_min_records", value_min_records, minimum=2)
+        self._monte_carlo = split_rule == "value" and value_target == "mc"
+        self._model_based = split_rule == "value" and value_target == "model"
+        self._last: tuple[int, tuple[float, ...]] = (0, ())
 
         self._rng = np.random.default_rng(seed)
         # Flat per-node storage; node id = state id = Q-table row.
@@ -239,6 +303,10 @@ class TreeRepresentation:
         self._checks = 0
         self._splits: list[SplitEvent] = []
         self._merges: list[MergeEvent] = []
+        self._episodes = 0
+        self._gamma = 0.99
+        # Monte Carlo mode: this episode's (features..., action, delta-Q, reward, bootstrap)
+        self._pending: list[list[float]] = []
         self._new_node(parent=-1, depth=0, lo=self.low, hi=self.high)
 
     # -- the protocol ---------------------------------------------------------------------------
@@ -296,12 +364,78 @@ class TreeRepresentation:
         if not self._seen[state]:
             self._seen[state] = True
             self._visited += 1
-        records = self._records[state]
-        records.append((*features, action, delta_q, target))  # type: ignore[union-attr]
+        if self._monte_carlo:
+            # joined with the return-to-go when the episode ends; the reward comes next
+            self._pending.append([*features, action, delta_q, target, math.nan])
+        elif self._model_based:
+            # completed by observe_transition (reward, next point), called next
+            self._last = (state, (*features, action, delta_q, target, self._episodes))
+        else:
+            records = self._records[state]
+            records.append((*features, action, delta_q, target, self._episodes))  # type: ignore[union-attr]
         v = self._visits[state] + 1
         self._visits[state] = v
         if v % self.n_s == 0:
             self._check(state, table)
+
+    @property
+    def wants_transitions(self) -> bool:
+        """True when the learner must call :meth:`observe_transition` after every
+        :meth:`observe` (the ``"mc"`` and ``"model"`` targets of ``split_rule="value"``)."""
+        return self._monte_carlo or self._model_based
+
+    def observe_transition(
+        self, reward: float, next_features: Sequence[float], gamma: float, terminated: bool
+    ) -> None:
+        """The reward, next point and discount of the update just observed.
+
+        ``"model"``: completes the record of that update. ``"mc"``: a terminal step ends the
+        episode's returns at once; otherwise they are joined at :meth:`end_episode`
+        (:data:`MAX_PENDING` steps without an episode end are joined as if the episode had been
+        truncated there).
+        """
+        self._gamma = float(gamma)
+        if self._model_based:
+            state, row = self._last
+            nxt = tuple(float(v) for v in next_features)
+            buf = self._records[state]
+            if buf is not None:
+                buf.append((*row, float(reward), float(terminated), *nxt))
+            return
+        if not self._monte_carlo or not self._pending:
+            return
+        self._pending[-1][-1] = float(reward)
+        if terminated or len(self._pending) >= MAX_PENDING:
+            self._join_returns()
+
+    def end_episode(self) -> None:
+        """An episode ended: join its Monte Carlo returns and start the next episode's records."""
+        self._join_returns()
+        self._episodes += 1
+
+    def _join_returns(self) -> None:
+        """Give every step of the episode so far its discounted return-to-go and file it in the
+        leaf it routes to now; the last step's TD target bootstraps the tail."""
+        pending = self._pending
+        if not pending:
+            return
+        k = self.n_features
+        gamma = self._gamma
+        returns = [0.0] * len(pending)
+        g = 0.0
+        for t in range(len(pending) - 1, -1, -1):
+            row = pending[t]
+            reward = row[k + 3]
+            if t == len(pending) - 1 or math.isnan(reward):
+                g = row[k + 2]  # r + gamma max Q(s'), or r on a terminal step
+            else:
+                g = reward + gamma * g
+            returns[t] = g
+        for row, g in zip(pending, returns, strict=True):
+            point = row[:k]
+            buf = self._records[self.index(point)]
+            buf.append((*point, row[k], row[k + 1], g, self._episodes))  # type: ignore[union-attr]
+        self._pending = []
 
     # -- tree facts -----------------------------------------------------------------------------
 
@@ -360,12 +494,16 @@ class TreeRepresentation:
         return out
 
     def records(self, node: int) -> np.ndarray:
-        """A leaf's buffered records as an array ``(n, n_features + 3)``.
+        """A leaf's buffered records as an array ``(n, n_features + 4)``.
 
-        Columns: the features, the action, delta-Q, the TD target. Empty for internal nodes.
+        Columns: the features, the action, delta-Q, the TD target (with ``split_rule="value"``
+        and ``value_target="mc"``: the Monte Carlo return-to-go instead), the episode number.
+        Empty for internal nodes.
         """
         buf = self._records[node]
-        width = self.n_features + 3
+        width = self.n_features + RECORD_EXTRA
+        if self._model_based:
+            width += self.n_features + 2
         if not buf:
             return np.zeros((0, width))
         return np.array(buf, dtype=np.float64).reshape(len(buf), width)
@@ -404,6 +542,13 @@ class TreeRepresentation:
             "merge_siblings": self.merge_siblings,
             "max_nodes": self.max_nodes,
             "max_depth": self.max_depth,
+            "split_rule": self.split_rule,
+            "value_target": self.value_target,
+            "value_delta": self.value_delta,
+            "value_z": self.value_z,
+            "value_cost": self.value_cost,
+            "value_honest": self.value_honest,
+            "value_min_records": self.value_min_records,
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -448,6 +593,9 @@ class TreeRepresentation:
             "checks": self._checks,
             "visited": self._visited,
             "depth": self._tree_depth,
+            "episodes": self._episodes,
+            "pending": [list(row) for row in self._pending],
+            "gamma": self._gamma,
         }
 
     @classmethod
@@ -508,13 +656,26 @@ class TreeRepresentation:
                 if buf is None:
                     continue
                 k = tree.n_features
-                for row in np.asarray(arr, dtype=np.float64).tolist():
-                    buf.append((*row[:k], int(row[k]), row[k + 1], row[k + 2]))
+                rows = np.asarray(arr, dtype=np.float64)
+                widths = (2 * k + RECORD_EXTRA + 2,) if tree._model_based else (k + 3, k + 4)
+                if rows.ndim != 2 or rows.shape[1] not in widths:
+                    raise ValueError(
+                        f"records of node {n} have shape {rows.shape}; expected (n, w) with w "
+                        f"in {widths}"
+                    )
+                for i, row in enumerate(rows.tolist()):
+                    # files written before the episode column: every record its own episode
+                    episode = row[k + 3] if len(row) > k + 3 else -1.0 - i
+                    extra = tuple(row[k + 4 :])
+                    buf.append((*row[:k], int(row[k]), row[k + 1], row[k + 2], episode, *extra))
         tree._leaves = sum(1 for d in tree._dim if d == LEAF)
         tree._visited = int(data["visited"])
         tree._clock = int(data["clock"])
         tree._checks = int(data["checks"])
         tree._tree_depth = int(data["depth"])
+        tree._episodes = int(data.get("episodes", 0))
+        tree._pending = [[float(v) for v in row] for row in data.get("pending", [])]
+        tree._gamma = float(data.get("gamma", 0.99))
         tree._splits = [SplitEvent(**e) for e in data["splits"]]
         tree._merges = [MergeEvent(**e) for e in data["merges"]]
         if rng_state is not None:
@@ -610,6 +771,12 @@ class TreeRepresentation:
         dims, ths = self.candidates(leaf)
         side = feats[:, dims].T < ths[:, None]
         n_actions = table.n_actions
+        if self._model_based:
+            self._check_model(leaf, table, dims, ths, side, actions, data)
+            return
+        if self.split_rule == "value":
+            self._check_value(leaf, table, dims, ths, side, actions, targets, data[:, k + 3])
+            return
         sim = min_similarity_over_actions(
             side,
             actions,
@@ -638,6 +805,109 @@ class TreeRepresentation:
             if not sim[best] < m_o:
                 return
         self._split(leaf, int(dims[best]), float(ths[best]), float(sim[best]), m_o, table)
+
+    def _check_value(
+        self,
+        leaf: int,
+        table: QTable,
+        dims: np.ndarray,
+        ths: np.ndarray,
+        side: np.ndarray,
+        actions: np.ndarray,
+        returns: np.ndarray,
+        episodes: np.ndarray,
+    ) -> None:
+        """The value-of-split rule (:mod:`policies.value_split`) on one leaf's records."""
+        monte_carlo = self.value_target == "mc"
+        select = None
+        if self.value_honest:
+            # whole episodes on either half (Monte Carlo records of an episode are dependent)
+            halves = episodes if monte_carlo else np.arange(episodes.size)
+            select = np.floor(halves).astype(np.int64) % 2 == 0
+        values = value_of_split(
+            side,
+            actions,
+            returns,
+            table.n_actions,
+            self.value_min_records,
+            clusters=episodes if monte_carlo else None,
+            select=select,
+        )
+        share = self._visits[leaf] / max(1, self._clock - self._created[leaf])
+        gain = np.nan_to_num(values.gain, nan=-np.inf)
+        z = np.nan_to_num(values.z, nan=-np.inf)
+        ok = (gain > self.value_delta) & (z > self.value_z) & (share * gain > self.value_cost)
+        if not ok.any():
+            return
+        best = int(np.argmax(np.where(ok, gain, -np.inf)))
+        self._split(
+            leaf,
+            int(dims[best]),
+            float(ths[best]),
+            None,
+            None,
+            table,
+            gain=float(gain[best]),
+            z=float(z[best]),
+        )
+
+    def _check_model(
+        self,
+        leaf: int,
+        table: QTable,
+        dims: np.ndarray,
+        ths: np.ndarray,
+        side: np.ndarray,
+        actions: np.ndarray,
+        data: np.ndarray,
+    ) -> None:
+        """The model-based value rule on one leaf's transitions."""
+        k = self.n_features
+        targets = data[:, k + 2]
+        episodes = data[:, k + 3]
+        rewards = data[:, k + 4]
+        terminal = data[:, k + 5] > 0.5
+        nxt = data[:, k + 6 : 2 * k + 6]
+        next_leaf = np.array([self.index(p) for p in nxt.tolist()])
+        stays = (next_leaf == leaf) & ~terminal
+        # outside the leaf: the reward, plus the bootstrap of a next state in another leaf
+        outside = np.where(stays, rewards, targets)
+        next_side = nxt[:, dims].T < ths[:, None]
+        select = None
+        if self.value_honest:
+            select = np.floor(episodes).astype(np.int64) % 2 == 0
+        values = model_value_of_split(
+            side,
+            next_side,
+            stays,
+            actions,
+            outside,
+            table.n_actions,
+            self._gamma,
+            self.value_min_records,
+            select,
+        )
+        share = self._visits[leaf] / max(1, self._clock - self._created[leaf])
+        g_choose = np.nan_to_num(values.gain_choose, nan=-np.inf)
+        g_measure = np.nan_to_num(values.gain_measure, nan=-np.inf)
+        ok = (
+            (g_choose > self.value_delta)
+            & (g_measure > self.value_delta)
+            & (share * g_measure > self.value_cost)
+        )
+        if not ok.any():
+            return
+        best = int(np.argmax(np.where(ok, g_choose, -np.inf)))
+        self._split(
+            leaf,
+            int(dims[best]),
+            float(ths[best]),
+            None,
+            None,
+            table,
+            gain=float(g_measure[best]),
+            z=None,
+        )
 
     def _calibrated_m_o(
         self, side: np.ndarray, actions: np.ndarray, delta_q: np.ndarray, n_actions: int
@@ -672,6 +942,8 @@ class TreeRepresentation:
         m: float | None,
         m_o: float | None,
         table: QTable,
+        gain: float | None = None,
+        z: float | None = None,
     ) -> None:
         if len(table) != len(self._dim):
             raise RuntimeError(
@@ -694,7 +966,7 @@ class TreeRepresentation:
         self._leaves -= 1  # the parent stops being a leaf; _new_node counted both children
         self._tree_depth = max(self._tree_depth, depth)
         self._splits.append(
-            SplitEvent(self._clock, leaf, dim, threshold, m, m_o, left, right, depth)
+            SplitEvent(self._clock, leaf, dim, threshold, m, m_o, left, right, depth, gain, z)
         )
 
     def _try_merge(self, leaf: int, table: QTable) -> bool:

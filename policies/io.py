@@ -22,8 +22,9 @@ A NumPy ``.npz`` archive (a zip, written with ``numpy.savez_compressed``; read w
 ``<key>/uniforms``
     float64: the learner's unconsumed block of uniform variates (exploration continues exactly).
 ``<key>/records/<node>``
-    float64 ``(n, n_features + 3)``: a tree leaf's buffered (features, action, delta-Q, target)
-    records (only non-empty leaves).
+    float64 ``(n, n_features + 4)``: a tree leaf's buffered (features, action, delta-Q, target,
+    episode) records (only non-empty leaves; files written before the episode column have
+    ``n_features + 3`` columns and still load).
 
 Errors: a missing file raises ``FileNotFoundError``; a file that is not a readable archive of
 this format, or whose contents are inconsistent, raises :class:`PolicyFileError`; a file of
@@ -43,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.dtb import TreeRepresentation
+from policies.dtb import RECORD_EXTRA, TreeRepresentation
 from policies.independent import IndependentLearners
 from policies.qlearner import QLearner
 from policies.representation import QTable
@@ -129,7 +130,7 @@ def _rebuild_learner(entry: dict[str, Any], key: str, arrays: Any) -> QLearner:
         rep: GridRepresentation | TreeRepresentation = GridRepresentation.from_dict(rep_data)
     elif rep_type == "TreeRepresentation":
         n_nodes = len(rep_data["nodes"])
-        width = len(rep_data["params"]["low"]) + 3
+        width = len(rep_data["params"]["low"]) + RECORD_EXTRA
         records = [
             arrays[f"{key}/records/{n}"]
             if f"{key}/records/{n}" in arrays.files

@@ -101,6 +101,9 @@ class QLearner:
             not self.epsilon_schedule.constant and self.epsilon_schedule.unit == "update"
         )
         self.table = QTable(representation.size, self.n_actions, self.initial_q)
+        # optional hooks of a representation (the tree's Monte Carlo returns, episode numbers)
+        self._wants_transitions = bool(getattr(representation, "wants_transitions", False))
+        self._end_episode_hook = getattr(representation, "end_episode", None)
         self._rng = np.random.default_rng(seed)
         self._uniforms: list[float] = []
         self.last_td_error = 0.0
@@ -122,8 +125,11 @@ class QLearner:
         return value
 
     def end_episode(self) -> None:
-        """Mark the end of an episode: advances episode-based schedules."""
+        """Mark the end of an episode: advances episode-based schedules and tells the
+        representation (a tree numbers its records by episode and joins Monte Carlo returns)."""
         self.episodes += 1
+        if self._end_episode_hook is not None:
+            self._end_episode_hook()
         if self.alpha_schedule.unit == "episode" and not self.alpha_schedule.constant:
             self.alpha = self._checked_alpha(self.alpha_schedule(self.episodes))
         if self.epsilon_schedule.unit == "episode" and not self.epsilon_schedule.constant:
@@ -223,6 +229,10 @@ class QLearner:
         if self._epsilon_per_update:
             self.epsilon = self._checked_epsilon(self.epsilon_schedule(self.updates))
         rep.observe(s, features, action, dq, target, self.table)
+        if self._wants_transitions:
+            rep.observe_transition(  # type: ignore[attr-defined]
+                reward, next_features, self.gamma, terminated
+            )
         return td
 
     # -- random state ---------------------------------------------------------------------------

@@ -220,6 +220,8 @@ def test_to_dict_is_plain_data_and_round_trips() -> None:
         "left",
         "right",
         "depth",
+        "gain",
+        "z",
     }
     records = [tree.records(n) for n in range(tree.nodes_created)]
     copy = TreeRepresentation.from_dict(data, records, tree.rng_state)
@@ -240,7 +242,7 @@ def test_ring_buffer_keeps_the_latest_records() -> None:
     for i in range(250):
         tree.observe(0, (1.0, 1.0, 0.0), i % 6, float(i), 0.0, learner.table)
     recs = tree.records(0)
-    assert recs.shape == (100, 6)
+    assert recs.shape == (100, 7)
     assert recs[:, 4].tolist() == [float(i) for i in range(150, 250)]
     assert tree.clock == 250
 
@@ -256,7 +258,7 @@ def test_a_learner_drives_the_tree() -> None:
         learner.update(f, a, r + rng.standard_normal(), f, True)
     assert tree.clock == 1000
     rec = tree.records(0) if tree.leaves == 1 else tree.records(1)
-    assert rec.shape[1] == 6
+    assert rec.shape[1] == 7
     assert tree.splits and tree.splits[0].dim == 2
     assert len(learner.table) == tree.nodes_created
 

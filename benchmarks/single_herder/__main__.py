@@ -96,6 +96,13 @@ def _validate(args: argparse.Namespace) -> tuple[list[Any], dict[str, Any]]:
     if any(s < 0 for s in args.seeds) or len(set(args.seeds)) != len(args.seeds):
         raise ValueError(f"--seeds must be distinct non-negative integers, got {args.seeds}")
     settings = parse_overrides(args.overrides).to_dict()
+    from .stats import require_rliable
+
+    require_rliable()
+    if any(m.teacher is not None for m in methods):
+        from policies.distill import require_sklearn
+
+        require_sklearn()
     for method in methods:
         herding_v0.parallel_env(action_type=method.action_type, **settings["env"])
         make_learner(method, 0, settings["learner"], settings["grid"], settings["tree"])
@@ -146,6 +153,8 @@ def _run_jobs(specs: list[JobSpec], workers: int, ray_address: str | None) -> li
         finally:
             if started_here:
                 ray.shutdown()
+    if not specs:
+        return []
     if workers == 1 or len(specs) == 1:
         return [run_job(spec) for spec in specs]
     with ProcessPoolExecutor(max_workers=min(workers, len(specs))) as pool:
@@ -167,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         methods, settings = _validate(args)
-    except (ValueError, TypeError) as error:
+    except (ValueError, TypeError, ImportError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if args.out is None:
@@ -195,14 +204,25 @@ def main(argv: list[str] | None = None) -> int:
         (job_dir(args.out, spec.method, spec.seed) / "result.json").exists() for spec in specs
     )
     started = time.perf_counter()
-    results = _run_jobs(specs, args.workers, args.ray_address)
+    # distilled methods reuse their teacher's job, so they run once every other job has ended
+    # (never beside the teacher's job, which would write the same folder)
+    first = [s for s in specs if METHODS[s.method].teacher is None]
+    second = [s for s in specs if METHODS[s.method].teacher is not None]
+    done = {
+        (s.method, s.seed): r
+        for phase in (first, second)
+        for s, r in zip(phase, _run_jobs(phase, args.workers, args.ray_address), strict=True)
+    }
+    results = [done[(s.method, s.seed)] for s in specs]
     elapsed = time.perf_counter() - started
     _merge_trials(args.out, specs)
     from .figures import make_figures
     from .report import write_summary
+    from .trees import export_trees
 
     summary = write_summary(args.out, results, elapsed, len(specs) - finished_before)
     make_figures(args.out, results)
+    export_trees(args.out, results)
     print(summary)
     print(f"results in {args.out}")
     return 0

@@ -5,7 +5,8 @@ Start sets are reset seeds of herding_v0, disjoint from every training seed:
 - training trial ``t`` of job seed ``s`` resets with seed ``10_000_000 (s + 1) + t``;
 - held-out constrained starts: seeds ``1_000_000 + k`` (``start="constrained"``);
 - held-out unconstrained starts: seeds ``2_000_000 + k`` (``start="unconstrained"``);
-- validation starts (for tuning parameters, never the held-out ones): ``3_000_000 + k`` (both).
+- validation starts (for tuning parameters, never the held-out ones): ``3_000_000 + k`` (both);
+- distillation rollouts of ``AA:distilled`` (constrained): ``4_000_000 + k``.
 """
 
 from __future__ import annotations
@@ -18,11 +19,21 @@ import numpy as np
 from herd_marl.config import FlockParams
 from herd_marl.starts import settled_formation
 
-__all__ = ["CASES", "EVAL_SETS", "Case", "case_options", "evaluation_sets", "training_seed"]
+__all__ = [
+    "CASES",
+    "EVAL_SETS",
+    "Case",
+    "case_options",
+    "distillation_seeds",
+    "evaluation_sets",
+    "training_seed",
+    "validation_seeds",
+]
 
 HELD_OUT_CONSTRAINED = 1_000_000
 HELD_OUT_UNCONSTRAINED = 2_000_000
 VALIDATION = 3_000_000
+DISTILLATION = 4_000_000
 
 EVAL_SETS = ("held_out", "validation")
 """The evaluation start sets a run can use (``--set eval_set=...``)."""
@@ -76,3 +87,13 @@ def evaluation_sets(episodes: int, which: str = "held_out") -> dict[str, tuple[s
         f"{which}_{start}": (start, [base + k for k in range(episodes)])
         for start, base in zip(("constrained", "unconstrained"), first, strict=True)
     }
+
+
+def validation_seeds(episodes: int) -> list[int]:
+    """Reset seeds of the first ``episodes`` validation starts (either start distribution)."""
+    return [VALIDATION + k for k in range(episodes)]
+
+
+def distillation_seeds(episodes: int) -> list[int]:
+    """Reset seeds of the constrained starts whose rollouts train ``AA:distilled``."""
+    return [DISTILLATION + k for k in range(episodes)]

@@ -230,10 +230,54 @@ def fig6(out: Path, results: list[dict[str, Any]]) -> None:
     plt.close(fig)
 
 
+def fig7(out: Path, results: list[dict[str, Any]]) -> None:
+    """Compactness: leaves (log) against greedy unconstrained success, per tree job.
+
+    Every tree job is a point (held-out or validation starts, as the run was evaluated); the
+    AA grid's mean is a line; each distilled job also draws its candidate sizes as a curve
+    (scored on the validation starts, where its size was chosen).
+    """
+    which = next(iter(results[0]["evaluation"])).rsplit("_", 1)[0]
+    key = f"{which}_unconstrained"
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    grid = [r["evaluation"][key]["success_rate"] for r in results if r["method"] == "AA"]
+    if grid:
+        ax.axhline(float(np.mean(grid)), color="gray", ls="--", label="AA grid (mean over seeds)")
+    methods = list(dict.fromkeys(r["method"] for r in results if r.get("tree")))
+    cmap = plt.get_cmap("tab10")
+    for k, name in enumerate(methods):
+        runs = [r for r in results if r["method"] == name and r.get("tree")]
+        for j, r in enumerate(runs):
+            frontier = r.get("distillation", {}).get("validation")
+            if frontier:
+                pts = sorted((v["leaves"], v["unconstrained"]) for v in frontier.values())
+                ax.plot(
+                    *zip(*pts, strict=True),
+                    color=cmap(k),
+                    alpha=0.35,
+                    lw=1,
+                    label=f"{name} candidates (validation)" if j == 0 else None,
+                )
+        xs = [r["representation"]["leaves"] for r in runs]
+        ys = [r["evaluation"][key]["success_rate"] for r in runs]
+        ax.scatter(xs, ys, color=cmap(k), s=30, zorder=3, label=name)
+    ax.set_xscale("log")
+    ax.set_xlabel("leaves (states in use)")
+    ax.set_ylabel(f"greedy success, {which.replace('_', '-')} unconstrained starts")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title("Fig. 7: how compact can a working tree be?")
+    fig.tight_layout()
+    fig.savefig(out / "fig7_compactness.png", dpi=110)
+    plt.close(fig)
+
+
 def make_figures(out: Path, results: list[dict[str, Any]]) -> None:
-    """Write the four figures into ``out``."""
+    """Write the figures into ``out`` (fig7 only when the run has a tree method)."""
     fig3(out, results)
     fig4(out, results)
     fig4_snapshots(out, results)
     fig5(out, results)
     fig6(out, results)
+    if any(r.get("tree") for r in results):
+        fig7(out, results)

@@ -21,7 +21,7 @@ import json
 import os
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,11 +30,22 @@ from tqdm import tqdm
 from herd_marl.envs import herding_v0
 from policies import QLearner, TreeRepresentation, load, run_episode, save
 
-from .cases import evaluation_sets, training_seed
+from .cases import distillation_seeds, evaluation_sets, training_seed, validation_seeds
 from .evaluation import case_trajectories, evaluate_starts
 from .methods import METHODS, Method, make_learner
 
-__all__ = ["TRIAL_COLUMNS", "JobSpec", "job_dir", "run_job"]
+__all__ = [
+    "DISTILL_SIZES",
+    "TRIAL_COLUMNS",
+    "JobSpec",
+    "job_dir",
+    "policy_path",
+    "run_job",
+]
+
+DISTILL_SIZES = (2, 3, 4, 6, 8, 11, 16, 24, 32)
+"""Candidate ``max_leaf_nodes`` of ``AA:distilled``; the best on the validation starts wins."""
+
 
 TRIAL_COLUMNS = (
     "method",
@@ -67,6 +78,11 @@ def job_dir(out: str | Path, method: str, seed: int) -> Path:
     """The folder of the job ``method`` x ``seed`` inside run folder ``out``."""
     safe = method.replace("+", "_").replace(":", "-")
     return Path(out) / "jobs" / f"{safe}_seed{seed}"
+
+
+def policy_path(out: str | Path, method: str, seed: int) -> Path:
+    """Where the job ``method`` x ``seed`` saves its final learner."""
+    return Path(out) / "policies" / f"{job_dir(out, method, seed).name}.npz"
 
 
 def _write_json_atomic(path: Path, data: Any) -> None:
@@ -113,6 +129,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
         return json.loads(result_path.read_text())
     folder.mkdir(parents=True, exist_ok=True)
     method = METHODS[spec.method]
+    if method.teacher is not None:
+        return _run_distilled(spec, method, folder)
     settings = spec.settings
     env = _make_env(method, settings)
     trials_path = folder / "trials.csv"
@@ -188,6 +206,58 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     return _finish(spec, method, env, learner, state, folder)
 
 
+def _run_distilled(spec: JobSpec, method: Method, folder: Path) -> dict[str, Any]:
+    """Train (or load) the teacher's job, distil its greedy policy, evaluate the tree.
+
+    The teacher is the ordinary job of ``method.teacher`` with the same seed and settings (run
+    here if no earlier job finished it), so ``AA:distilled`` and ``AA`` share one AA. The
+    distilled job's trials.csv repeats the teacher's (its only training); its train time is the
+    teacher's plus the distillation's.
+    """
+    assert method.teacher is not None
+    teacher_result = run_job(replace(spec, method=method.teacher))
+    teacher = load(policy_path(spec.out, method.teacher, spec.seed))
+    if not isinstance(teacher, QLearner):
+        raise TypeError(f"the {method.teacher} policy of seed {spec.seed} is not a QLearner")
+    from policies.distill import distil
+
+    env = _make_env(method, spec.settings)
+    started = time.perf_counter()
+    settings = spec.settings
+    distilled = distil(
+        teacher,
+        env,
+        DISTILL_SIZES,
+        distillation_seeds(int(settings.get("distill_episodes", 300))),
+        validation_seeds(int(settings.get("distill_validation_episodes", 200))),
+        dagger_rounds=int(settings.get("distill_dagger_rounds", 3)),
+        seed=spec.seed,
+    )
+    seconds = time.perf_counter() - started
+    teacher_rows = job_dir(spec.out, method.teacher, spec.seed) / "trials.csv"
+    with teacher_rows.open(newline="") as f, (folder / "trials.csv").open("w", newline="") as g:
+        reader = csv.reader(f)
+        writer = csv.writer(g)
+        writer.writerow(next(reader))
+        writer.writerows([spec.method, *row[1:]] for row in reader)
+    state = {
+        "trials": spec.trials,
+        "split_trials": [],
+        "snapshots": [],
+        "seconds": float(teacher_result["train_seconds"]) + seconds,
+    }
+    extra = {
+        "distillation": {
+            "teacher": method.teacher,
+            "chosen_size": distilled.leaves,
+            "validation": {str(k): v for k, v in distilled.scores.items()},
+            "points": {str(k): v for k, v in distilled.points.items()},
+            "seconds": seconds,
+        }
+    }
+    return _finish(spec, method, env, distilled.learner, state, folder, extra)
+
+
 def _finish(
     spec: JobSpec,
     method: Method,
@@ -195,10 +265,11 @@ def _finish(
     learner: QLearner,
     state: dict[str, Any],
     folder: Path,
+    extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    policy_dir = Path(spec.out) / "policies"
-    policy_dir.mkdir(parents=True, exist_ok=True)
-    save(learner, policy_dir / f"{folder.name}.npz")
+    target = policy_path(spec.out, spec.method, spec.seed)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    save(learner, target)
     evaluation = {
         name: evaluate_starts(env, learner, start, seeds)
         for name, (start, seeds) in evaluation_sets(
@@ -215,9 +286,12 @@ def _finish(
         "representation": stats,
         "split_trials": state["split_trials"],
         "snapshots": state["snapshots"],
-        "tree": learner.representation.to_dict() if method.representation == "tree" else None,
+        "tree": learner.representation.to_dict()
+        if isinstance(learner.representation, TreeRepresentation)
+        else None,
         "evaluation": evaluation,
         "cases": case_trajectories(env, learner),
+        **(extra or {}),
     }
     _write_json_atomic(folder / "result.json", result)
     return result

@@ -23,9 +23,11 @@ class Method:
     name: str
     action_type: str
     n_actions: int
-    representation: str  # "grid" or "tree"
+    representation: str  # "grid", "tree" or "distilled"
     tree_options: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+    teacher: str | None = None
+    """For ``"distilled"``: the method whose trained policy is distilled."""
 
 
 METHODS: dict[str, Method] = {
@@ -34,6 +36,15 @@ METHODS: dict[str, Method] = {
         Method("CA", "concrete", 33, "grid", description="16x16x32 grid, 33 concrete actions"),
         Method("AA", "abstract", 6, "grid", description="16x16x32 grid, 6 abstract actions"),
         Method("AA+DTB", "abstract", 6, "tree", description="decision tree, literal Table I"),
+        Method(
+            "AA:distilled",
+            "abstract",
+            6,
+            "distilled",
+            description="AA's greedy policy distilled into a CART tree with DAgger rounds, "
+            "its size chosen on the validation starts",
+            teacher="AA",
+        ),
         Method(
             "AA+DTB:policy-gate",
             "abstract",
@@ -67,6 +78,43 @@ METHODS: dict[str, Method] = {
             "literal, plus merging sibling leaves whose greedy actions agree",
         ),
         Method(
+            "AA+DTB:value",
+            "abstract",
+            6,
+            "tree",
+            {
+                "split_rule": "value",
+                "value_target": "model",
+                "buffer_size": 5000,
+                "value_delta": 1.0,
+                "value_cost": 0.1,
+            },
+            "value of split from the leaf's transitions (model based), gain > 1, "
+            "share x gain > 0.1",
+        ),
+        Method(
+            "AA+DTB:value-mc",
+            "abstract",
+            6,
+            "tree",
+            {
+                "split_rule": "value",
+                "value_target": "mc",
+                "buffer_size": 20000,
+                "n_s": 2000,
+                "value_min_records": 5,
+            },
+            "value of split on Monte Carlo returns (episode-clustered z > 3)",
+        ),
+        Method(
+            "AA+DTB:value-td",
+            "abstract",
+            6,
+            "tree",
+            {"split_rule": "value", "value_target": "td", "buffer_size": 5000, "value_delta": 0.5},
+            "value of split on one-step TD targets (z > 3, gain > 0.5)",
+        ),
+        Method(
             "AA+DTB:no-d1",
             "abstract",
             6,
@@ -98,7 +146,12 @@ def make_learner(
     grid_params: dict[str, Any],
     tree_params: dict[str, Any],
 ) -> QLearner:
-    """A fresh learner for ``method`` seeded with ``seed`` (tree: its own seed from it too)."""
+    """A fresh learner for ``method`` seeded with ``seed`` (tree: its own seed from it too).
+
+    A distilled method has no learner of its own before training: this returns its teacher's.
+    """
+    if method.teacher is not None:
+        return make_learner(METHODS[method.teacher], seed, learner_params, grid_params, tree_params)
     if method.representation == "grid":
         representation: GridRepresentation | TreeRepresentation = GridRepresentation(**grid_params)
     else:

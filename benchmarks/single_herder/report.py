@@ -10,7 +10,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PAPER", "summarise", "write_summary"]
+from .stats import iqm_ci
+
+__all__ = ["PAPER", "TARGET_SUCCESS", "summarise", "write_summary"]
 
 PAPER: dict[str, dict[str, Any]] = {
     "CA": {"distinct_states_14k": "> 2,000"},
@@ -25,6 +27,8 @@ PAPER: dict[str, dict[str, Any]] = {
 """What Mao & Ray report (Sec. IV-A); success rates are only shown as curves in Fig. 3."""
 
 WINDOW = 500
+TARGET_SUCCESS = 0.9
+"""Training success (over WINDOW trials) whose first crossing is reported per job."""
 
 
 def _per_job_trials(out: Path) -> dict[tuple[str, int], dict[str, np.ndarray]]:
@@ -42,6 +46,16 @@ def _window_success(success: np.ndarray, end: int) -> float | None:
     if len(success) < end:
         return None
     return float(np.mean(success[max(0, end - WINDOW) : end]))
+
+
+def _first_reaching(success: np.ndarray, level: float = TARGET_SUCCESS) -> float | None:
+    """The first trial count ``t >= WINDOW`` at which the success rate of trials
+    ``t - WINDOW .. t - 1`` reaches ``level`` (None if it never does)."""
+    if len(success) < WINDOW:
+        return None
+    window = np.convolve(success, np.ones(WINDOW), mode="valid") / WINDOW
+    hits = np.flatnonzero(window >= level - 1e-12)
+    return float(hits[0] + WINDOW) if hits.size else None
 
 
 def _range(values: list[float | None]) -> dict[str, float] | None:
@@ -98,14 +112,42 @@ def summarise(
                 [r["evaluation"][f"{which}_constrained"]["mean_time_to_goal_s"] for r in runs]
             ),
             "cases_solved": _range([float(sum(c["success"] for c in r["cases"])) for r in runs]),
+            "trials_to_0_9": _range([_first_reaching(s["success"]) for s in series]),
+            "never_reached_0_9": sum(_first_reaching(s["success"]) is None for s in series),
             "train_seconds": _range([r["train_seconds"] for r in runs]),
             "paper": PAPER.get(name, {}),
         }
+        methods[name]["iqm"] = _iqm_block(runs, series, which, total)
     summary: dict[str, Any] = {"wall_seconds": elapsed, "jobs_run": jobs_run}
     if which != "held_out":  # summaries of held-out runs keep their original keys
         summary["eval_set"] = which
     summary["methods"] = methods
     return summary
+
+
+def _iqm_block(
+    runs: list[dict[str, Any]], series: list[dict[str, np.ndarray]], which: str, total: int
+) -> dict[str, Any]:
+    """IQM and 95% stratified bootstrap CI (rliable) of the per-seed quantities."""
+    rep = [r["representation"] for r in runs]
+    return {
+        "leaves": iqm_ci([x.get("leaves") for x in rep]) if "leaves" in rep[0] else None,
+        "training_success_last_500": iqm_ci([_window_success(s["success"], total) for s in series]),
+        f"greedy_{which}_constrained": iqm_ci(
+            [r["evaluation"][f"{which}_constrained"]["success_rate"] for r in runs]
+        ),
+        f"greedy_{which}_unconstrained": iqm_ci(
+            [r["evaluation"][f"{which}_unconstrained"]["success_rate"] for r in runs]
+        ),
+        "cases_solved": iqm_ci([float(sum(c["success"] for c in r["cases"])) for r in runs]),
+    }
+
+
+def _fmt_iqm(value: dict[str, Any] | None, digits: int = 2) -> str:
+    if value is None:
+        return "-"
+    low, high = value["ci95"]
+    return f"{value['iqm']:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
 def _eval_set(results: list[dict[str, Any]]) -> str:
@@ -158,6 +200,33 @@ def to_markdown(summary: dict[str, Any]) -> str:
             f"| {_fmt(m[f'greedy_{which}_unconstrained'])} | {_fmt(m['cases_solved'], 0)} / 6 "
             f"| {_fmt(m['train_seconds'], 0)} |"
         )
+    lines += [
+        "",
+        f"| method | leaves | last 500 trials | greedy {label} constrained "
+        f"| greedy {label} unconstrained | six cases solved | trials to {TARGET_SUCCESS} "
+        "training success |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, m in summary["methods"].items():
+        iqm = m["iqm"]
+        never = m["never_reached_0_9"]
+        reach = _fmt(m["trials_to_0_9"], 0)
+        if never:
+            reach += f" ({never} of {len(m['seeds'])} seeds never)"
+        lines.append(
+            f"| {name} | {_fmt_iqm(iqm['leaves'], 0)} "
+            f"| {_fmt_iqm(iqm['training_success_last_500'])} "
+            f"| {_fmt_iqm(iqm[f'greedy_{which}_constrained'])} "
+            f"| {_fmt_iqm(iqm[f'greedy_{which}_unconstrained'])} "
+            f"| {_fmt_iqm(iqm['cases_solved'], 1)} | {reach} |"
+        )
+    lines += [
+        "",
+        "First two tables: mean [min, max] over seeds. Third: IQM [95% stratified bootstrap "
+        "CI] over seeds (rliable), and the first trial count at which the success rate of the "
+        f"last {WINDOW} training trials reached {TARGET_SUCCESS}, mean [min, max] over the seeds "
+        "that reached it.",
+    ]
     if summary["jobs_run"]:
         lines += [
             "",

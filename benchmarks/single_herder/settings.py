@@ -52,6 +52,12 @@ class Settings:
     tree: dict[str, Any] = field(default_factory=lambda: dict(_TREE))
     eval_episodes: int = 500
     checkpoint_every: int = 500
+    distill_episodes: int = 300
+    """``AA:distilled``: constrained starts whose rollouts give the labelled points."""
+    distill_validation_episodes: int = 200
+    """``AA:distilled``: validation starts of each kind on which the tree sizes compete."""
+    distill_dagger_rounds: int = 3
+    """``AA:distilled``: DAgger rounds after the teacher's own rollouts."""
     eval_set: str = "held_out"
     """Where the learned policies are evaluated: ``"held_out"`` (the reported numbers) or
     ``"validation"`` (other fixed starts, for choosing parameters without looking at the
@@ -68,6 +74,9 @@ class Settings:
             "tree": {**tree_defaults, **self.tree},
             "eval_episodes": self.eval_episodes,
             "checkpoint_every": self.checkpoint_every,
+            "distill_episodes": self.distill_episodes,
+            "distill_validation_episodes": self.distill_validation_episodes,
+            "distill_dagger_rounds": self.distill_dagger_rounds,
             "eval_set": self.eval_set,
         }
 
@@ -85,7 +94,13 @@ def parse_overrides(items: list[str]) -> Settings:
     env_keys = _config_keys() | set(_ENV_EXTRA)
     grid_keys = {f"grid_{k}" for k in _init_defaults(GridRepresentation)}
     tree_keys = {f"tree_{k}" for k in _init_defaults(TreeRepresentation)}
-    run_keys = {"eval_episodes", "checkpoint_every"}
+    run_keys = {
+        "eval_episodes",
+        "checkpoint_every",
+        "distill_episodes",
+        "distill_validation_episodes",
+        "distill_dagger_rounds",
+    }
     valid = sorted(env_keys | set(_LEARNER) | grid_keys | tree_keys | run_keys | {"eval_set"})
     for item in items:
         key, sep, text = item.partition("=")
