@@ -15,7 +15,7 @@ from policies.export import tree_to_dot, tree_to_text
 
 pytest.importorskip("sklearn", reason="distillation needs scikit-learn: pip install -e '.[paper]'")
 
-from policies.distill import fit_cart, learner_from_cart, teacher_labels  # noqa: E402
+from policies.distill import fit_cart, learner_from_cart, teacher_labels
 
 
 def hand_tree() -> QLearner:

@@ -105,7 +105,14 @@ def _validate(args: argparse.Namespace) -> tuple[list[Any], dict[str, Any]]:
         require_sklearn()
     for method in methods:
         herding_v0.parallel_env(action_type=method.action_type, **settings["env"])
-        make_learner(method, 0, settings["learner"], settings["grid"], settings["tree"])
+        make_learner(
+            method,
+            0,
+            settings["learner"],
+            settings["grid"],
+            settings["tree"],
+            settings["tree_overrides"],
+        )
     return methods, settings
 
 

@@ -101,7 +101,14 @@ def _make_env(method: Method, settings: dict[str, Any]) -> Any:
 
 
 def _new_learner(method: Method, seed: int, settings: dict[str, Any]) -> QLearner:
-    return make_learner(method, seed, settings["learner"], settings["grid"], settings["tree"])
+    return make_learner(
+        method,
+        seed,
+        settings["learner"],
+        settings["grid"],
+        settings["tree"],
+        settings.get("tree_overrides"),
+    )
 
 
 def _resume(folder: Path) -> tuple[QLearner, dict[str, Any]] | None:

@@ -145,17 +145,21 @@ def make_learner(
     learner_params: dict[str, Any],
     grid_params: dict[str, Any],
     tree_params: dict[str, Any],
+    tree_overrides: dict[str, Any] | None = None,
 ) -> QLearner:
     """A fresh learner for ``method`` seeded with ``seed`` (tree: its own seed from it too).
 
-    A distilled method has no learner of its own before training: this returns its teacher's.
+    Tree parameters: the defaults ``tree_params``, then the method's own options, then
+    ``tree_overrides`` (the ``--set tree_*`` keys given explicitly). A distilled method has no
+    learner of its own before training: this returns its teacher's.
     """
     if method.teacher is not None:
-        return make_learner(METHODS[method.teacher], seed, learner_params, grid_params, tree_params)
+        teacher = METHODS[method.teacher]
+        return make_learner(teacher, seed, learner_params, grid_params, tree_params, tree_overrides)
     if method.representation == "grid":
         representation: GridRepresentation | TreeRepresentation = GridRepresentation(**grid_params)
     else:
         representation = TreeRepresentation(
-            seed=seed + 7_919, **{**tree_params, **method.tree_options}
+            seed=seed + 7_919, **{**tree_params, **method.tree_options, **(tree_overrides or {})}
         )
     return QLearner(representation, method.n_actions, seed=seed, **learner_params)

@@ -50,6 +50,8 @@ class Settings:
     learner: dict[str, Any] = field(default_factory=lambda: dict(_LEARNER))
     grid: dict[str, Any] = field(default_factory=dict)
     tree: dict[str, Any] = field(default_factory=lambda: dict(_TREE))
+    tree_overrides: dict[str, Any] = field(default_factory=dict)
+    """The ``tree_*`` keys given with ``--set``: they win over a method's own options."""
     eval_episodes: int = 500
     checkpoint_every: int = 500
     distill_episodes: int = 300
@@ -72,6 +74,7 @@ class Settings:
             "learner": self.learner,
             "grid": {**grid_defaults, **self.grid},
             "tree": {**tree_defaults, **self.tree},
+            "tree_overrides": dict(self.tree_overrides),
             "eval_episodes": self.eval_episodes,
             "checkpoint_every": self.checkpoint_every,
             "distill_episodes": self.distill_episodes,
@@ -115,6 +118,7 @@ def parse_overrides(items: list[str]) -> Settings:
             settings.grid[key[len("grid_") :]] = value
         elif key in tree_keys:
             settings.tree[key[len("tree_") :]] = value
+            settings.tree_overrides[key[len("tree_") :]] = value
         elif key == "eval_set":
             if text not in EVAL_SETS:
                 raise ValueError(
