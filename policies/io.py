@@ -25,11 +25,13 @@ A NumPy ``.npz`` archive (a zip, written with ``numpy.savez_compressed``; read w
     float64 ``(n, n_features + 3)``: a tree leaf's buffered (features, action, delta-Q, target)
     records (only non-empty leaves).
 
-Errors: a missing file raises ``FileNotFoundError``; a file that is not a readable archive of
-this format, or whose contents are inconsistent, raises :class:`PolicyFileError`; a file of
-another format version raises :class:`PolicyVersionError`. Each message names the file and the
-reason. ``save`` writes to a temporary file and renames it, so an interrupted save never leaves
-a half-written policy behind.
+Errors: a missing file raises ``FileNotFoundError``; a folder, a file that is not a readable
+``.npz`` archive of this format (a ``.npy`` array, random bytes, a truncated archive), or one
+whose contents are inconsistent (a Q table of the wrong shape, or holding NaN or inf, which no
+Q-learning update of finite rewards produces) raises :class:`PolicyFileError`; a file of another
+format version raises :class:`PolicyVersionError`. Each message names the file and the reason.
+``save`` creates missing parent folders, writes to a temporary file and renames it, so an
+interrupted save never leaves a half-written policy behind.
 """
 
 from __future__ import annotations
@@ -96,7 +98,8 @@ def save(learner: QLearner | IndependentLearners, path: str | os.PathLike[str]) 
     """Write a learner (or independent learners) to ``path``; returns the path.
 
     Everything needed to continue exactly is written: parameters, Q values, the representation
-    (the whole tree with its buffers), counters and Generator states.
+    (the whole tree with its buffers), counters and Generator states. Missing parent folders
+    are created, so a long training run never dies at its last step for want of a folder.
     """
     arrays: dict[str, np.ndarray] = {}
     if isinstance(learner, QLearner):
@@ -115,6 +118,9 @@ def save(learner: QLearner | IndependentLearners, path: str | os.PathLike[str]) 
     meta = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "kind": kind, "learners": entries}
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     target = Path(path)
+    if target.is_dir():
+        raise IsADirectoryError(f"cannot save to {str(target)!r}: it is a folder; expected a file")
+    target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.with_name(target.name + ".tmp")
     with open(tmp, "wb") as fh:
         np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
@@ -154,6 +160,12 @@ def _rebuild_learner(entry: dict[str, Any], key: str, arrays: Any) -> QLearner:
         raise PolicyFileError(
             f"Q table of {key} has shape {q.shape}; expected ({rep.size}, {learner.n_actions})"
         )
+    bad = int(np.count_nonzero(~np.isfinite(q)))
+    if bad:
+        raise PolicyFileError(
+            f"Q table of {key} holds {bad} of {q.size} values that are NaN or inf; a saved "
+            "learner's Q values are finite"
+        )
     learner.table = QTable.from_array(q)
     learner.updates = int(entry["updates"])
     learner.episodes = int(entry["episodes"])
@@ -176,10 +188,23 @@ def load(path: str | os.PathLike[str]) -> QLearner | IndependentLearners:
         PolicyVersionError: the file's format version is not :data:`FORMAT_VERSION`.
     """
     target = Path(path)
-    if not target.is_file():
+    if target.is_dir():
+        raise PolicyFileError(
+            f"policy file {str(target)!r} is a folder; expected a .npz file written by "
+            "policies.save"
+        )
+    if not target.exists():
         raise FileNotFoundError(f"policy file {str(target)!r} does not exist")
     try:
         raw = target.read_bytes()
+    except OSError as exc:
+        raise PolicyFileError(f"policy file {str(target)!r} cannot be read: {exc}") from exc
+    if not raw.startswith(_ZIP_MAGIC):
+        raise PolicyFileError(
+            f"policy file {str(target)!r} is not a policy file: {_describe_start(raw)}; "
+            "expected a .npz archive written by policies.save"
+        )
+    try:
         with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
             arrays = {name: npz[name] for name in npz.files}
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
@@ -221,6 +246,19 @@ def load(path: str | os.PathLike[str]) -> QLearner | IndependentLearners:
         raise PolicyFileError(
             f"policy file {str(target)!r} is inconsistent ({type(exc).__name__}: {exc})"
         ) from exc
+
+
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+"""The first bytes of a zip archive (with members, and empty): every ``.npz`` starts so."""
+
+
+def _describe_start(raw: bytes) -> str:
+    """What a file that is not a zip archive looks like, for the error message."""
+    if not raw:
+        return "the file is empty"
+    if raw.startswith(b"\x93NUMPY"):
+        return "it is a single NumPy array (.npy), not an archive"
+    return f"it starts with the bytes {raw[:8]!r}, not a zip archive's"
 
 
 class _ArrayStore:

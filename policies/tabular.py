@@ -9,6 +9,7 @@ The paper (Section III-B) discretises the continuous state ``{d1, d2, theta}`` i
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from typing import Any
 
@@ -19,16 +20,35 @@ DEFAULT_LOW: tuple[float, float, float] = (0.0, 0.0, -math.pi)
 DEFAULT_HIGH: tuple[float, float, float] = (6.4, 6.4, math.pi)
 
 
+def _sequence(name: str, value: Any, kind: type, expected: str) -> tuple[Any, ...]:
+    """``value`` as a tuple of ``kind`` instances (numbers.Integral or numbers.Real, so numpy
+    scalars count); anything else raises ``ValueError`` naming the argument ``name``."""
+    try:
+        items = tuple(value)
+    except TypeError:
+        items = None
+    if not items or any(isinstance(v, bool) or not isinstance(v, kind) for v in items):
+        raise ValueError(f"{name}={value!r} is not valid; expected {expected}")
+    return items
+
+
 def _check_box(
     low: Sequence[float], high: Sequence[float], n_dims: int
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Validate a feature box; returns (low, high) as float tuples."""
-    low_t = tuple(float(v) for v in low)
-    high_t = tuple(float(v) for v in high)
+    low_t = tuple(float(v) for v in _sequence("low", low, numbers.Real, "a sequence of numbers"))
+    high_t = tuple(
+        float(v) for v in _sequence("high", high, numbers.Real, "a sequence of numbers")
+    )
     if len(low_t) != n_dims:
-        raise ValueError(f"low={low!r} has length {len(low_t)}; expected {n_dims} values")
+        raise ValueError(
+            f"low={low!r} has length {len(low_t)}; expected {n_dims} values, one per entry of bins"
+        )
     if len(high_t) != n_dims:
-        raise ValueError(f"high={high!r} has length {len(high_t)}; expected {n_dims} values")
+        raise ValueError(
+            f"high={high!r} has length {len(high_t)}; expected {n_dims} values, one per entry of "
+            "bins"
+        )
     for i, (lo, hi) in enumerate(zip(low_t, high_t, strict=True)):
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise ValueError(
@@ -82,11 +102,10 @@ class GridRepresentation:
         low: Sequence[float] = DEFAULT_LOW,
         high: Sequence[float] = DEFAULT_HIGH,
     ) -> None:
-        bins_t = tuple(bins)
-        if not bins_t or any(
-            isinstance(b, bool) or not isinstance(b, int) or b < 1 for b in bins_t
-        ):
-            raise ValueError(f"bins={bins!r} is not valid; expected a sequence of integers >= 1")
+        expected = "a sequence of integers >= 1, one per feature"
+        bins_t = tuple(int(b) for b in _sequence("bins", bins, numbers.Integral, expected))
+        if any(b < 1 for b in bins_t):
+            raise ValueError(f"bins={bins!r} is not valid; expected {expected}")
         self.bins: tuple[int, ...] = bins_t
         self.low, self.high = _check_box(low, high, len(bins_t))
         strides = []

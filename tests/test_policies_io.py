@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import zipfile
 from pathlib import Path
 
@@ -160,7 +161,7 @@ def test_missing_file(tmp_path: Path) -> None:
 def test_corrupt_files(tmp_path: Path) -> None:
     garbage = tmp_path / "garbage.npz"
     garbage.write_bytes(b"this is not a zip archive")
-    with pytest.raises(PolicyFileError, match=r"garbage\.npz.* corrupt or not a policy file"):
+    with pytest.raises(PolicyFileError, match=r"garbage\.npz.* not a policy file"):
         load(garbage)
     good = save(grid_learner(), tmp_path / "good.npz")
     truncated = tmp_path / "truncated.npz"
@@ -211,6 +212,65 @@ def test_not_a_policy_file_and_inconsistent_contents(tmp_path: Path) -> None:
         load(broken)
     with zipfile.ZipFile(good) as zf:
         assert "meta.npy" in zf.namelist()
+
+
+def test_save_creates_missing_parent_folders(tmp_path: Path) -> None:
+    """A trained policy is never lost at its last step for want of a folder."""
+    learner = grid_learner()
+    path = save(learner, tmp_path / "results" / "deep" / "aa.npz")
+    assert path == tmp_path / "results" / "deep" / "aa.npz"
+    assert_same_learner(learner, load(path))  # type: ignore[arg-type]
+    assert [p.name for p in path.parent.iterdir()] == ["aa.npz"]  # no .tmp left behind
+    with pytest.raises(IsADirectoryError, match=r"deep.* is a folder"):
+        save(learner, path.parent)
+
+
+def _npy(path: Path) -> Path:
+    np.save(path, np.zeros((4, 6)))
+    return path
+
+
+def _folder(path: Path) -> Path:
+    path.mkdir()
+    return path
+
+
+def _random_bytes(path: Path) -> Path:
+    path.write_bytes(np.random.default_rng(0).bytes(4096))
+    return path
+
+
+def _empty(path: Path) -> Path:
+    path.write_bytes(b"")
+    return path
+
+
+def _all_nan_q(path: Path) -> Path:
+    with np.load(save(grid_learner(), path.with_name("good.npz")), allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["learner/q"] = np.full_like(arrays["learner/q"], np.nan)
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("name", "make", "reason"),
+    [
+        ("array.npy", _npy, r"single NumPy array \(\.npy\)"),
+        ("folder.npz", _folder, r"is a folder"),
+        ("random.npz", _random_bytes, r"not a policy file: it starts with the bytes"),
+        ("empty.npz", _empty, r"the file is empty"),
+        ("nan.npz", _all_nan_q, r"Q table of learner holds 49152 of 49152 values that are NaN"),
+    ],
+    ids=["npy", "folder", "random-bytes", "empty", "all-nan-q"],
+)
+def test_odd_files_raise_policy_file_error(tmp_path: Path, name, make, reason) -> None:
+    """Each names the file and what is wrong with it, never a TypeError or numpy's advice."""
+    path = make(tmp_path / name)
+    with pytest.raises(PolicyFileError, match=re.escape(name) + ".*" + reason) as info:
+        load(path)
+    assert "allow_pickle" not in str(info.value)
 
 
 def test_save_rejects_other_objects(tmp_path: Path) -> None:
