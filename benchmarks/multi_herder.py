@@ -1,10 +1,10 @@
-"""Multi-herder benchmark: IPPO (examples/cleanrl_ippo.py) vs the drive-from-behind heuristic.
+"""Multi-herder benchmark: IPPO (policies/ippo.py) vs the drive-from-behind heuristic.
 
 For M = 2 and 3 herders and N = 10 sheep on herding_v0 (continuous actions, constrained starts):
-- IPPO with parameter sharing, trained from several seeds by the CleanRL-style script's own
-  ``train`` (imported, not copied); every ``eval_every`` updates its deterministic policy (mean
-  action) runs ``eval_episodes`` episodes from fixed start seeds: success rate and time-to-goal
-  against environment steps;
+- IPPO with parameter sharing, trained from several seeds by the CleanRL-style trainer's own
+  ``train`` (:mod:`policies.ippo`, the trainer of ``examples/cleanrl_ippo.py``); every
+  ``eval_every`` updates its deterministic policy (mean action) runs ``eval_episodes`` episodes
+  from fixed start seeds: success rate and time-to-goal against environment steps;
 - the scripted :class:`policies.heuristic.DriveFromBehind` with the same M and N, and uniformly
   random actions (the floor), on the same curve starts;
 - after training, every policy runs ``final_episodes`` more episodes from held-out start seeds
@@ -13,13 +13,15 @@ For M = 2 and 3 herders and N = 10 sheep on herding_v0 (continuous actions, cons
 Outputs (``--out``, default ``results/multi_herder``): ``runs/ippo_M<m>_seed<s>.csv`` (one row
 per update, written as each run ends, so an interrupted benchmark resumes where it stopped),
 ``final.csv`` (one row per policy, M and seed), ``summary.json`` (settings, versions, table) and
-the figure and table, which ``--docs`` (default ``docs``) also receives as ``multi_herder.png``
-and ``multi_herder.md`` for the README.
+the figure and table ``multi_herder.png`` and ``multi_herder.md``. A run writes nothing outside
+``--out``; ``--docs DIR`` (no default) also copies the figure and table into DIR, which is how
+the README's copies in ``docs/`` are published (``--docs docs``).
 
 Usage::
 
-    python -m benchmarks.multi_herder                       # default budget, ~12 min on 2 cores
-    python -m benchmarks.multi_herder --seeds 1 2 --total-timesteps 50000 --docs ""
+    python -m benchmarks.multi_herder                     # default budget, ~12 min on 2 cores
+    python -m benchmarks.multi_herder --docs docs         # the same, and publish to docs/
+    python -m benchmarks.multi_herder --seeds 1 2 --total-timesteps 50000   # a quick look
 
 Needs the ``torch`` extra: ``pip install -e '.[torch]'``.
 """
@@ -29,11 +31,9 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
-import importlib.util
 import json
 import math
 import platform
-import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -43,24 +43,22 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from herd_marl.extras import missing_extra
 from policies.heuristic import DriveFromBehind
 
-ROOT = Path(__file__).resolve().parents[1]
 CURVE_COLUMNS = ("env_steps", "eval_success_rate", "eval_time_to_goal_s", "eval_return")
 
 
-def load_cleanrl() -> ModuleType:
-    """Import ``examples/cleanrl_ippo.py`` (examples/ is a folder of scripts, not a package)."""
-    name = "cleanrl_ippo"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / "cleanrl_ippo.py")
-    if spec is None or spec.loader is None:
-        raise ImportError("cannot load examples/cleanrl_ippo.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up in sys.modules
-    spec.loader.exec_module(module)
-    return module
+def load_trainer() -> ModuleType:
+    """The IPPO trainer, :mod:`policies.ippo` (imported here, not at the top, so that
+    ``--help`` and the pure helpers work without torch; without it, exit naming the extra)."""
+    try:
+        from policies import ippo
+    except ModuleNotFoundError as error:
+        raise SystemExit(
+            missing_extra(error, "torch", "python -m benchmarks.multi_herder")
+        ) from error
+    return ippo
 
 
 def heuristic_policy() -> Callable[[Any, Mapping[str, Any]], dict[str, Any]]:
@@ -99,12 +97,12 @@ def _evaluation_row(policy: str, m: int, seed: int | None, result: Any) -> dict[
 
 def run_benchmark(options: argparse.Namespace) -> dict[str, Any]:
     """Train and evaluate everything ``options`` ask for; write the outputs; return the summary."""
-    cleanrl = load_cleanrl()
+    ippo = load_trainer()
     out = Path(options.out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
 
     def args_for(m: int, seed: int) -> Any:
-        return cleanrl.Args(
+        return ippo.Args(
             seed=seed,
             num_herders=m,
             num_sheep=options.sheep,
@@ -127,10 +125,10 @@ def run_benchmark(options: argparse.Namespace) -> dict[str, Any]:
         for m in options.herders:
             base = args_for(m, options.seeds[0])
             for name, policy in (("heuristic", heuristic_policy()), ("random", random_policy(0))):
-                baselines[(name, m)] = cleanrl.evaluate(
+                baselines[(name, m)] = ippo.evaluate(
                     policy, base, options.eval_episodes, options.curve_seed
                 )
-                final = cleanrl.evaluate(policy, base, options.final_episodes, options.final_seed)
+                final = ippo.evaluate(policy, base, options.final_episodes, options.final_seed)
                 final_rows.append(_evaluation_row(name, m, None, final))
             for seed in options.seeds:
                 args = args_for(m, seed)
@@ -149,17 +147,15 @@ def run_benchmark(options: argparse.Namespace) -> dict[str, Any]:
                     resumed.append((m, seed))
                     bar.update(args.num_updates * args.batch_size)
                     continue
-                result = cleanrl.train(
-                    args, on_update=lambda _row, n=args.batch_size: bar.update(n)
-                )
-                final = cleanrl.evaluate(
-                    cleanrl.agent_policy(result.agent),
+                result = ippo.train(args, on_update=lambda _row, n=args.batch_size: bar.update(n))
+                final = ippo.evaluate(
+                    ippo.agent_policy(result.agent),
                     args,
                     options.final_episodes,
                     options.final_seed,
                 )
                 row = _evaluation_row("ippo", m, seed, final)
-                cleanrl.write_csv(csv_path, result.history)
+                ippo.write_csv(csv_path, result.history)
                 meta_path.write_text(
                     json.dumps({**meta, "final": row, "seconds": result.seconds}, indent=2)
                 )
@@ -177,14 +173,14 @@ def run_benchmark(options: argparse.Namespace) -> dict[str, Any]:
     markdown.write_text(render_markdown(table, options, curves, wall, train_seconds, len(resumed)))
     summary = {
         "settings": vars(options),
-        "versions": cleanrl.versions() | {"platform": platform.platform()},
+        "versions": ippo.versions() | {"platform": platform.platform()},
         "table": table,
         "train_seconds": {f"M{m}_seed{s}": v for (m, s), v in train_seconds.items()},
         "wall_seconds": wall,
         "resumed_runs": [f"M{m}_seed{s}" for m, s in resumed],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
-    if options.docs:
+    if options.docs is not None:
         docs = Path(options.docs)
         docs.mkdir(parents=True, exist_ok=True)
         (docs / "multi_herder.png").write_bytes(figure.read_bytes())
@@ -418,7 +414,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--out", default="results/multi_herder", help="output folder")
     parser.add_argument(
-        "--docs", default="docs", help="folder that receives the figure and table ('' to skip)"
+        "--docs",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="also copy multi_herder.md and multi_herder.png into DIR (the README's copies are "
+        "in docs/: --docs docs); without it a run writes only into --out",
     )
     return parser.parse_args(argv)
 

@@ -19,13 +19,15 @@ capture). The table gives means with 95% confidence intervals (normal approximat
 episodes) and the range over episodes.
 
 Outputs: ``<out>/episodes.json`` (one record per episode), ``<out>/summary.json`` (settings,
-versions, table rows) and the table and figure, written to ``<out>/tasks.md`` and
-``<out>/tasks.png`` and also to ``<docs>/tasks.md`` and ``<docs>/tasks.png`` for the README.
+versions, table rows) and the table and figure, ``<out>/tasks.md`` and ``<out>/tasks.png``. A run
+writes nothing outside ``--out``; ``--docs DIR`` (no default) also writes the table and figure
+into DIR, which is how the README's copies in ``docs/`` are published (``--docs docs``).
 
 Usage::
 
-    python -m benchmarks.tasks                        # 30 episodes per configuration, ~1 min
-    python -m benchmarks.tasks --episodes 5 --docs ""  # quick look, docs/ untouched
+    python -m benchmarks.tasks                   # 30 episodes per configuration, ~1 min
+    python -m benchmarks.tasks --docs docs       # the same, and publish to docs/
+    python -m benchmarks.tasks --episodes 5      # quick look
 """
 
 from __future__ import annotations
@@ -273,7 +275,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=30, help="episodes (seeds) per cell")
     parser.add_argument("--out", type=Path, default=Path("results/tasks"))
     parser.add_argument(
-        "--docs", default="docs", help="folder that also receives tasks.md and tasks.png"
+        "--docs",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="also write tasks.md and tasks.png into DIR (the README's copies are in docs/: "
+        "--docs docs); without it a run writes only into --out",
     )
     args = parser.parse_args(argv)
     if args.episodes < 2:
@@ -300,7 +307,7 @@ def main(argv: list[str] | None = None) -> None:
         "rows": rows,
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
-    targets = [args.out] + ([Path(args.docs)] if args.docs else [])
+    targets = [args.out] + ([args.docs] if args.docs is not None else [])
     for folder in targets:
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "tasks.md").write_text(table)

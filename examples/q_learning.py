@@ -3,7 +3,9 @@
 The paper's three learners are one ``QLearner`` with a swappable state representation:
 ``--method AA`` (16 x 16 x 32 grid, 6 abstract actions, default), ``CA`` (grid, 33 concrete
 actions) or ``AA+DTB`` (decision tree grown by Table I, 6 abstract actions). Prints the success
-rate every 200 trials and, with ``--save``, writes the learned policy with ``policies.save``.
+rate every 200 trials and, with ``--save``, writes the learned policy with ``policies.save``
+(which creates missing folders; a ``--save`` path that cannot be written is refused before
+training starts).
 
     python examples/q_learning.py                 # AA, 2,000 trials, seed 0
     python examples/q_learning.py --method AA+DTB --trials 5000 --save results/dtb.npz
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 from herd_marl.envs import herding_v0
 from policies import GridRepresentation, QLearner, TreeRepresentation, info_features, save
@@ -20,15 +23,28 @@ from policies import GridRepresentation, QLearner, TreeRepresentation, info_feat
 METHODS = {"AA": "abstract", "CA": "concrete", "AA+DTB": "abstract"}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--method", choices=sorted(METHODS), default="AA")
     parser.add_argument("--trials", type=int, default=2000)
     parser.add_argument("--sheep", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0, help="learner seed; trial t uses env seed t")
-    parser.add_argument("--report-every", type=int, default=200)
-    parser.add_argument("--save", default=None, help="write the learned policy to this path")
-    args = parser.parse_args()
+    parser.add_argument("--report-every", type=int, default=200, help="trials per progress line")
+    parser.add_argument(
+        "--save", type=Path, default=None, help="write the learned policy to this path"
+    )
+    args = parser.parse_args(argv)
+    for flag, value in (("--trials", args.trials), ("--report-every", args.report_every)):
+        if value < 1:
+            parser.error(f"{flag} must be an integer >= 1, got {value}")
+    if args.save is not None:
+        # fail now, not after training: a folder in the way, or a parent that is a file
+        blocked = next((p for p in args.save.parents if p.exists() and not p.is_dir()), None)
+        if args.save.is_dir() or blocked is not None:
+            parser.error(
+                f"--save {args.save} is not usable: {blocked or args.save} is "
+                f"{'a file' if blocked else 'a folder'}; expected a file path"
+            )
 
     env = herding_v0.parallel_env(
         num_sheep=args.sheep, action_type=METHODS[args.method], start="constrained"
@@ -54,7 +70,7 @@ def main() -> None:
             f = f2
         learner.end_episode()
         successes.append(bool(infos[agent]["success"]))
-        if (trial + 1) % args.report_every == 0:
+        if (trial + 1) % args.report_every == 0 or trial + 1 == args.trials:
             window = successes[-args.report_every :]
             stats = learner.stats()
             extra = (

@@ -38,13 +38,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import supersuit as ss
-from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.logger import configure
-from stable_baselines3.common.utils import set_random_seed
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor
-from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+
+from herd_marl.extras import missing_extra
+
+try:
+    import supersuit as ss
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+    from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+except ModuleNotFoundError as error:
+    raise SystemExit(missing_extra(error, "sb3", "examples/sb3_supersuit.py")) from error
 
 from herd_marl.envs import herding_v0
 

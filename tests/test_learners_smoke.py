@@ -8,7 +8,6 @@ is not installed is skipped with the ``pip install`` line that brings it.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import re
 import shlex
@@ -16,10 +15,10 @@ import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import pytest
+from _examples import load_example
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "use_with_your_learner.md"
@@ -47,18 +46,6 @@ def _skip_without(module: str, extra: str) -> None:
     pytest.importorskip(
         module, reason=f"extra '{extra}' not installed: pip install -e '.[{extra}]'"
     )
-
-
-def load_example(name: str) -> ModuleType:
-    """Import ``examples/<name>.py`` as a module (examples/ is not a package)."""
-    spec = importlib.util.spec_from_file_location(
-        f"example_{name}", ROOT / "examples" / f"{name}.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve their module through sys.modules
-    spec.loader.exec_module(module)
-    return module
 
 
 def run_snippet(title: str) -> dict[str, Any]:

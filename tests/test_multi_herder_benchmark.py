@@ -23,10 +23,15 @@ FLAGS = [
 ]  # fmt: skip
 
 
-def test_tiny_benchmark_writes_everything_and_resumes(tmp_path: Path) -> None:
+def test_tiny_benchmark_writes_everything_and_resumes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
     out, docs = tmp_path / "out", tmp_path / "docs"
-    options = multi_herder.parse_args([*FLAGS, "--out", str(out), "--docs", str(docs)])
+    options = multi_herder.parse_args([*FLAGS, "--out", str(out)])
     summary = multi_herder.run_benchmark(options)
+    written = {p for p in tmp_path.rglob("*") if p.is_file()}
+    assert written and all(out in p.parents for p in written)  # nothing outside --out
 
     runs = out / "runs"
     history = list(csv.DictReader((runs / "ippo_M2_seed4.csv").open()))
@@ -43,17 +48,18 @@ def test_tiny_benchmark_writes_everything_and_resumes(tmp_path: Path) -> None:
     heuristic = next(r for r in summary["table"] if r["policy"] == "heuristic")
     assert heuristic["success_mean"] == 1.0  # drive-from-behind herds every held-out start
     assert 0.0 < heuristic["time_to_goal_mean_s"] < 20.0
-
-    table = (docs / "multi_herder.md").read_text()
-    assert table == (out / "multi_herder.md").read_text()
+    table = (out / "multi_herder.md").read_text()
     assert "| 2 | drive-from-behind heuristic | 1.00 |" in table
     assert "2,048 env steps per seed" in table
-    assert (docs / "multi_herder.png").read_bytes() == (out / "multi_herder.png").read_bytes()
     assert json.loads((out / "summary.json").read_text())["resumed_runs"] == []
 
-    again = multi_herder.run_benchmark(options)
+    # resuming with --docs trains nothing again and publishes the figure and table
+    published = multi_herder.parse_args([*FLAGS, "--out", str(out), "--docs", str(docs)])
+    again = multi_herder.run_benchmark(published)
     assert again["resumed_runs"] == ["M2_seed4"]
     assert again["table"] == summary["table"]
+    assert (docs / "multi_herder.md").read_text() == (out / "multi_herder.md").read_text()
+    assert (docs / "multi_herder.png").read_bytes() == (out / "multi_herder.png").read_bytes()
 
 
 def test_steps_to_reach_reads_the_first_evaluation_at_the_level() -> None:

@@ -1,0 +1,74 @@
+"""A benchmark run writes only into its ``--out``; publishing into docs/ takes ``--docs DIR``.
+
+The committed docs/ files are what the README shows, so a quick run with a small budget must
+never overwrite them (issue 11, item 3). Each test runs from an empty working directory and
+lists every file the run created.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from benchmarks import multi_herder, tasks, throughput
+from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
+
+
+def _files(root: Path) -> set[str]:
+    return {p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file()}
+
+
+@pytest.fixture()
+def tiny_tasks(monkeypatch):
+    """The tasks benchmark with one team size and 20-step episodes (the files are the same)."""
+    monkeypatch.setattr(tasks, "TEAM_SIZES", (1,))
+
+    def short_env(task: str, m: int, action_type: str):
+        if task == "tracking_v0":
+            return tracking_v0.parallel_env(num_trackers=m, action_type=action_type, max_cycles=20)
+        return hunting_v0.parallel_env(
+            num_hunters=m, num_prey=tasks.NUM_PREY, action_type=action_type, max_cycles=20
+        )
+
+    monkeypatch.setattr(tasks, "make_env", short_env)
+
+
+def test_tasks_writes_only_its_out(tiny_tasks, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    tasks.main(["--episodes", "2", "--out", "run"])
+    assert _files(tmp_path) == {
+        "run/episodes.json",
+        "run/summary.json",
+        "run/tasks.md",
+        "run/tasks.png",
+    }
+
+
+def test_tasks_publishes_with_docs(tiny_tasks, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    tasks.main(["--episodes", "2", "--out", "run", "--docs", "published"])
+    assert {f for f in _files(tmp_path) if f.startswith("published/")} == {
+        "published/tasks.md",
+        "published/tasks.png",
+    }
+    assert Path("published/tasks.md").read_text() == Path("run/tasks.md").read_text()
+
+
+def test_throughput_writes_only_its_out(tmp_path, monkeypatch):
+    monkeypatch.setattr(
+        throughput, "_mpe2_factory", lambda: lambda: herding_v0.parallel_env(num_sheep=1)
+    )
+    monkeypatch.setattr(throughput, "SHEEP", (10,))
+    monkeypatch.setattr(throughput, "kernel_microseconds", lambda n: {"numpy": 2.0, "numba": 1.0})
+    monkeypatch.setattr(throughput, "reset_memory_growth", lambda: 0.0)
+    monkeypatch.chdir(tmp_path)
+    throughput.main(["--seconds", "0.02", "--rounds", "1", "--out", "run/throughput.json"])
+    assert _files(tmp_path) == {"run/throughput.json", "run/throughput.md", "run/throughput.png"}
+
+
+def test_multi_herder_publishes_only_when_asked():
+    """The run itself needs torch (tests/test_multi_herder_benchmark.py runs it with and
+    without ``--docs``); the flag has no default."""
+    assert multi_herder.parse_args([]).docs is None
+    assert multi_herder.parse_args(["--docs", "docs"]).docs == Path("docs")
