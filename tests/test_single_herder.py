@@ -15,6 +15,7 @@ import pytest
 from benchmarks.single_herder.__main__ import main
 from benchmarks.single_herder.cases import CASES, case_options
 from benchmarks.single_herder.job import TRIAL_COLUMNS
+from benchmarks.single_herder.processes import LOCK_NAME, RunLock
 from herd_marl.config import FlockParams
 from herd_marl.envs import herding_v0
 from policies import load
@@ -77,15 +78,104 @@ def test_bad_set_key_fails_before_any_work(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    ("flags", "expected"),
+    [
+        (["--set", "sheep_max_speed=abc"], "--set sheep_max_speed=abc is invalid (read as"),
+        (["--set", "grid_bins=0"], "--set grid_bins=0 is invalid: bins=0 is not valid"),
+        (["--methods", "AA", "--set", "tree_n_s=-5"], "--set tree_n_s=-5 is invalid"),
+        (["--methods", "AA+DTB", "--set", "grid_bins=(4, 4)"], "--set grid_bins=(4, 4) is invalid"),
+        (["--methods", "CA", "--set", "epsilon=2"], "--set epsilon=2 is invalid"),
+        (["--set", "num_sheep=0"], "--set num_sheep=0 is invalid"),
+    ],
+    ids=["text-for-number", "grid-bins-0", "tree-key-without-tree", "grid-key-without-grid",
+         "learner", "env-count"],
+)  # fmt: skip
+def test_every_set_value_is_checked_before_any_work(flags, expected, tmp_path, capsys):
+    """Whatever the methods, each --set value is built once, and its key is named."""
+    out = tmp_path / "never"
+    assert main([*flags, "--out", str(out), *TINY]) == 2
+    assert expected in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_out_that_is_a_file_is_refused(tmp_path, capsys):
+    taken = tmp_path / "taken"
+    taken.write_text("not a folder")
+    assert main(["--methods", "AA", "--out", str(taken), *TINY]) == 2
+    assert f"--out {taken} is not usable: {taken} is a file" in capsys.readouterr().err
+    assert main(["--methods", "AA", "--out", str(taken / "run"), *TINY]) == 2
+    assert taken.read_text() == "not a folder"
+
+
+def test_a_busy_run_folder_is_refused_and_a_stale_lock_taken_over(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    with RunLock(out):  # another run holds the folder
+        assert main(["--methods", "AA", "--out", str(out), *TINY]) == 2
+    message = capsys.readouterr().err
+    assert "is in use by another run" in message and f'"pid": {os.getpid()}' in message
+    assert not (out / "config.json").exists()
+    # the lock file stays, naming a holder that is gone: the next run takes it over
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    (out / LOCK_NAME).write_text(json.dumps({"pid": int(dead.stdout)}))
+    assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
+    assert json.loads((out / LOCK_NAME).read_text())["pid"] == os.getpid()
+
+
+def test_summary_names_the_window_it_averages(tmp_path):
+    out = tmp_path / "run"
+    assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
+    assert "| last 30 trials |" in (out / "summary.md").read_text()
+
+
+def test_damaged_checkpoint_is_named(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
+    job = out / "jobs" / "AA_seed0"
+    (job / "result.json").unlink()  # as if killed before the end
+    pointer = job / "checkpoint.json"
+    pointer.write_text(pointer.read_text()[:20])
+    assert main(["--methods", "AA", "--out", str(out), *TINY]) == 2
+    message = capsys.readouterr().err
+    assert f"{pointer} is unreadable (truncated or not JSON" in message
+    assert f"delete {job}" in message
+
+
 def _result_without_timing(folder: Path) -> dict:
     result = json.loads((folder / "result.json").read_text())
     result.pop("train_seconds")
     return result
 
 
-def test_killed_run_resumes_to_identical_results(tmp_path):
+def _children(pid: int) -> list[int]:
+    """Pids of the live (not zombie) child processes of ``pid`` (Linux /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_killed_multi_worker_run_resumes_to_identical_results(tmp_path):
+    """SIGKILL of a two-worker run: its workers end with it, and the restart finishes with
+    every job's trials.csv byte-identical to an uninterrupted run (no row twice, one line
+    ending) and the same results and policies."""
     args = [
         "--methods",
+        "AA",
         "AA+DTB",
         "--trials",
         "200",  # killed after 20: a long tail, so a fast machine cannot finish first
@@ -96,7 +186,7 @@ def test_killed_run_resumes_to_identical_results(tmp_path):
         "--set",
         "tree_n_s=100",
         "--workers",
-        "1",
+        "2",
         "--no-progress",
     ]
     straight = tmp_path / "straight"
@@ -107,21 +197,39 @@ def test_killed_run_resumes_to_identical_results(tmp_path):
     process = subprocess.Popen(
         command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
-    pointer = killed / "jobs" / "AA_DTB_seed0" / "checkpoint.json"
+    jobs = [Path("jobs") / "AA_seed0", Path("jobs") / "AA_DTB_seed0"]
+    pointers = [killed / job / "checkpoint.json" for job in jobs]
     deadline = time.time() + 120
     while time.time() < deadline:
-        if pointer.exists() and json.loads(pointer.read_text())["trials"] >= 20:
+        if all(p.exists() and json.loads(p.read_text())["trials"] >= 20 for p in pointers):
             break
         time.sleep(0.05)
     assert process.poll() is None, "the run ended before it could be killed"
+    workers = _children(process.pid) if Path("/proc/self/stat").exists() else []
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
+    if workers:
+        assert len(workers) == 2
+        deadline = time.time() + 10
+        while any(map(_alive, workers)) and time.time() < deadline:
+            time.sleep(0.05)
+        survivors = [pid for pid in workers if _alive(pid)]
+        for pid in survivors:  # never leave them training after a failed test
+            os.kill(pid, signal.SIGKILL)
+        assert not survivors, "pool workers outlived their run"
     assert not (killed / "summary.json").exists()
     assert main([*args, "--out", str(killed)]) == 0
 
-    job = Path("jobs") / "AA_DTB_seed0"
-    assert (straight / job / "trials.csv").read_text() == (killed / job / "trials.csv").read_text()
-    assert _result_without_timing(straight / job) == _result_without_timing(killed / job)
+    for job in jobs:
+        assert (straight / job / "trials.csv").read_bytes() == (
+            killed / job / "trials.csv"
+        ).read_bytes()
+        assert _result_without_timing(straight / job) == _result_without_timing(killed / job)
+    merged = (killed / "trials.csv").read_bytes()
+    assert merged == (straight / "trials.csv").read_bytes()
+    with (killed / "trials.csv").open(newline="") as f:
+        keys = [(r["method"], r["seed"], r["trial"]) for r in csv.DictReader(f)]
+    assert len(keys) == len(set(keys)) == 400
     a = load(straight / "policies" / "AA_DTB_seed0.npz")
     b = load(killed / "policies" / "AA_DTB_seed0.npz")
     assert np.array_equal(a.table.to_array(), b.table.to_array())

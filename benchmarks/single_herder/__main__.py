@@ -26,10 +26,12 @@ from pathlib import Path
 from typing import Any
 
 from herd_marl.envs import herding_v0
+from policies import PolicyFileError
 
-from .job import TRIAL_COLUMNS, JobSpec, job_dir, run_job
+from .job import TRIAL_COLUMNS, JobSpec, job_dir, read_json, run_job
 from .methods import DEFAULT_METHODS, METHODS, make_learner, parse_methods
-from .settings import parse_overrides
+from .processes import RunLock, RunLockedError, end_with_parent
+from .settings import check_settings
 
 __all__ = ["main"]
 
@@ -95,7 +97,15 @@ def _validate(args: argparse.Namespace) -> tuple[list[Any], dict[str, Any]]:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if any(s < 0 for s in args.seeds) or len(set(args.seeds)) != len(args.seeds):
         raise ValueError(f"--seeds must be distinct non-negative integers, got {args.seeds}")
-    settings = parse_overrides(args.overrides).to_dict()
+    if args.out is not None:
+        existing = next((p for p in (args.out, *args.out.parents) if p.exists()), None)
+        if existing is not None and not existing.is_dir():
+            raise ValueError(
+                f"--out {args.out} is not usable: {existing} is a file; expected a new folder "
+                "or a run folder to resume"
+            )
+    action_types = sorted({m.action_type for m in methods})
+    settings = check_settings(args.overrides, action_types).to_dict()
     for method in methods:
         herding_v0.parallel_env(action_type=method.action_type, **settings["env"])
         make_learner(method, 0, settings["learner"], settings["grid"], settings["tree"])
@@ -114,7 +124,7 @@ def _write_config(out: Path, args: argparse.Namespace, settings: dict[str, Any])
     }
     path = out / "config.json"
     if path.exists():
-        previous = json.loads(path.read_text())
+        previous = read_json(path, ("methods", "trials", "seeds", "settings"))
         # run folders from before the eval_set option evaluated on the held-out starts
         previous["settings"].setdefault("eval_set", "held_out")
         keys = ("methods", "trials", "seeds", "settings")
@@ -148,7 +158,11 @@ def _run_jobs(specs: list[JobSpec], workers: int, ray_address: str | None) -> li
                 ray.shutdown()
     if workers == 1 or len(specs) == 1:
         return [run_job(spec) for spec in specs]
-    with ProcessPoolExecutor(max_workers=min(workers, len(specs))) as pool:
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(specs)),
+        initializer=end_with_parent,
+        initargs=(os.getpid(),),
+    ) as pool:
         return list(pool.map(run_job, specs))
 
 
@@ -157,7 +171,7 @@ def _merge_trials(out: Path, specs: list[JobSpec]) -> None:
         writer = csv.writer(f)
         writer.writerow(TRIAL_COLUMNS)
         for spec in specs:
-            with (job_dir(out, spec.method, spec.seed) / "trials.csv").open() as g:
+            with (job_dir(out, spec.method, spec.seed) / "trials.csv").open(newline="") as g:
                 rows = csv.reader(g)
                 next(rows)
                 writer.writerows(rows)
@@ -174,6 +188,16 @@ def main(argv: list[str] | None = None) -> int:
         stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
         args.out = Path("results/single_herder") / stamp
     args.out.mkdir(parents=True, exist_ok=True)
+    try:
+        with RunLock(args.out):
+            return _run(args, methods, settings)
+    except (RunLockedError, PolicyFileError) as error:  # a busy folder, a damaged checkpoint
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any]) -> int:
+    """Train, evaluate and report, holding the run folder's lock."""
     try:
         _write_config(args.out, args, settings)
     except ValueError as error:

@@ -28,13 +28,13 @@ from typing import Any
 from tqdm import tqdm
 
 from herd_marl.envs import herding_v0
-from policies import QLearner, TreeRepresentation, load, run_episode, save
+from policies import PolicyFileError, QLearner, TreeRepresentation, load, run_episode, save
 
 from .cases import evaluation_sets, training_seed
 from .evaluation import case_trajectories, evaluate_starts
 from .methods import METHODS, Method, make_learner
 
-__all__ = ["TRIAL_COLUMNS", "JobSpec", "job_dir", "run_job"]
+__all__ = ["TRIAL_COLUMNS", "JobSpec", "job_dir", "read_json", "run_job"]
 
 TRIAL_COLUMNS = (
     "method",
@@ -69,6 +69,26 @@ def job_dir(out: str | Path, method: str, seed: int) -> Path:
     return Path(out) / "jobs" / f"{safe}_seed{seed}"
 
 
+def read_json(path: Path, required: tuple[str, ...] = ()) -> dict[str, Any]:
+    """A run's JSON file (config, checkpoint pointer, result) as a dict with ``required`` keys.
+
+    These files are replaced atomically, so only outside damage truncates them; a damaged one
+    raises :class:`policies.PolicyFileError` naming the file, what is wrong and what to do,
+    instead of a bare ``JSONDecodeError``.
+    """
+    advice = f"delete {path.parent} to redo that part of the run, or choose another --out"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise PolicyFileError(
+            f"{path} is unreadable (truncated or not JSON: {error}); {advice}"
+        ) from error
+    missing = [key for key in required if not isinstance(data, dict) or key not in data]
+    if missing:
+        raise PolicyFileError(f"{path} lacks {missing}; {advice}")
+    return data
+
+
 def _write_json_atomic(path: Path, data: Any) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=1))
@@ -92,16 +112,17 @@ def _resume(folder: Path) -> tuple[QLearner, dict[str, Any]] | None:
     pointer = folder / "checkpoint.json"
     if not pointer.exists():
         return None
-    state = json.loads(pointer.read_text())
+    state = read_json(pointer, ("trials", "archive", "split_trials", "snapshots", "seconds"))
     return load(folder / state["archive"]), state
 
 
 def _truncate_trials(path: Path, rows: int) -> None:
     """Keep the header and the first ``rows`` data rows (rows written after the checkpoint
-    belong to trials that will be replayed)."""
-    with path.open() as f:
+    belong to trials that will be replayed). Line endings are kept as the csv module wrote
+    them (``\\r\\n``): the file is read and written untranslated (``newline=""``)."""
+    with path.open(newline="") as f:
         lines = f.readlines()
-    with path.open("w") as f:
+    with path.open("w", newline="") as f:
         f.writelines(lines[: rows + 1])
 
 
@@ -110,7 +131,7 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     folder = job_dir(spec.out, spec.method, spec.seed)
     result_path = folder / "result.json"
     if result_path.exists():
-        return json.loads(result_path.read_text())
+        return read_json(result_path, ("method", "seed", "evaluation"))
     folder.mkdir(parents=True, exist_ok=True)
     method = METHODS[spec.method]
     settings = spec.settings

@@ -82,6 +82,7 @@ def summarise(
             "training_success_last_500": _range(
                 [_window_success(s["success"], total) for s in series]
             ),
+            "last_window_trials": min(WINDOW, total),
             "training_success_at_2000": _range(
                 [_window_success(s["success"], 2000) for s in series]
             ),
@@ -143,9 +144,12 @@ def to_markdown(summary: dict[str, Any]) -> str:
         )
     which = summary.get("eval_set", "held_out")
     label = which.replace("_", "-")
+    # every job of a run trains the same number of trials; summaries from before this key: 500
+    first = next(iter(summary["methods"].values()))
+    window = f"last {first.get('last_window_trials', WINDOW):,} trials"
     lines += [
         "",
-        f"| method | train success @2k | @5k | last 500 trials | greedy {label} constrained "
+        f"| method | train success @2k | @5k | {window} | greedy {label} constrained "
         f"| greedy {label} unconstrained | six cases solved | train time (s) |",
         "|---|---|---|---|---|---|---|---|",
     ]

@@ -3,22 +3,26 @@
 Keys are grouped: env keys go to ``herding_v0.parallel_env`` (any ``herd_marl.config`` field
 plus ``num_sheep``, ``max_cycles``), learner keys to :class:`policies.QLearner`, ``grid_*``
 keys to :class:`policies.GridRepresentation` and ``tree_*`` keys to
-:class:`policies.TreeRepresentation`. An unknown key is rejected before any work.
+:class:`policies.TreeRepresentation`. An unknown key, or a value the env, learner or
+representation rejects, is reported with its key before any work (:func:`check_settings`), for
+every key whatever the methods of the run.
 """
 
 from __future__ import annotations
 
 import ast
 import inspect
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
-from policies import GridRepresentation, TreeRepresentation
+from herd_marl.envs import herding_v0
+from policies import GridRepresentation, QLearner, TreeRepresentation
 
 from .cases import EVAL_SETS
 
-__all__ = ["Settings", "parse_overrides"]
+__all__ = ["Settings", "check_settings", "parse_overrides"]
 
 _ENV_EXTRA = {"num_sheep": 5, "max_cycles": 400}
 _LEARNER = {"alpha": 0.1, "gamma": 0.99, "epsilon": 0.1}
@@ -79,26 +83,39 @@ def _parse_value(text: str) -> Any:
         return text
 
 
+def _valid_keys() -> dict[str, str]:
+    """Every ``--set`` key and its group: env, learner, grid, tree or run."""
+    groups = dict.fromkeys(_config_keys() | set(_ENV_EXTRA), "env")
+    groups |= dict.fromkeys(_LEARNER, "learner")
+    groups |= {f"grid_{k}": "grid" for k in _init_defaults(GridRepresentation)}
+    groups |= {f"tree_{k}": "tree" for k in _init_defaults(TreeRepresentation)}
+    groups |= {"eval_episodes": "run", "checkpoint_every": "run", "eval_set": "run"}
+    return groups
+
+
 def parse_overrides(items: list[str]) -> Settings:
-    """Settings with ``key=value`` overrides applied; raises ``ValueError`` on a bad item."""
+    """Settings with ``key=value`` overrides applied; raises ``ValueError`` on a bad item.
+
+    Only the syntax, the key and the run keys are checked here; :func:`check_settings` builds
+    the env, learner and representations to check every value.
+    """
     settings = Settings()
-    env_keys = _config_keys() | set(_ENV_EXTRA)
-    grid_keys = {f"grid_{k}" for k in _init_defaults(GridRepresentation)}
-    tree_keys = {f"tree_{k}" for k in _init_defaults(TreeRepresentation)}
-    run_keys = {"eval_episodes", "checkpoint_every"}
-    valid = sorted(env_keys | set(_LEARNER) | grid_keys | tree_keys | run_keys | {"eval_set"})
+    groups = _valid_keys()
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or not key:
             raise ValueError(f"--set {item!r} is invalid: expected key=value")
+        group = groups.get(key)
+        if group is None:
+            raise ValueError(f"--set: unknown key {key!r}; valid keys: {', '.join(sorted(groups))}")
         value = _parse_value(text)
-        if key in env_keys:
+        if group == "env":
             settings.env[key] = value
-        elif key in _LEARNER:
+        elif group == "learner":
             settings.learner[key] = value
-        elif key in grid_keys:
+        elif group == "grid":
             settings.grid[key[len("grid_") :]] = value
-        elif key in tree_keys:
+        elif group == "tree":
             settings.tree[key[len("tree_") :]] = value
         elif key == "eval_set":
             if text not in EVAL_SETS:
@@ -106,10 +123,64 @@ def parse_overrides(items: list[str]) -> Settings:
                     f"--set eval_set={text} is invalid: expected one of {list(EVAL_SETS)}"
                 )
             settings.eval_set = text
-        elif key in run_keys:
-            if not isinstance(value, int) or value < 1:
+        else:
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"--set {key}={text} is invalid: expected an integer >= 1")
             setattr(settings, key, value)
-        else:
-            raise ValueError(f"--set: unknown key {key!r}; valid keys: {', '.join(valid)}")
+    return settings
+
+
+def _build(group: str, values: dict[str, Any], action_type: str) -> None:
+    """Build what a run builds from ``values`` of ``group`` (raises on a bad value)."""
+    if group == "env":
+        herding_v0.parallel_env(action_type=action_type, **values)
+    elif group == "grid":
+        GridRepresentation(**values)
+    elif group == "tree":
+        TreeRepresentation(seed=0, **values)
+    else:
+        QLearner(GridRepresentation(), 6, seed=0, **values)
+
+
+def check_settings(items: list[str], action_types: Sequence[str] = ("abstract",)) -> Settings:
+    """Parse ``items`` and check every value before any work, whatever the methods.
+
+    Each override is first built alone on top of the defaults (the env with every action type
+    in ``action_types``, the learner, the grid and the tree, even when no method of the run
+    uses a grid or a tree), so a bad value is reported with its key; then each group is built
+    with all its overrides together, for constraints between keys. Raises ``ValueError``.
+    """
+    settings = parse_overrides(items)
+    groups = _valid_keys()
+    resolved = {"env": settings.env, "learner": settings.learner}
+    resolved |= {"grid": settings.grid, "tree": settings.tree}
+    for item in items:
+        key, _, text = item.partition("=")
+        group = groups[key]
+        if group == "run":
+            continue
+        name = key.split("_", 1)[1] if group in ("grid", "tree") else key
+        value = _parse_value(text)
+        alone = dict(_TREE) if group == "tree" else {}
+        alone[name] = value
+        for action_type in action_types if group == "env" else action_types[:1]:
+            try:
+                _build(group, alone, action_type)
+            except (ValueError, TypeError) as error:
+                read_as = (
+                    f" (read as the text {value!r}: numbers, True, False, None and tuples are "
+                    "read as Python literals)"
+                    if isinstance(value, str)
+                    else ""
+                )
+                raise ValueError(f"--set {key}={text} is invalid{read_as}: {error}") from error
+    for group, values in resolved.items():
+        keys = [item.partition("=")[0] for item in items if groups[item.partition("=")[0]] == group]
+        for action_type in action_types if group == "env" else action_types[:1]:
+            try:
+                _build(group, values, action_type)
+            except (ValueError, TypeError) as error:
+                raise ValueError(
+                    f"--set {', '.join(keys) or '(defaults)'} are invalid together: {error}"
+                ) from error
     return settings

@@ -1,0 +1,134 @@
+"""One run per folder, and no worker outliving its run.
+
+Two things can make a job write the same trial rows twice: a second run on the same ``--out``
+while the first is still running, and pool workers that keep training after their main process
+was killed (a restart then replays the trials they also write). So:
+
+- :class:`RunLock` is an exclusive lock on ``<out>/run.lock``, held for the whole run. The lock
+  is the operating system's (``fcntl.flock`` on POSIX, ``msvcrt.locking`` on Windows), so it is
+  released when its holder dies, however it dies: a lock file left by a dead process is simply
+  taken over. The file names the holder's pid, so a refused run can say who holds the folder.
+- :func:`end_with_parent` is the pool's initializer: on Linux the worker asks the kernel for
+  SIGKILL when its parent dies (``prctl(PR_SET_PDEATHSIG)``), and on every platform a daemon
+  thread checks every half second that the parent is alive and ends the worker if not.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import multiprocessing
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+from types import TracebackType
+from typing import IO
+
+__all__ = ["LOCK_NAME", "RunLock", "RunLockedError", "end_with_parent"]
+
+LOCK_NAME = "run.lock"
+_PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
+_PARENT_POLL_SECONDS = 0.5
+
+
+class RunLockedError(RuntimeError):
+    """Another live process holds the run folder."""
+
+
+def _try_lock(handle: IO[str]) -> bool:
+    """Take the OS lock on ``handle`` without waiting; False if another process holds it."""
+    if os.name == "nt":  # pragma: no cover - Windows
+        import msvcrt
+
+        try:
+            msvcrt.locking(handle.fileno(), msvcrt.LK_NBLCK, 1)
+        except OSError:
+            return False
+        return True
+    import fcntl
+
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    return True
+
+
+class RunLock:
+    """Exclusive use of a run folder by this process (and the workers it starts).
+
+    Use as a context manager; entering raises :class:`RunLockedError`, naming the holder, when
+    another live process holds ``folder``. The lock file is never deleted (deleting a lock file
+    others may be opening lets two processes lock two different files), only rewritten by each
+    new holder.
+
+    Args:
+        folder: the run folder (``--out``); it must exist.
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.path = Path(folder) / LOCK_NAME
+        self._handle: IO[str] | None = None
+
+    def __enter__(self) -> RunLock:
+        handle = self.path.open("a+")
+        if not _try_lock(handle):
+            handle.seek(0)
+            holder = handle.read().strip() or "an unknown process"
+            handle.close()
+            raise RunLockedError(
+                f"{self.path.parent} is in use by another run ({holder}); wait until it ends "
+                "or choose another --out"
+            )
+        handle.seek(0)
+        handle.truncate()
+        started = time.strftime("%Y-%m-%d %H:%M:%S")
+        handle.write(
+            json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": started})
+        )
+        handle.flush()
+        self._handle = handle
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        trace: TracebackType | None,
+    ) -> None:
+        if self._handle is not None:
+            self._handle.close()  # closing releases the OS lock
+            self._handle = None
+
+
+def _parent_alive(parent: int) -> bool:
+    """Whether the process that started this worker still runs."""
+    if os.name == "posix":
+        return os.getppid() == parent  # an orphan is re-parented (to init or a subreaper)
+    process = multiprocessing.parent_process()  # pragma: no cover - Windows
+    return process is None or process.is_alive()  # pragma: no cover
+
+
+def _watch_parent(parent: int) -> None:
+    while _parent_alive(parent):
+        time.sleep(_PARENT_POLL_SECONDS)
+    os._exit(1)  # the run is gone: stop writing into its folder at once
+
+
+def end_with_parent(parent: int) -> None:
+    """Pool initializer: end this worker when process ``parent`` (the run) dies.
+
+    ``parent`` is the run's pid, passed in by the run (``os.getppid()`` in the worker could
+    already name a new parent if the run died during start-up).
+    """
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
+            raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
+    if not _parent_alive(parent):
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
