@@ -2,9 +2,12 @@
 
 Measures ``herding_v0.parallel_env`` for num_sheep in {5, 10, 30, 100} and num_herders in {1, 3}
 (abstract actions, plus continuous for the 10-sheep rows) and, when ``mpe2`` is installed (the
-``bench`` extra), MPE2's ``simple_tag_v3`` in the same run, so the ratio compares like with like
-on the same machine at the same moment. Every configuration runs the same loop: sample one action
-per live agent from its space, step, reset when the episode is over.
+``bench`` extra), MPE2's predator-prey env in the same run (``simple_tag_v4``, called
+``simple_tag_v3`` before mpe2 1.2; whichever the installed mpe2 has), so the ratio compares like
+with like on the same machine at the same moment. Every configuration runs the same loop: sample
+one action per live agent from its space, step, reset when the episode is over; every env,
+MPE2's included, runs episodes of at most :data:`EPISODE_STEPS` steps, so resets weigh the same
+in both sides of the ratio.
 
 Usage::
 
@@ -18,6 +21,9 @@ the table; with ``--docs`` also ``throughput.md`` and ``throughput.png`` in that
 from __future__ import annotations
 
 import argparse
+import functools
+import importlib
+import importlib.util
 import json
 import platform
 import statistics
@@ -38,6 +44,11 @@ HERDERS = (1, 3)
 TARGET_RATIO = 15.0
 REFERENCE = ("abstract", 10, 1)
 """(action type, sheep, herders) of the row compared with MPE2."""
+EPISODE_STEPS = 400
+"""``max_cycles`` of every measured env (herding_v0's default, the paper's 20 s), MPE2's too."""
+MPE2_ENVS = ("simple_tag_v4", "simple_tag_v3")
+"""MPE2's predator-prey env (1 prey, 3 adversaries, 2 obstacles), newest name first."""
+MPE2_WORKLOAD = "1 prey, 3 adversaries, 2 obstacles, discrete actions"
 
 
 def steps_per_second(make_env: Callable[[], Any], seconds: float, seed: int = 0) -> float:
@@ -102,12 +113,26 @@ def reset_memory_growth(resets: int = 10_000, warm_up: int = 10_000) -> float | 
     return (after - before) * 1024.0 / resets
 
 
-def _mpe2_factory() -> Callable[[], Any] | None:
-    try:
-        from mpe2 import simple_tag_v3
-    except ImportError:
+def _mpe2_factory() -> tuple[str, Callable[[], Any]] | None:
+    """(name, env factory) of the installed mpe2's predator-prey env; None without mpe2.
+
+    An installed mpe2 that has none of :data:`MPE2_ENVS` raises instead of silently dropping
+    the comparison (as happened when mpe2 1.2 renamed ``simple_tag_v3``).
+    """
+    if importlib.util.find_spec("mpe2") is None:
         return None
-    return lambda: simple_tag_v3.parallel_env(max_cycles=25)
+    for name in MPE2_ENVS:
+        try:
+            module = importlib.import_module(f"mpe2.{name}")
+        except ModuleNotFoundError as error:
+            if error.name != f"mpe2.{name}":
+                raise  # the env exists but needs something missing: say so
+            continue
+        return name, functools.partial(module.parallel_env, max_cycles=EPISODE_STEPS)
+    raise ImportError(
+        f"the installed mpe2 has none of {list(MPE2_ENVS)}; update MPE2_ENVS in "
+        "benchmarks/throughput.py to its predator-prey env"
+    )
 
 
 def _configs() -> list[tuple[str, int, int, Callable[[], Any]]]:
@@ -120,7 +145,9 @@ def _configs() -> list[tuple[str, int, int, Callable[[], Any]]]:
                     "abstract",
                     n,
                     m,
-                    lambda n=n, m=m: herding_v0.parallel_env(num_herders=m, num_sheep=n),
+                    lambda n=n, m=m: herding_v0.parallel_env(
+                        num_herders=m, num_sheep=n, max_cycles=EPISODE_STEPS
+                    ),
                 )
             )
     for m in HERDERS:
@@ -130,7 +157,10 @@ def _configs() -> list[tuple[str, int, int, Callable[[], Any]]]:
                 10,
                 m,
                 lambda m=m: herding_v0.parallel_env(
-                    num_herders=m, num_sheep=10, action_type="continuous"
+                    num_herders=m,
+                    num_sheep=10,
+                    action_type="continuous",
+                    max_cycles=EPISODE_STEPS,
                 ),
             )
         )
@@ -141,11 +171,12 @@ def run(seconds: float, rounds: int = 3) -> dict[str, Any]:
     """Measure every configuration; return the rows and the ratio to MPE2.
 
     The ratio's two envs (herding_v0 with 10 sheep, 1 herder, abstract actions, and MPE2's
-    simple_tag_v3) are measured in ``rounds`` alternating rounds and compared by their
+    predator-prey env) are measured in ``rounds`` alternating rounds and compared by their
     medians, so a slow spell of a shared machine hits both; each round's ratio is kept too.
     """
     configs = _configs()
-    mpe2 = _mpe2_factory()
+    found = _mpe2_factory()
+    mpe2_name, mpe2 = found if found is not None else (None, None)
     reference = next(c for c in configs if c[:3] == REFERENCE)
     jobs = len(configs) - 1 + rounds * (2 if mpe2 else 1)
     reference_rates: list[float] = []
@@ -182,8 +213,10 @@ def run(seconds: float, rounds: int = 3) -> dict[str, Any]:
         "flock_kernel_us": {n: kernel_microseconds(n) for n in SHEEP},
         "peak_memory_growth_bytes_per_reset": reset_memory_growth(),
         "reference_steps_per_s_by_round": reference_rates,
-        "mpe2_simple_tag_v3_steps_per_s_by_round": mpe2_rates,
-        "mpe2_simple_tag_v3_steps_per_s": mpe2_rate,
+        "episode_steps": EPISODE_STEPS,
+        "mpe2_env": mpe2_name,
+        "mpe2_steps_per_s_by_round": mpe2_rates,
+        "mpe2_steps_per_s": mpe2_rate,
         "ratio_by_round": [h / m for h, m in zip(reference_rates, mpe2_rates, strict=False)],
         "ratio_10_sheep_1_herder_abstract_vs_mpe2": (
             rates[REFERENCE] / mpe2_rate if mpe2_rate else None
@@ -203,17 +236,19 @@ def to_markdown(result: dict[str, Any]) -> str:
             f"| {r['env']} | {r['action_type']} | {r['num_sheep']} | {r['num_herders']} | "
             f"{r['steps_per_s']:,.0f} |"
         )
-    mpe2 = result["mpe2_simple_tag_v3_steps_per_s"]
+    mpe2 = result["mpe2_steps_per_s"]
     if mpe2:
-        lines.append(f"| MPE2 simple_tag_v3 | discrete | - | 4 agents | {mpe2:,.0f} |")
+        name = f"MPE2 {result['mpe2_env']}"
+        lines.append(f"| {name} | discrete | - | 4 agents | {mpe2:,.0f} |")
         ratio = result["ratio_10_sheep_1_herder_abstract_vs_mpe2"]
         by_round = ", ".join(f"{r:.1f}x" for r in result["ratio_by_round"])
         lines.append("")
         lines.append(
-            f"herding_v0 (10 sheep, 1 herder, abstract) / MPE2 simple_tag_v3 = **{ratio:.1f}x** "
-            f"(target {result['target_ratio']:.0f}x): medians of {result['rounds']} alternating "
-            f"rounds of {result['seconds_per_config']:g} s each in the same run (rounds: "
-            f"{by_round})."
+            f"herding_v0 (10 sheep, 1 herder, abstract actions) / {name} ({MPE2_WORKLOAD}) = "
+            f"**{ratio:.1f}x** (target {result['target_ratio']:.0f}x), both with random actions "
+            f"and episodes of at most {result['episode_steps']} steps, resets included: medians "
+            f"of {result['rounds']} alternating rounds of {result['seconds_per_config']:g} s "
+            f"each in the same run (rounds: {by_round})."
         )
     else:
         lines.append("")
@@ -239,7 +274,7 @@ def to_markdown(result: dict[str, Any]) -> str:
 
 def plot(result: dict[str, Any], path: Path) -> None:
     """Steps per second against the number of sheep, one line per (action type, herders),
-    with MPE2's simple_tag_v3 and 15x it as horizontal references (log-log axes)."""
+    with MPE2's predator-prey env and 15x it as horizontal references (log-log axes)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -256,9 +291,9 @@ def plot(result: dict[str, Any], path: Path) -> None:
         xs, ys = zip(*mine, strict=True)
         style = "o-" if action_type == "abstract" else "s--"
         ax.plot(xs, ys, style, color=f"C{k}", label=f"herding_v0, {action_type}, {m} herder(s)")
-    mpe2 = result["mpe2_simple_tag_v3_steps_per_s"]
+    mpe2 = result["mpe2_steps_per_s"]
     if mpe2:
-        ax.axhline(mpe2, color="black", lw=1, label="MPE2 simple_tag_v3")
+        ax.axhline(mpe2, color="black", lw=1, label=f"MPE2 {result['mpe2_env']}")
         ax.axhline(
             TARGET_RATIO * mpe2, color="grey", lw=1, ls=":", label=f"{TARGET_RATIO:.0f}x MPE2"
         )

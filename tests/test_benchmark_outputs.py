@@ -1,8 +1,8 @@
 """A benchmark run writes only into its ``--out``; publishing into docs/ takes ``--docs DIR``.
 
 The committed docs/ files are what the README shows, so a quick run with a small budget must
-never overwrite them (issue 11, item 3). Each test runs from an empty working directory and
-lists every file the run created.
+never overwrite them. Each test runs from an empty working directory and lists every file the
+run created (benchmarks.throughput: tests/test_throughput_benchmark.py).
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import multi_herder, tasks, throughput
-from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
+from benchmarks import multi_herder, tasks
+from herd_marl.envs import hunting_v0, tracking_v0
 
 
 def _files(root: Path) -> set[str]:
@@ -53,18 +53,6 @@ def test_tasks_publishes_with_docs(tiny_tasks, tmp_path, monkeypatch):
         "published/tasks.png",
     }
     assert Path("published/tasks.md").read_text() == Path("run/tasks.md").read_text()
-
-
-def test_throughput_writes_only_its_out(tmp_path, monkeypatch):
-    monkeypatch.setattr(
-        throughput, "_mpe2_factory", lambda: lambda: herding_v0.parallel_env(num_sheep=1)
-    )
-    monkeypatch.setattr(throughput, "SHEEP", (10,))
-    monkeypatch.setattr(throughput, "kernel_microseconds", lambda n: {"numpy": 2.0, "numba": 1.0})
-    monkeypatch.setattr(throughput, "reset_memory_growth", lambda: 0.0)
-    monkeypatch.chdir(tmp_path)
-    throughput.main(["--seconds", "0.02", "--rounds", "1", "--out", "run/throughput.json"])
-    assert _files(tmp_path) == {"run/throughput.json", "run/throughput.md", "run/throughput.png"}
 
 
 def test_multi_herder_publishes_only_when_asked():

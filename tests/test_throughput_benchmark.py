@@ -1,6 +1,9 @@
 """benchmarks/throughput.py: the rows, the alternating MPE2 rounds and the ratio of medians."""
 
+import importlib.machinery
 import statistics
+import sys
+import types
 
 import pytest
 
@@ -13,7 +16,9 @@ def stand_in_for_mpe2(monkeypatch):
     """MPE2 is an optional extra: a 1-sheep herding_v0 stands in for it, so the comparison's
     bookkeeping is tested everywhere."""
     monkeypatch.setattr(
-        throughput, "_mpe2_factory", lambda: lambda: herding_v0.parallel_env(num_sheep=1)
+        throughput,
+        "_mpe2_factory",
+        lambda: ("simple_tag_v4", lambda: herding_v0.parallel_env(num_sheep=1)),
     )
     monkeypatch.setattr(throughput, "SHEEP", (5, 10))
     monkeypatch.setattr(throughput, "kernel_microseconds", lambda n: {"numpy": 2.0, "numba": 1.0})
@@ -33,7 +38,7 @@ def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mp
     }
     assert all(r["steps_per_s"] > 0 for r in result["rows"])
     reference = statistics.median(result["reference_steps_per_s_by_round"])
-    mpe2 = statistics.median(result["mpe2_simple_tag_v3_steps_per_s_by_round"])
+    mpe2 = statistics.median(result["mpe2_steps_per_s_by_round"])
     assert len(result["ratio_by_round"]) == 3
     assert result["ratio_10_sheep_1_herder_abstract_vs_mpe2"] == pytest.approx(reference / mpe2)
     row = next(r for r in result["rows"] if (r["num_sheep"], r["num_herders"]) == (10, 1))
@@ -41,6 +46,43 @@ def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mp
     table = throughput.to_markdown(result)
     assert "medians of 3 alternating rounds" in table
     assert f"{result['ratio_10_sheep_1_herder_abstract_vs_mpe2']:.1f}x" in table
+    # both workloads are stated beside the ratio
+    assert "| MPE2 simple_tag_v4 | discrete |" in table
+    assert "herding_v0 (10 sheep, 1 herder, abstract actions) / MPE2 simple_tag_v4 (1 prey" in table
+    assert "episodes of at most 400 steps" in table
+
+
+def _fake_mpe2(monkeypatch, names):
+    """An installed ``mpe2`` package holding env modules ``names`` (recording max_cycles)."""
+    package = types.ModuleType("mpe2")
+    package.__path__ = []
+    package.__spec__ = importlib.machinery.ModuleSpec("mpe2", None, is_package=True)
+    monkeypatch.setitem(sys.modules, "mpe2", package)
+    calls = []
+    for name in names:
+        module = types.ModuleType(f"mpe2.{name}")
+        module.parallel_env = lambda max_cycles, name=name: calls.append((name, max_cycles))
+        monkeypatch.setitem(sys.modules, f"mpe2.{name}", module)
+        setattr(package, name, module)
+    return calls
+
+
+@pytest.mark.parametrize(
+    "names", [["simple_tag_v4"], ["simple_tag_v3"], ["simple_tag_v3", "simple_tag_v4"]]
+)
+def test_mpe2_env_is_found_under_either_name_with_herding_episode_length(monkeypatch, names):
+    calls = _fake_mpe2(monkeypatch, names)
+    name, make = throughput._mpe2_factory()
+    assert name == max(names)  # the newest name when both exist
+    make()
+    assert calls == [(name, throughput.EPISODE_STEPS)]
+    assert herding_v0.parallel_env().unwrapped.max_cycles == throughput.EPISODE_STEPS
+
+
+def test_mpe2_without_a_known_env_fails_loudly(monkeypatch):
+    _fake_mpe2(monkeypatch, ["simple_spread_v3"])
+    with pytest.raises(ImportError, match="has none of"):
+        throughput._mpe2_factory()
 
 
 def test_cli_writes_results_and_the_docs_table(stand_in_for_mpe2, tmp_path):
@@ -52,6 +94,13 @@ def test_cli_writes_results_and_the_docs_table(stand_in_for_mpe2, tmp_path):
     assert (tmp_path / "throughput.md").read_text() == out.with_suffix(".md").read_text()
     for png in (out.with_suffix(".png"), tmp_path / "throughput.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_writes_only_its_out_without_docs(stand_in_for_mpe2, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    throughput.main(["--seconds", "0.02", "--rounds", "1", "--out", "run/throughput.json"])
+    written = {p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_file()}
+    assert written == {"run/throughput.json", "run/throughput.md", "run/throughput.png"}
 
 
 @pytest.mark.parametrize(("flag", "value"), [("--seconds", "0"), ("--rounds", "0")])
