@@ -8,7 +8,7 @@ which point for its agents). Headings of the discrete actions are relative to th
 agent to its reference point, which keeps them meaningful under the rotation-invariant state
 {d1, d2, theta}.
 
-Abstract actions (the paper's sheepdog commands, geometry from DESIGN.md):
+Abstract actions (the paper's sheepdog commands, geometry from docs/design.md, "Decided defaults"):
 
 ====== ======================= ====================================================
 index  command                 heading

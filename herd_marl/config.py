@@ -1,9 +1,9 @@
 """Every parameter of herd_marl as frozen, typed dataclasses.
 
 Defaults are the paper's values (Mao & Ray, Sec. IV) where it gives them and the decided
-defaults of DESIGN.md where it does not. Each dataclass validates itself in ``__post_init__``
-so that a bad value fails with a message naming the field, the value and what was expected,
-before any simulation work is done.
+defaults of docs/design.md ("Decided defaults", with the reason for each) where it does not.
+Each dataclass validates itself in ``__post_init__`` so that a bad value fails with a message
+naming the field, the value and what was expected, before any simulation work is done.
 
 Environments take their parameters as flat keyword arguments (``herding_v0.parallel_env(
 sheep_max_speed=0.4)``); :func:`split_params` routes each key to the dataclass that owns it
@@ -140,7 +140,7 @@ class WorldParams:
 
 @dataclass(frozen=True)
 class ActionParams:
-    """Geometry of the discrete actions (DESIGN.md, "Decided defaults").
+    """Geometry of the discrete actions (docs/design.md, "Decided defaults").
 
     Attributes:
         approach_angle: rotation of "approach left/right" from "go toward" (rad).

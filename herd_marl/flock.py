@@ -1,6 +1,6 @@
 """The sheep's potential field (paper eq. 1-4) and the pluggable sheep-behaviour protocol.
 
-For sheep k (DESIGN.md, "The flock model")::
+For sheep k (docs/design.md, "The flock model")::
 
     v_k = c1 - c2 - c3                                                        (eq. 1)
     c1  = sum_i [K1 / (|d_Ai| + shift)^2 - K2 / |d_Ai|^2] * unit(d_Ai)          (eq. 2)

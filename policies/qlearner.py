@@ -42,12 +42,13 @@ class QLearner:
             :class:`policies.representation.StateRepresentation`).
         n_actions: size of the discrete action set (6 abstract, 33 concrete).
         alpha: learning rate, a number in (0, 1] or a :class:`~policies.schedules.Schedule`
-            (DESIGN.md default 0.1).
+            (default 0.1: docs/design.md, "Decided defaults").
         gamma: discount factor in [0, 1] (default 0.99).
         epsilon: exploration probability, a number in [0, 1] or a schedule (default 0.1).
         seed: seed of the learner's Generator; ``None`` draws fresh OS entropy (not
             reproducible).
-        initial_q: initial value of every Q entry (DESIGN.md: 0; ties are broken at random).
+        initial_q: initial value of every Q entry (default 0: docs/design.md, "Decided
+            defaults"; ties are broken at random).
 
     Attributes:
         table: the :class:`~policies.representation.QTable`.

@@ -32,7 +32,7 @@ class QTable:
     Args:
         n_states: number of rows to start with (>= 1).
         n_actions: number of actions, the row length (>= 1).
-        initial: initial value of every entry (DESIGN.md: 0).
+        initial: initial value of every entry (default 0: docs/design.md, "Decided defaults").
     """
 
     __slots__ = ("n_actions", "rows")

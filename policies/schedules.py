@@ -8,8 +8,9 @@ nothing per step.
 
 The paper's learning rate ``alpha_t`` (eq. 5) must satisfy eq. 7 (``sum alpha_t = inf`` and
 ``sum alpha_t^2 < inf``) for the convergence proof; :class:`InverseTimeDecay` with
-``0.5 < power <= 1`` does, a constant rate (the paper's and DESIGN.md's default, 0.1) does not
-but tracks a changing target, which is what a growing decision tree needs.
+``0.5 < power <= 1`` does, a constant rate (the paper's and the project's default, 0.1:
+docs/design.md, "Decided defaults") does not but tracks a changing target, which is what a
+growing decision tree needs.
 """
 
 from __future__ import annotations
@@ -68,7 +69,8 @@ class Schedule(ABC):
 
 
 class ConstantSchedule(Schedule):
-    """The same value at every ``t`` (DESIGN.md default: alpha 0.1, epsilon 0.1)."""
+    """The same value at every ``t`` (the defaults alpha 0.1 and epsilon 0.1: docs/design.md,
+    "Decided defaults")."""
 
     _fields = ("value",)
 

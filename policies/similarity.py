@@ -110,7 +110,8 @@ def min_similarity_over_actions(
     bins: int,
     rng: np.random.Generator,
 ) -> np.ndarray:
-    """M per candidate, the lowest over actions (DESIGN.md's reading of Table I).
+    """M per candidate, the lowest over actions (docs/design.md, "DTB: the literal reading of
+    Table I").
 
     ``delta_q`` records are grouped by the action they updated (delta-Q(s, a_i) in the paper);
     each action with enough records on both sides gives an M, and the candidate's M is the lowest
@@ -138,7 +139,7 @@ def policy_gate(
     z_min: float,
     min_records: int,
 ) -> np.ndarray:
-    """The significant policy gate of DESIGN.md, per candidate.
+    """The significant policy gate (docs/design.md, "Tree variants"), per candidate.
 
     Each side's own greedy action is the argmax over actions of the mean TD target
     ``r + gamma max Q(s')`` of that side's records (actions with at least ``min_records``
@@ -150,8 +151,8 @@ def policy_gate(
     Args:
         side: bool ``(C, n)``; actions: int ``(n,)``; targets: float ``(n,)``.
         n_actions: number of actions.
-        z_min: the significance margin (DESIGN.md tried 5 and 3).
-        min_records: fewest records of an action on a side (DESIGN.md: 10).
+        z_min: the significance margin (the prototype tried 5 and 3).
+        min_records: fewest records of an action on a side (the prototype's: 10).
 
     Returns:
         bool ``(C,)``.

@@ -1,7 +1,8 @@
 """The fixed grid discretiser of the paper's CA and AA learners.
 
 The paper (Section III-B) discretises the continuous state ``{d1, d2, theta}`` into
-``n1 x n2 x n3 = 16 x 16 x 32 = 8192`` cells. DESIGN.md fixes the ranges: d1 and d2 on
+``n1 x n2 x n3 = 16 x 16 x 32 = 8192`` cells. The ranges are decided defaults (docs/design.md,
+"Decided defaults"): d1 and d2 on
 ``[0, 6.4)`` metres (6.4 m covers the farthest arena point from the goal) and theta on
 ``[-pi, pi)`` radians (signed, so that left and right mean something).
 """
@@ -37,9 +38,7 @@ def _check_box(
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Validate a feature box; returns (low, high) as float tuples."""
     low_t = tuple(float(v) for v in _sequence("low", low, numbers.Real, "a sequence of numbers"))
-    high_t = tuple(
-        float(v) for v in _sequence("high", high, numbers.Real, "a sequence of numbers")
-    )
+    high_t = tuple(float(v) for v in _sequence("high", high, numbers.Real, "a sequence of numbers"))
     if len(low_t) != n_dims:
         raise ValueError(
             f"low={low!r} has length {len(low_t)}; expected {n_dims} values, one per entry of bins"

@@ -99,8 +99,9 @@ def test_seeded_training_is_reproducible() -> None:
 def test_abstract_actions_learn_to_herd_five_sheep() -> None:
     """AA (grid + abstract actions): >= 0.6 success over the last 200 of 2,000 seeded trials.
 
-    DESIGN.md's prototype reached about 0.9 over a 500-trial window by 2,000 trials; a random
-    AA policy succeeds about 20% of the time, so 0.6 shows learning with margin for seed noise.
+    The prototype behind the defaults (docs/design.md, "Decided defaults") reached about 0.9
+    over a 500-trial window by 2,000 trials; a random AA policy succeeds about 20% of the time,
+    so 0.6 shows learning with margin for seed noise.
     """
     env = herding_v0.parallel_env(num_sheep=5, action_type="abstract", start="constrained")
     learner = QLearner(GridRepresentation(), 6, alpha=0.1, gamma=0.99, epsilon=0.1, seed=0)

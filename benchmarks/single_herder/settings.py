@@ -27,7 +27,8 @@ __all__ = ["Settings", "check_settings", "parse_overrides"]
 _ENV_EXTRA = {"num_sheep": 5, "max_cycles": 400}
 _LEARNER = {"alpha": 0.1, "gamma": 0.99, "epsilon": 0.1}
 _TREE = {"max_nodes": 1023}
-"""DESIGN.md's decided DTB defaults that differ from TreeRepresentation's: the node guard."""
+"""The decided DTB defaults (docs/design.md, "Decided defaults") that differ from
+TreeRepresentation's: the node guard."""
 
 
 def _init_defaults(cls: type) -> dict[str, Any]:
@@ -48,7 +49,7 @@ def _config_keys() -> set[str]:
 
 @dataclass
 class Settings:
-    """Resolved parameters of a run (defaults from DESIGN.md, then the overrides)."""
+    """Resolved parameters of a run (the decided defaults of docs/design.md, then the overrides)."""
 
     env: dict[str, Any] = field(default_factory=lambda: dict(_ENV_EXTRA))
     learner: dict[str, Any] = field(default_factory=lambda: dict(_LEARNER))

@@ -43,7 +43,8 @@ All herders have identical observation and action spaces (parameter sharing work
 ### Rewards
 One shared team reward per step, the same for every herder:
 `-0.01 + 10 (d2_prev - d2) + 10 [success]` (step penalty, progress of the COM toward the
-goal, success bonus; DESIGN.md defaults `step_penalty`, `progress_weight`, `success_bonus`).
+goal, success bonus; defaults `step_penalty`, `progress_weight`, `success_bonus` of
+docs/design.md, "Decided defaults").
 
 ### Starting State
 `start="constrained"` (training, as in the paper): the flock is a settled formation (eq. 1-2 at
