@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.outputs import unusable_folder
 from herd_marl.extras import missing_extra
 from policies.heuristic import DriveFromBehind
 
@@ -421,7 +422,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         help="also copy multi_herder.md and multi_herder.png into DIR (the README's copies are "
         "in docs/: --docs docs); without it a run writes only into --out",
     )
-    return parser.parse_args(argv)
+    options = parser.parse_args(argv)
+    for flag, folder in (("--out", Path(options.out)), ("--docs", options.docs)):
+        problem = unusable_folder(folder) if folder is not None else None
+        if problem is not None:
+            parser.error(f"{flag} {folder} is not usable: {problem}")
+    return options
 
 
 def main(argv: Sequence[str] | None = None) -> None:

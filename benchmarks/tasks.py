@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.outputs import unusable_folder
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs import hunting_v0, tracking_v0
 from policies.heuristic import CutOffAgainstWall, PursueAndSpread
@@ -285,6 +286,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.episodes < 2:
         parser.error(f"--episodes must be >= 2 (confidence intervals), got {args.episodes}")
+    for flag, folder in (("--out", args.out), ("--docs", args.docs)):
+        problem = unusable_folder(folder) if folder is not None else None
+        if problem is not None:
+            parser.error(f"{flag} {folder} is not usable: {problem}")
     records = run(args.episodes)
     rows = summarise(records)
     table = to_markdown(rows, args.episodes)

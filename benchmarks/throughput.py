@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.outputs import unusable_file, unusable_folder
 from herd_marl.config import FlockParams
 from herd_marl.envs import herding_v0
 from herd_marl.flock import potential_field, potential_field_single
@@ -328,6 +329,11 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--seconds must be > 0, got {args.seconds}")
     if args.rounds < 1:
         parser.error(f"--rounds must be >= 1, got {args.rounds}")
+    problems = {"--out": unusable_file(args.out)}
+    problems["--docs"] = unusable_folder(Path(args.docs)) if args.docs else None
+    for flag, problem in problems.items():
+        if problem is not None:
+            parser.error(f"{flag} {getattr(args, flag[2:])} is not usable: {problem}")
     result = run(args.seconds, args.rounds)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import multi_herder, tasks
+from benchmarks import multi_herder, tasks, throughput
 from herd_marl.envs import hunting_v0, tracking_v0
 
 
@@ -60,3 +60,26 @@ def test_multi_herder_publishes_only_when_asked():
     without ``--docs``); the flag has no default."""
     assert multi_herder.parse_args([]).docs is None
     assert multi_herder.parse_args(["--docs", "docs"]).docs == Path("docs")
+
+
+@pytest.mark.parametrize(
+    ("run", "flags", "message"),
+    [
+        (tasks.main, ["--out", "taken"], "--out taken is not usable: taken is a file"),
+        (tasks.main, ["--docs", "taken/docs"], "--docs taken/docs is not usable: taken is a file"),
+        (multi_herder.parse_args, ["--out", "taken"], "--out taken is not usable: taken is a file"),
+        (throughput.main, ["--out", "."], "--out . is not usable: . is a folder"),
+        (throughput.main, ["--docs", "taken"], "--docs taken is not usable: taken is a file"),
+    ],
+    ids=["tasks-out", "tasks-docs", "multi-herder-out", "throughput-out", "throughput-docs"],
+)
+def test_unusable_output_paths_are_refused_before_any_work(
+    run, flags, message, tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    Path("taken").write_text("a file")
+    with pytest.raises(SystemExit) as exit_info:
+        run(flags)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]

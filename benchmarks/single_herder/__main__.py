@@ -25,6 +25,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from benchmarks.outputs import unusable_folder
 from herd_marl.envs import herding_v0
 from policies import PolicyFileError
 
@@ -97,13 +98,9 @@ def _validate(args: argparse.Namespace) -> tuple[list[Any], dict[str, Any]]:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if any(s < 0 for s in args.seeds) or len(set(args.seeds)) != len(args.seeds):
         raise ValueError(f"--seeds must be distinct non-negative integers, got {args.seeds}")
-    if args.out is not None:
-        existing = next((p for p in (args.out, *args.out.parents) if p.exists()), None)
-        if existing is not None and not existing.is_dir():
-            raise ValueError(
-                f"--out {args.out} is not usable: {existing} is a file; expected a new folder "
-                "or a run folder to resume"
-            )
+    problem = unusable_folder(args.out) if args.out is not None else None
+    if problem is not None:
+        raise ValueError(f"--out {args.out} is not usable: {problem}")
     action_types = sorted({m.action_type for m in methods})
     settings = check_settings(args.overrides, action_types).to_dict()
     for method in methods:
