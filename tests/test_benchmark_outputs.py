@@ -1,0 +1,85 @@
+"""A benchmark run writes only into its ``--out``; publishing into docs/ takes ``--docs DIR``.
+
+The committed docs/ files are what the README shows, so a quick run with a small budget must
+never overwrite them. Each test runs from an empty working directory and lists every file the
+run created (benchmarks.throughput: tests/test_throughput_benchmark.py).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from benchmarks import multi_herder, tasks, throughput
+from herd_marl.envs import hunting_v0, tracking_v0
+
+
+def _files(root: Path) -> set[str]:
+    return {p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file()}
+
+
+@pytest.fixture()
+def tiny_tasks(monkeypatch):
+    """The tasks benchmark with one team size and 20-step episodes (the files are the same)."""
+    monkeypatch.setattr(tasks, "TEAM_SIZES", (1,))
+
+    def short_env(task: str, m: int, action_type: str):
+        if task == "tracking_v0":
+            return tracking_v0.parallel_env(num_trackers=m, action_type=action_type, max_cycles=20)
+        return hunting_v0.parallel_env(
+            num_hunters=m, num_prey=tasks.NUM_PREY, action_type=action_type, max_cycles=20
+        )
+
+    monkeypatch.setattr(tasks, "make_env", short_env)
+
+
+def test_tasks_writes_only_its_out(tiny_tasks, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    tasks.main(["--episodes", "2", "--out", "run"])
+    assert _files(tmp_path) == {
+        "run/episodes.json",
+        "run/summary.json",
+        "run/tasks.md",
+        "run/tasks.png",
+    }
+
+
+def test_tasks_publishes_with_docs(tiny_tasks, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    tasks.main(["--episodes", "2", "--out", "run", "--docs", "published"])
+    assert {f for f in _files(tmp_path) if f.startswith("published/")} == {
+        "published/tasks.md",
+        "published/tasks.png",
+    }
+    assert Path("published/tasks.md").read_text() == Path("run/tasks.md").read_text()
+
+
+def test_multi_herder_publishes_only_when_asked():
+    """The run itself needs torch (tests/test_multi_herder_benchmark.py runs it with and
+    without ``--docs``); the flag has no default."""
+    assert multi_herder.parse_args([]).docs is None
+    assert multi_herder.parse_args(["--docs", "docs"]).docs == Path("docs")
+
+
+@pytest.mark.parametrize(
+    ("run", "flags", "message"),
+    [
+        (tasks.main, ["--out", "taken"], "--out taken is not usable: taken is a file"),
+        (tasks.main, ["--docs", "taken/docs"], "--docs taken/docs is not usable: taken is a file"),
+        (multi_herder.parse_args, ["--out", "taken"], "--out taken is not usable: taken is a file"),
+        (throughput.main, ["--out", "."], "--out . is not usable: . is a folder"),
+        (throughput.main, ["--docs", "taken"], "--docs taken is not usable: taken is a file"),
+    ],
+    ids=["tasks-out", "tasks-docs", "multi-herder-out", "throughput-out", "throughput-docs"],
+)
+def test_unusable_output_paths_are_refused_before_any_work(
+    run, flags, message, tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    Path("taken").write_text("a file")
+    with pytest.raises(SystemExit) as exit_info:
+        run(flags)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
