@@ -59,6 +59,19 @@ class SplitValues:
     leaf_action: int
 
 
+def _group_sums(weights: np.ndarray, groups: np.ndarray, n_groups: int) -> np.ndarray:
+    """``out[c, g] = sum of weights[c, i] over the records i with groups[i] == g``.
+
+    A bincount over (candidate, group) pairs: for a handful of groups it is about ten times
+    faster than the equivalent product with a one-hot matrix on this machine's BLAS.
+    """
+    n_cand = weights.shape[0]
+    keys = groups[None, :] + (np.arange(n_cand) * n_groups)[:, None]
+    return np.bincount(keys.ravel(), weights=weights.ravel(), minlength=n_cand * n_groups).reshape(
+        n_cand, n_groups
+    )
+
+
 def _cluster_codes(clusters: np.ndarray) -> tuple[np.ndarray, int]:
     """Clusters renumbered 0 .. G-1, and G."""
     _, codes = np.unique(clusters, return_inverse=True)
@@ -81,15 +94,17 @@ def _side_stats(
     clusters' residual sums, and the effective count is ``min(records, clusters)`` (one episode
     of records is not many independent samples).
     """
-    count = weights @ onehot
-    total = (weights * values) @ onehot
+    n_actions = onehot.shape[1]
+    actions = onehot.argmax(axis=1)
+    count = _group_sums(weights, actions, n_actions)
+    total = _group_sums(weights * values, actions, n_actions)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = total / count
-    n_cand, n_actions = count.shape
+    n_cand = count.shape[0]
     # residual of each record about its own (candidate, side, action) mean
-    resid = weights * (values[None, :] - np.nan_to_num(mean)[:, onehot.argmax(axis=1)])
+    resid = weights * (values[None, :] - np.nan_to_num(mean)[:, actions])
     if keys is None:
-        squares = (resid * resid) @ onehot
+        squares = _group_sums(resid * resid, actions, n_actions)
         effective = count
         correction = 1.0
     else:
@@ -222,11 +237,13 @@ def _model(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per (candidate, action) on one side: count, mean outside value, and the probabilities
     of staying in the leaf below / above the threshold."""
-    count = weights @ onehot
+    actions = onehot.argmax(axis=1)
+    n_actions = onehot.shape[1]
+    count = _group_sums(weights, actions, n_actions)
     with np.errstate(invalid="ignore", divide="ignore"):
-        y = ((weights * outside) @ onehot) / count
-        p_below = ((weights * stay_below) @ onehot) / count
-        p_above = ((weights * stay_above) @ onehot) / count
+        y = _group_sums(weights * outside, actions, n_actions) / count
+        p_below = _group_sums(weights * stay_below, actions, n_actions) / count
+        p_above = _group_sums(weights * stay_above, actions, n_actions) / count
     return count, np.nan_to_num(y), np.nan_to_num(p_below), np.nan_to_num(p_above)
 
 
