@@ -16,7 +16,7 @@ records, fed by the learner after every Q update (``delta-Q`` = alpha times the 
    the parent's range (cut at the threshold) and its Q row, and start with empty buffers and
    zero visits (the parent's records are dropped: they were made under the parent's values).
 
-DESIGN.md ("DTB: what the literal reading of Table I does") found that this literal reading
+docs/design.md ("DTB: the literal reading of Table I") records that this literal reading
 always over-splits: the dynamics are nearly deterministic, so delta-Q varies smoothly inside any
 leaf and some threshold always separates it. The variants below are therefore offered, all off
 by default:
@@ -44,8 +44,8 @@ by default:
   learner's value of the last state), clustered by episode; ``"td"`` on the one-step TD targets,
   as independent records. ``value_honest`` chooses the best actions on the records of even
   episodes and measures gain and z on the odd ones.
-- ``max_nodes`` / ``max_depth``: guards; no split that would exceed them. (DESIGN.md's table
-  suggests a 1,023-node guard; the issue asks for guards off by default.)
+- ``max_nodes`` / ``max_depth``: guards; no split that would exceed them. Off by default here; the
+  benchmark sets a 1,023-node guard (docs/design.md, "Decided defaults").
 
 Nodes are stored in flat Python lists (state id = node id) so that routing a point to its leaf
 is a short loop of list look-ups (about 0.3 us at depth 5 and 0.6 us at depth 10). One check
@@ -146,8 +146,8 @@ class TreeRepresentation:
     Args:
         low, high: the feature box of the root (default ``(0, 0, -pi)`` to ``(6.4, 6.4, pi)``:
             d1, d2 in metres, theta in radians). Points outside it still route to a leaf.
-        n_s: visits of a leaf between split checks (DESIGN.md: 1000).
-        m_o: split when the lowest M is below this (DESIGN.md: 0.05), in [0, 1].
+        n_s: visits of a leaf between split checks (decided default: 1000).
+        m_o: split when the lowest M is below this (decided default: 0.05), in [0, 1].
         n_thresholds: candidate thresholds per dimension, evenly inside the leaf's range (15).
         sample_size: size of D1 and D2 (50).
         histogram_bins: bins of the eq. 8 histograms, over the pooled range of D1 and D2 (10).

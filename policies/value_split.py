@@ -2,7 +2,7 @@
 
 The literal Table I rule asks whether the delta-Q records on the two sides of a threshold come
 from different distributions. In a nearly deterministic task they almost always do, so the tree
-keeps splitting (see ``docs/design.md``, "The decision tree"). This module asks a decision
+keeps splitting (docs/design.md, "DTB: the literal reading of Table I"). This module asks a decision
 question instead, in the spirit of the G algorithm (Chapman & Kaelbling, 1991) and of Continuous
 U-Tree (Uther & Veloso, 1998), which split where the *returns* differ, but restricted to
 differences that change the action:

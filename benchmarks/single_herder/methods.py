@@ -3,7 +3,7 @@
 A method is an action type plus a state representation; the Q-learning agent is the same
 :class:`policies.QLearner` for all of them. Tree variants are named ``AA+DTB:<variant>`` and
 switch on one of the options of :class:`policies.TreeRepresentation` (off in the literal
-reading, DESIGN.md "DTB: what the literal reading of Table I does").
+reading, docs/design.md, "DTB: the literal reading of Table I").
 """
 
 from __future__ import annotations
