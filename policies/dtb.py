@@ -971,21 +971,32 @@ class TreeRepresentation:
 
     def _try_merge(self, leaf: int, table: QTable) -> bool:
         parent = self._parent[leaf]
-        if parent < 0:
+        if parent < 0 or not self._children_agree(parent, table):
             return False
         left, right = self._left[parent], self._right[parent]
-        if self._dim[left] != LEAF or self._dim[right] != LEAF:
+        if self._visits[left] < self.n_s or self._visits[right] < self.n_s:
             return False
-        v_left, v_right = self._visits[left], self._visits[right]
-        if v_left < self.n_s or v_right < self.n_s:
+        self._merge(parent, table)
+        return True
+
+    def _children_agree(self, parent: int, table: QTable) -> bool:
+        """Both children of ``parent`` are leaves with the same set of greedy actions."""
+        left, right = self._left[parent], self._right[parent]
+        if self._dim[parent] < 0 or self._dim[left] != LEAF or self._dim[right] != LEAF:
             return False
         q_left, q_right = table.rows[left], table.rows[right]
         best_left, best_right = max(q_left), max(q_right)
         greedy_left = [a for a, v in enumerate(q_left) if v == best_left]
         greedy_right = [a for a, v in enumerate(q_right) if v == best_right]
-        if greedy_left != greedy_right:
-            return False
-        w = v_left / (v_left + v_right)
+        return greedy_left == greedy_right
+
+    def _merge(self, parent: int, table: QTable) -> None:
+        """Merge the two leaf children of ``parent`` back into it (its Q row: their
+        visit-weighted mean, or the plain mean if neither was visited)."""
+        left, right = self._left[parent], self._right[parent]
+        q_left, q_right = table.rows[left], table.rows[right]
+        v_left, v_right = self._visits[left], self._visits[right]
+        w = v_left / (v_left + v_right) if v_left + v_right else 0.5
         # A convex combination of two rows that share their argmax set keeps that set, so the
         # greedy policy is unchanged by the merge.
         table.set_row(parent, [w * a + (1.0 - w) * b for a, b in zip(q_left, q_right, strict=True)])
@@ -1003,4 +1014,22 @@ class TreeRepresentation:
             (self._depth[n] for n, d in enumerate(self._dim) if d == LEAF), default=0
         )
         self._merges.append(MergeEvent(self._clock, parent, left, right))
-        return True
+
+    def prune_agreeing(self, table: QTable) -> int:
+        """Merge sibling leaves with the same greedy actions, bottom up, until none are left;
+        returns the number of merges.
+
+        The greedy policy is unchanged by construction (every merged point keeps its greedy
+        action set), so a learned tree can be reported at the size its policy needs. Meant
+        for a finished tree: the merged leaves start with empty buffers.
+        """
+        merged = 0
+        changed = True
+        while changed:
+            changed = False
+            for node in range(len(self._dim) - 1, -1, -1):
+                if self._children_agree(node, table):
+                    self._merge(node, table)
+                    merged += 1
+                    changed = True
+        return merged

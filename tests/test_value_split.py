@@ -183,3 +183,21 @@ def test_value_rule_arguments_are_checked() -> None:
         TreeRepresentation(split_rule="value", policy_gate_z=3.0)
     with pytest.raises(ValueError, match="value_delta=-1"):
         TreeRepresentation(split_rule="value", value_delta=-1)
+
+
+def test_pruning_agreeing_siblings_keeps_the_greedy_policy() -> None:
+    tree = TreeRepresentation(seed=0, n_s=2**40)
+    learner = QLearner(tree, 6, seed=0)
+    below, above = tree.split_leaf(0, 2, 0.0, learner.table)
+    near, far = tree.split_leaf(above, 1, 2.0, learner.table)
+    a, b = tree.split_leaf(below, 0, 3.0, learner.table)
+    rows = {a: [0, 0, 1.0, 0, 0, 0], b: [0, 0, 2.0, 0, 0, 0.5], near: [3.0, 0, 0, 0, 0, 0]}
+    rows[far] = [0, 0, 0, 1.0, 0, 0]
+    for leaf, row in rows.items():
+        learner.table.set_row(leaf, row)
+    rng = np.random.default_rng(0)
+    pts = rng.uniform((0, 0, -math.pi), (6.4, 6.4, math.pi), size=(2000, 3)).tolist()
+    before = [learner.greedy_action(p) for p in pts]
+    assert tree.prune_agreeing(learner.table) == 1  # a and b agree (action 2); near/far do not
+    assert tree.leaves == 3
+    assert [learner.greedy_action(p) for p in pts] == before

@@ -296,6 +296,10 @@ def _finish(
     folder: Path,
     extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
+    tree = learner.representation
+    grown = tree.leaves if isinstance(tree, TreeRepresentation) else None
+    if method.prune and isinstance(tree, TreeRepresentation):
+        tree.prune_agreeing(learner.table)
     target = policy_path(spec.out, spec.method, spec.seed)
     target.parent.mkdir(parents=True, exist_ok=True)
     save(learner, target)
@@ -313,6 +317,7 @@ def _finish(
         "train_seconds": state["seconds"],
         "distinct_states": learner.visited,
         "representation": stats,
+        "leaves_grown": grown,
         "split_trials": state["split_trials"],
         "snapshots": state["snapshots"],
         "tree": learner.representation.to_dict()

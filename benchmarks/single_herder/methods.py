@@ -28,6 +28,9 @@ class Method:
     description: str = ""
     teacher: str | None = None
     """For ``"distilled"``: the method whose trained policy is distilled."""
+    prune: bool = False
+    """Tree methods: after training, merge sibling leaves that agree on the greedy action (the
+    policy is unchanged; the tree is reported at the size its policy needs)."""
 
 
 METHODS: dict[str, Method] = {
@@ -90,7 +93,8 @@ METHODS: dict[str, Method] = {
                 "value_cost": 0.1,
             },
             "value of split from the leaf's transitions (model based), gain > 1, "
-            "share x gain > 0.1",
+            "share x gain > 0.1, agreeing siblings pruned after training",
+            prune=True,
         ),
         Method(
             "AA+DTB:value-mc",

@@ -89,6 +89,7 @@ def summarise(
             },
             "distinct_states_final": _range([r["distinct_states"] for r in runs]),
             "leaves": _range([x.get("leaves") for x in rep]) if "leaves" in rep[0] else None,
+            "leaves_grown": _range([r.get("leaves_grown") for r in runs]),
             "nodes_created": _range([x.get("nodes_created") for x in rep])
             if "nodes_created" in rep[0]
             else None,
@@ -167,6 +168,14 @@ def _fmt(value: dict[str, float] | None, digits: int = 2) -> str:
     return f"{value['mean']:.{digits}f} [{value['min']:.{digits}f}, {value['max']:.{digits}f}]"
 
 
+def _grown(m: dict[str, Any]) -> str:
+    """`` (grown X)`` when pruning made the reported trees smaller than they grew."""
+    grown = m.get("leaves_grown")
+    if not grown or not m["leaves"] or grown == m["leaves"]:
+        return ""
+    return f" (grown {_fmt(grown, 0)})"
+
+
 def to_markdown(summary: dict[str, Any]) -> str:
     """The summary as Markdown tables (mean [min, max] over seeds)."""
     at = next(iter(summary["methods"].values()))["distinct_states_at"]["trial"]
@@ -179,7 +188,7 @@ def to_markdown(summary: dict[str, Any]) -> str:
         paper = m["paper"]
         lines.append(
             f"| {name} | {len(m['seeds'])} | {_fmt(m['distinct_states_at'], 0)} "
-            f"({paper.get('distinct_states_14k', '-')}) | {_fmt(m['leaves'], 0)} "
+            f"({paper.get('distinct_states_14k', '-')}) | {_fmt(m['leaves'], 0)}{_grown(m)} "
             f"({paper.get('leaves', '-')}) | {_fmt(m['nodes_created'], 0)} "
             f"({paper.get('nodes_created', '-')}) | {_fmt(m['depth'], 0)} "
             f"({paper.get('depth', '-')}) |"
