@@ -172,6 +172,9 @@ class TreeRepresentation:
         value_min_records: fewest records of an action on a side (in each half) for the value
             rule to use it (10). The value rule needs a larger ``buffer_size`` than eq. 8: the
             non-greedy actions get only epsilon / n_actions of a leaf's records.
+        value_init_children: ``"model"`` target only: children start from their side's action
+            values in the split's sub-MDP instead of the parent's row (a departure from Table
+            I; actions with too few records get the side's lowest value). Default False.
     """
 
     def __init__(
@@ -201,6 +204,7 @@ class TreeRepresentation:
         value_cost: float = 0.0,
         value_honest: bool = True,
         value_min_records: int = 10,
+        value_init_children: bool = False,
     ) -> None:
         if len(tuple(low)) == 0:
             raise ValueError(f"low={low!r} is not valid; expected at least one feature")
@@ -278,6 +282,11 @@ class TreeRepresentation:
             raise ValueError(f"value_honest={value_honest!r} is not valid; expected a bool")
         self.value_honest = value_honest
         self.value_min_records = _positive_int("value_min_records", value_min_records, minimum=2)
+        if not isinstance(value_init_children, bool):
+            raise ValueError(
+                f"value_init_children={value_init_children!r} is not valid; expected a bool"
+            )
+        self.value_init_children = value_init_children
         self._monte_carlo = split_rule == "value" and value_target == "mc"
         self._model_based = split_rule == "value" and value_target == "model"
         self._last: tuple[int, tuple[float, ...]] = (0, ())
@@ -549,6 +558,7 @@ class TreeRepresentation:
             "value_cost": self.value_cost,
             "value_honest": self.value_honest,
             "value_min_records": self.value_min_records,
+            "value_init_children": self.value_init_children,
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -908,6 +918,14 @@ class TreeRepresentation:
             gain=float(g_measure[best]),
             z=None,
         )
+        if self.value_init_children and values.q_below is not None:
+            for child, q in (
+                (self._left[leaf], values.q_below),
+                (self._right[leaf], values.q_above),
+            ):
+                row = q[best]  # type: ignore[index]
+                low = np.nanmin(row)
+                table.set_row(child, np.where(np.isnan(row), low, row).tolist())
 
     def _calibrated_m_o(
         self, side: np.ndarray, actions: np.ndarray, delta_q: np.ndarray, n_actions: int

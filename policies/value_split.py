@@ -226,6 +226,10 @@ class ModelSplitValues:
     below: np.ndarray
     above: np.ndarray
     leaf_action: int
+    q_below: np.ndarray | None = None
+    q_above: np.ndarray | None = None
+    """``(C, A)``: each side's action values in the sub-MDP (chosen half); NaN for actions
+    with too few records."""
 
 
 def _model(
@@ -277,10 +281,11 @@ def _evaluate(y: np.ndarray, p: np.ndarray, policy: np.ndarray, gamma: float) ->
 
 def _best_actions(
     count: np.ndarray, y: np.ndarray, p: np.ndarray, gamma: float, min_records: int
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray]:
     """Greedy actions ``(C, S)`` of the sub-MDP, by policy iteration (-1 where a state has no
-    action with ``min_records`` records). A state keeps its action unless another is better
-    by more than 1e-12, so the iteration cannot cycle between equal actions."""
+    action with ``min_records`` records), and the action values ``(C, S, A)`` under them (NaN
+    for such actions). A state keeps its action unless another is better by more than 1e-12,
+    so the iteration cannot cycle between equal actions."""
     eligible = count >= min_records
     policy = np.argmax(np.where(eligible, y, -np.inf), axis=2)
     for _ in range(100):
@@ -292,7 +297,9 @@ def _best_actions(
         if not improved.any():
             break
         policy = np.where(improved, best, policy)
-    return np.where(eligible.any(axis=2), policy, -1)
+    v = _evaluate(y, p, policy, gamma)
+    q = np.where(eligible, y + gamma * np.einsum("csat,ct->csa", p, v), np.nan)
+    return np.where(eligible.any(axis=2), policy, -1), q
 
 
 def model_value_of_split(
@@ -347,8 +354,8 @@ def model_value_of_split(
         return _stack(split), _stack(whole)
 
     split_c, whole_c = models(choose)
-    policy = _best_actions(*split_c, gamma, min_records)
-    leaf_action = int(_best_actions(*whole_c, gamma, min_records)[0, 0])
+    policy, q_split = _best_actions(*split_c, gamma, min_records)
+    leaf_action = int(_best_actions(*whole_c, gamma, min_records)[0][0, 0])
     nan = np.full(n_cand, np.nan)
     if leaf_action < 0:
         return ModelSplitValues(nan, nan.copy(), policy[:, 0], policy[:, 1], leaf_action)
@@ -374,4 +381,12 @@ def model_value_of_split(
     else:
         split_m, whole_m = models(measure)
         g_measure = np.where(qualifies, gain(measure, split_m, whole_m), np.nan)
-    return ModelSplitValues(g_choose, g_measure, policy[:, 0], policy[:, 1], leaf_action)
+    return ModelSplitValues(
+        g_choose,
+        g_measure,
+        policy[:, 0],
+        policy[:, 1],
+        leaf_action,
+        q_split[:, 0],
+        q_split[:, 1],
+    )

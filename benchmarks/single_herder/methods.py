@@ -97,6 +97,22 @@ METHODS: dict[str, Method] = {
             prune=True,
         ),
         Method(
+            "AA+DTB:value-init",
+            "abstract",
+            6,
+            "tree",
+            {
+                "split_rule": "value",
+                "value_target": "model",
+                "buffer_size": 5000,
+                "value_delta": 1.0,
+                "value_cost": 0.1,
+                "value_init_children": True,
+            },
+            "AA+DTB:value, children start from the split's estimated action values",
+            prune=True,
+        ),
+        Method(
             "AA+DTB:value-mc",
             "abstract",
             6,
