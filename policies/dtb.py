@@ -667,6 +667,8 @@ class TreeRepresentation:
                     continue
                 k = tree.n_features
                 rows = np.asarray(arr, dtype=np.float64)
+                if rows.size == 0:
+                    continue
                 widths = (2 * k + RECORD_EXTRA + 2,) if tree._model_based else (k + 3, k + 4)
                 if rows.ndim != 2 or rows.shape[1] not in widths:
                     raise ValueError(

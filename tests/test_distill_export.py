@@ -146,3 +146,11 @@ def test_a_value_tree_round_trips_and_continues_identically(target: str, tmp_pat
             run.update(f, run.act(f), float(rng.normal()), f, False)
         run.end_episode()
     assert_exact_copy(learner, copy)
+
+
+def test_a_model_tree_with_empty_leaves_loads(tmp_path: Path) -> None:
+    tree = TreeRepresentation(seed=0, split_rule="value", value_target="model")
+    learner = QLearner(tree, 6, seed=0)
+    tree.split_leaf(0, 2, 0.0, learner.table)  # two leaves, no records
+    copy = load(save(learner, tmp_path / "empty.npz"))
+    assert isinstance(copy, QLearner) and copy.representation.to_dict() == tree.to_dict()
