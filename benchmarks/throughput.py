@@ -6,6 +6,9 @@ Measures ``herding_v0.parallel_env`` for num_sheep in {5, 10, 30, 100} and num_h
 on the same machine at the same moment. Every configuration runs the same loop: sample one action
 per live agent from its space, step, reset when the episode is over.
 
+It also measures the growth of peak memory per episode of every env (``MEMORY_ENVS``: resets,
+contacts, captures and removed bodies), each in a fresh process.
+
 Usage::
 
     python -m benchmarks.throughput [--seconds 3] [--rounds 3] [--out results/throughput.json]
@@ -19,10 +22,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import platform
 import statistics
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +35,7 @@ import numpy as np
 from tqdm import tqdm
 
 from herd_marl.config import FlockParams
-from herd_marl.envs import herding_v0
+from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
 from herd_marl.flock import potential_field, potential_field_single
 
 SHEEP = (5, 10, 30, 100)
@@ -79,27 +84,71 @@ def kernel_microseconds(num_sheep: int, repeats: int = 2000) -> dict[str, float]
     return out
 
 
-def reset_memory_growth(resets: int = 10_000, warm_up: int = 10_000) -> float | None:
-    """Growth of the process's peak resident memory (bytes) per ``env.reset()`` over
-    ``resets`` resets after ``warm_up`` ones (the allocator's and the garbage collector's
-    working set settles within ~8,000 resets), or None where ``resource`` is missing.
+MEMORY_ENVS: dict[str, Callable[[], Any]] = {
+    "herding_v0": lambda: herding_v0.parallel_env(num_herders=1, num_sheep=10),
+    "tracking_v0": lambda: tracking_v0.parallel_env(num_trackers=2, num_sheep=3),
+    "hunting_v0": lambda: hunting_v0.parallel_env(num_hunters=2, num_prey=3),
+    "hunting_v0 learnable_prey": lambda: hunting_v0.parallel_env(
+        num_hunters=2, num_prey=3, learnable_prey=True
+    ),
+}
+"""The envs of the memory-growth figure, by the name its table shows."""
+MEMORY_EPISODES = 2_000
+MEMORY_STEPS = 40
+"""Episodes measured (after as many warm-up ones) and steps per episode of the figure."""
 
-    Every reset rebuilds the pymunk space; a leak there shows up here (pymunk never frees
-    its batch Buffers, which the world therefore keeps for its whole life).
+
+def episode_memory_growth(name: str, episodes: int, warm_up: int, steps: int) -> float | None:
+    """Growth of this process's peak resident memory (bytes) per episode of
+    ``MEMORY_ENVS[name]`` over ``episodes`` episodes after ``warm_up`` ones, or None where
+    ``resource`` is missing.
+
+    An episode is a reset and up to ``steps`` steps in which every agent takes action 0 (head
+    for its reference point), so herders push sheep, trackers close in and hunters capture
+    prey (learnable prey run into them): resets, contacts, captures and removed bodies all
+    happen, and a leak in any of them shows up here.
     """
     try:
         import resource
     except ImportError:  # pragma: no cover - Windows
         return None
-    env = herding_v0.parallel_env(num_herders=1, num_sheep=10)
+    env = MEMORY_ENVS[name]()
     env.reset(seed=0)
-    for _ in range(warm_up):
-        env.reset()
+
+    def run(count: int) -> None:
+        for _ in range(count):
+            env.reset()
+            for _ in range(steps):
+                if not env.agents:
+                    break
+                env.step(dict.fromkeys(env.agents, 0))
+
+    run(warm_up)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
-    for _ in range(resets):
-        env.reset()
+    run(episodes)
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return (after - before) * 1024.0 / resets
+    return (after - before) * 1024.0 / episodes
+
+
+def reset_memory_growth(
+    episodes: int = MEMORY_EPISODES, warm_up: int | None = None, steps: int = MEMORY_STEPS
+) -> dict[str, float | None]:
+    """:func:`episode_memory_growth` of every env of :data:`MEMORY_ENVS` (``warm_up``
+    defaults to ``episodes``), each in a fresh process: the peak of one env cannot then hide
+    the growth of the next, and what an earlier env left behind does not count for it.
+
+    Every reset rebuilds the pymunk space; a leak there (or in contacts and removals) shows
+    up here. pymunk never frees its batch Buffers, so the world keeps three for its life.
+    """
+    warm_up = episodes if warm_up is None else warm_up
+    context = multiprocessing.get_context("spawn")
+    growth: dict[str, float | None] = {}
+    for name in MEMORY_ENVS:
+        with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+            growth[name] = pool.submit(
+                episode_memory_growth, name, episodes, warm_up, steps
+            ).result()
+    return growth
 
 
 def _mpe2_factory() -> Callable[[], Any] | None:
@@ -180,7 +229,9 @@ def run(seconds: float, rounds: int = 3) -> dict[str, Any]:
         "machine": {"python": platform.python_version(), "processor": platform.processor()},
         "rows": rows,
         "flock_kernel_us": {n: kernel_microseconds(n) for n in SHEEP},
-        "peak_memory_growth_bytes_per_reset": reset_memory_growth(),
+        "memory_episodes": MEMORY_EPISODES,
+        "memory_steps_per_episode": MEMORY_STEPS,
+        "peak_memory_growth_bytes_per_episode": reset_memory_growth(),
         "reference_steps_per_s_by_round": reference_rates,
         "mpe2_simple_tag_v3_steps_per_s_by_round": mpe2_rates,
         "mpe2_simple_tag_v3_steps_per_s": mpe2_rate,
@@ -218,13 +269,19 @@ def to_markdown(result: dict[str, Any]) -> str:
     else:
         lines.append("")
         lines.append("MPE2 not installed (`pip install -e .[bench]`): no comparison.")
-    growth = result.get("peak_memory_growth_bytes_per_reset")
-    if growth is not None:
-        lines.append("")
-        lines.append(
-            f"Peak memory growth over 10,000 resets of herding_v0 (10 sheep, after 10,000 "
-            f"warm-up resets): {growth:,.0f} bytes per reset."
-        )
+    growth = result.get("peak_memory_growth_bytes_per_episode") or {}
+    if any(value is not None for value in growth.values()):
+        episodes = result["memory_episodes"]
+        lines += [
+            "",
+            f"Peak memory growth per episode over {episodes:,} episodes (a reset and up to "
+            f"{result['memory_steps_per_episode']} steps of action 0, after {episodes:,} "
+            "warm-up episodes; each env in a fresh process):",
+            "",
+            "| env | bytes per episode |",
+            "|---|---:|",
+        ]
+        lines += [f"| {name} | {value:,.0f} |" for name, value in growth.items()]
     lines += [
         "",
         "| sheep | eq. 1-4 numpy (us) | eq. 1-4 numba (us) | ratio |",

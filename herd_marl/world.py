@@ -6,7 +6,19 @@ gives a desired velocity per body, the world applies it before each of ``substep
 (pymunk keeps velocities but contacts change them, so they are re-applied) and reads positions and
 velocities back as numpy arrays. The whole ``pymunk.Space`` is rebuilt at every :meth:`World.reset`
 so no state leaks between episodes (only the wall's static segments, which carry no state, move
-from the old space to the new one).
+from the old space to the new one). A replaced space is freed at once by reference counting: no
+reference cycle runs through it (pymunk's collision handlers keep their space, so the world cuts
+that link when it drops a space; otherwise every old space with its C buffers would wait for a
+full garbage collection, which is what made hunting episodes grow the process by kilobytes).
+
+Copies (``pickle``, ``copy.deepcopy``) continue exactly like the original, also while bodies
+touch. Chipmunk keeps state between steps that pymunk cannot read or write: the bias velocities
+of its overlap correction, the contact impulses it warm-starts from, and the incremental
+bounding-box tree whose pair order decides the order in which the solver visits contacts. So a
+copy does not snapshot the space: the world logs what it was given since its last reset (the
+start positions, the force records of every step, 16 bytes per body and step, and the removals)
+and the copy rebuilds the space from them, step by step, then checks that it arrived at the
+pickled body states bit for bit.
 
 Reads and writes go through ``pymunk.batch`` (one C call for all bodies instead of ~3 us of
 Python per body). The batch API iterates bodies in Chipmunk's own order and also reports the
@@ -25,6 +37,7 @@ import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -46,21 +59,47 @@ _NO_BODIES: FloatArray = np.zeros((0, 2))
 _NO_BODIES.flags.writeable = False
 """The (0, 2) positions or velocities of a group that has no bodies (or does not exist)."""
 
-_C_STATE = (
-    "_id_buffer",
-    "_set_buffer",
-    "_get_buffer",
-    "_set_forces",
-    "_get_state",
-    "_direct",
-    "_direct_read",
-    "_get_view",
-    "_get_rows",
-)
-"""World attributes that hold pymunk batch buffers or C pointers: not pickled, rebuilt."""
-
 _COLLISION_SLOP = 0.002
 """Allowed overlap of shapes (m); pymunk's default of 0.1 is meant for pixels, not metres."""
+
+
+class _ContactRecorder:
+    """The ``pre_solve`` callback of the world's collision handlers: records touching bodies.
+
+    It holds the shape-to-body map and the contact sets, and no reference to the world or the
+    space, so the callback adds no reference cycle through the space it is registered in.
+    """
+
+    __slots__ = ("contacts", "owner")
+
+    def __init__(self) -> None:
+        self.owner: dict[pymunk.Shape, tuple[str, int]] = {}
+        """(group, index) of every body's shape."""
+        self.contacts: dict[tuple[str, str], set[tuple[int, int]]] = {}
+        """Per recorded (group_a, group_b): the (index in a, index in b) pairs that touched."""
+
+    def __call__(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        group_a, group_b = data  # type: ignore[misc]
+        shape_a, shape_b = arbiter.shapes
+        owner_a = self.owner.get(shape_a)
+        owner_b = self.owner.get(shape_b)
+        if owner_a is None or owner_b is None:
+            return
+        if owner_a[0] != group_a:
+            owner_a, owner_b = owner_b, owner_a
+        self.contacts[(group_a, group_b)].add((owner_a[1], owner_b[1]))
+
+
+def _release(space: pymunk.Space) -> None:
+    """Cut the link from ``space``'s collision handlers back to it (a pymunk
+    ``CollisionHandler`` keeps its space, and the space keeps its handlers), so that reference
+    counting frees the space and its C memory as soon as the world drops it. The space must
+    not be stepped again (its callbacks would get no space)."""
+    handlers = getattr(space, "_handlers", None)
+    if isinstance(handlers, dict):
+        for handler in handlers.values():
+            if hasattr(handler, "_space"):
+                handler._space = None
 
 
 class _BatchCall:
@@ -189,7 +228,7 @@ class World:
         self.arena_radius = params.arena_radius
         self._substep_dt = params.dt / params.substeps
         self._contact_pairs: set[tuple[str, str]] = set()
-        self._contacts: dict[tuple[str, str], set[tuple[int, int]]] = {}
+        self._recorder = _ContactRecorder()
         self.space: pymunk.Space = pymunk.Space()
         self._bodies: dict[str, list[pymunk.Body]] = {name: [] for name in names}
         self._slices: dict[str, slice] = {n: slice(0, 0) for n in names}
@@ -209,6 +248,11 @@ class World:
         self.generation = 0
         """Counts re-indexings of the bodies (every reset and removal): what others cache
         about body indices is stale once it changes."""
+        # the episode's inputs since the last reset, which a copy replays (see __getstate__)
+        self._start: dict[str, FloatArray] | None = None
+        self._log = bytearray()
+        self._steps = 0
+        self._removals: list[tuple[int, str, list[int]]] = []
         # pymunk never frees a batch Buffer's C arrays, so the world keeps three for its life
         self._id_buffer = pb.Buffer()
         self._set_buffer = pb.Buffer()
@@ -219,23 +263,70 @@ class World:
             for a, b in self._wall_chords()
         ]
 
-    # ------------------------------------------------------------------ pickling
+    # ------------------------------------------------------------------ copying
     def __getstate__(self) -> dict[str, object]:
-        """Everything but the C-level batch buffers and prepared calls (cffi objects cannot be
-        pickled; vector-env wrappers such as SuperSuit's copy envs by pickling them)."""
-        state = self.__dict__.copy()
-        for key in _C_STATE:
-            state.pop(key, None)
-        return state
+        """The world's parameters and its episode's inputs, not its pymunk space.
 
-    def __setstate__(self, state: dict[str, object]) -> None:
-        self.__dict__.update(state)
-        self._id_buffer = pb.Buffer()
-        self._set_buffer = pb.Buffer()
-        self._get_buffer = pb.Buffer()
-        if any(self._bodies.values()):  # pickled after a reset: index the unpickled space
-            self._index_bodies()
-            self._read_back()
+        Vector-env wrappers (SuperSuit, RLlib) copy envs by pickling them. A snapshot of the
+        space would lose what Chipmunk keeps between steps (see the module docstring), so the
+        copy replays the episode instead; the body records and counters are kept to check it.
+        """
+        return {
+            "params": self.params,
+            "groups": list(self.groups.values()),
+            "contact_pairs": sorted(self._contact_pairs),
+            "start": self._start,
+            "log": bytes(self._log),
+            "steps": self._steps,
+            "removals": list(self._removals),
+            "records": self._records.tobytes(),
+            "escapes": self.escapes,
+            "time": self.time,
+            "generation": self.generation,
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild the world and replay its episode (:meth:`__getstate__`).
+
+        Raises:
+            RuntimeError: the replay did not reach the pickled state bit for bit, which happens
+                only if bodies were changed through ``world.space`` instead of the world.
+        """
+        World.__init__(self, state["params"], state["groups"])
+        self._contact_pairs = set(state["contact_pairs"])
+        if state["start"] is not None:
+            self._replay(state["start"], state["log"], state["steps"], state["removals"])
+            replayed = (self._records.tobytes(), self.escapes, self.time)
+            if replayed != (state["records"], state["escapes"], state["time"]):
+                raise RuntimeError(
+                    "could not copy the world: replaying its episode since the last reset did "
+                    "not give the pickled body states; bodies changed through world.space "
+                    "instead of World.reset / World.step / World.remove cannot be copied"
+                )
+        self.generation = state["generation"]
+
+    def _replay(
+        self,
+        start: Mapping[str, FloatArray],
+        log: bytes,
+        steps: int,
+        removals: Sequence[tuple[int, str, list[int]]],
+    ) -> None:
+        """Reset to ``start``, then run ``steps`` steps with the logged force records and the
+        removals at the step counts they happened at (re-logging both as it goes)."""
+        self.reset(start)
+        pending = list(removals)
+        offset = 0
+        for step in range(steps + 1):
+            while pending and pending[0][0] == step:
+                _, group, indices = pending.pop(0)
+                self.remove(group, indices)
+            if step == steps:
+                break
+            forces = self._force_records
+            forces.reshape(-1)[:] = np.frombuffer(log, np.float64, forces.size, offset)
+            offset += forces.nbytes
+            self._advance()
 
     # ------------------------------------------------------------------ building
     def record_contacts(self, group_a: str, group_b: str) -> None:
@@ -266,11 +357,15 @@ class World:
         old = self._wall_body.space
         if old is not None:
             old.remove(self._wall_body, *self._wall)
-        self._shape_owner: dict[pymunk.Shape, tuple[str, int]] = {}
+        _release(self.space)
+        recorder = self._recorder
+        recorder.owner = {}
         types = {name: k + 1 for k, name in enumerate(self.groups)}
         objects: list[pymunk.Body | pymunk.Shape] = [self._wall_body, *self._wall]
+        self._start = {}
         for name, group in self.groups.items():
             xy = np.asarray(positions[name], dtype=np.float64).reshape(-1, 2)
+            self._start[name] = xy.copy()
             bodies = []
             for x, y in xy.tolist():
                 body = pymunk.Body(group.mass, math.inf)
@@ -281,14 +376,17 @@ class World:
                 bodies.append(body)
             self._bodies[name] = bodies
         space.add(*objects)
-        self._contacts = {pair: set() for pair in self._contact_pairs}
+        recorder.contacts = {pair: set() for pair in self._contact_pairs}
         for group_a, group_b in self._contact_pairs:
             space.on_collision(
-                types[group_a], types[group_b], pre_solve=self._on_contact, data=(group_a, group_b)
+                types[group_a], types[group_b], pre_solve=recorder, data=(group_a, group_b)
             )
         self.space = space
         self.escapes = 0
         self.time = 0.0
+        self._log.clear()
+        self._steps = 0
+        self._removals = []
         self._index_bodies()
         self._read_back()
 
@@ -314,10 +412,11 @@ class World:
             count = len(self._bodies[name])
             self._slices[name] = slice(start, start + count)
             start += count
+        owner = self._recorder.owner
         for name, bodies in self._bodies.items():
             for k, body in enumerate(bodies):
                 for shape in body.shapes:
-                    self._shape_owner[shape] = (name, k)
+                    owner[shape] = (name, k)
         buffer = self._id_buffer
         buffer.clear()
         pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, buffer)
@@ -347,6 +446,7 @@ class World:
                 for name, part in self._slices.items()
             }
         self._set_buffer.set_float_buf(self._force_records)
+        self._force_bytes = memoryview(self._force_records).cast("B")  # what a step logs
         self._set_forces = _BatchCall(self.space, _FORCE, self._set_buffer, "set")
         self._get_state = _BatchCall(self.space, self._get_fields, self._get_buffer, "get")
         # one read sizes the get buffer; later reads of as many bodies refill the same memory
@@ -368,17 +468,6 @@ class World:
         if get_call is not None:
             # the read asks for no body ids, so only the float array is refilled
             self._direct_read = (*get_call, self._get_buffer._float_arr)
-
-    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        group_a, group_b = data  # type: ignore[misc]
-        shape_a, shape_b = arbiter.shapes
-        owner_a = self._shape_owner.get(shape_a)
-        owner_b = self._shape_owner.get(shape_b)
-        if owner_a is None or owner_b is None:
-            return
-        if owner_a[0] != group_a:
-            owner_a, owner_b = owner_b, owner_a
-        self._contacts[(group_a, group_b)].add((owner_a[1], owner_b[1]))
 
     # ------------------------------------------------------------------ stepping
     def step(self, velocities: Mapping[str, FloatArray]) -> int:
@@ -439,8 +528,10 @@ class World:
         # m v / dt makes the velocity exactly v in the velocity step, which comes *before* the
         # contact solver, so contacts still correct it. Forces are cleared after every pymunk
         # step, so the same forces are written again before each substep.
-        for contacts in self._contacts.values():
+        for contacts in self._recorder.contacts.values():
             contacts.clear()
+        self._log += self._force_bytes
+        self._steps += 1
         dt = self._substep_dt
         direct = self._direct
         if direct is not None:
@@ -519,11 +610,10 @@ class World:
                 raise IndexError(f"{group} has {len(bodies)} bodies, no index {k}")
         for k in sorted(doomed):
             body = bodies[k]
-            for shape in list(body.shapes):
-                self._shape_owner.pop(shape, None)
             self.space.remove(body, *body.shapes)
         self._bodies[group] = [b for k, b in enumerate(bodies) if k not in doomed]
-        self._shape_owner = {}
+        self._recorder.owner = {}
+        self._removals.append((self._steps, group, sorted(doomed)))
         self._index_bodies()
         self._read_back()
 
@@ -542,7 +632,7 @@ class World:
 
     def contacts(self, group_a: str, group_b: str) -> set[tuple[int, int]]:
         """Pairs (index in group_a, index in group_b) that touched during the last step."""
-        return self._contacts[(group_a, group_b)]
+        return self._recorder.contacts[(group_a, group_b)]
 
     @property
     def sheep_positions(self) -> FloatArray:

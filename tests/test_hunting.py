@@ -98,7 +98,7 @@ def test_capture_needs_contact_not_proximity():
     env = hunting_v0.parallel_env(num_hunters=1, num_prey=2, action_type="abstract")
     env.reset(seed=0, options=_two_prey(CONTACT))
     world = env.unwrapped.world
-    world._contacts[("herder", "sheep")] = _NeverTouched()
+    world._recorder.contacts[("herder", "sheep")] = _NeverTouched()
     _, rewards, *_ = env.step({"hunter_0": 0})
     gap = np.hypot(*(world.sheep_positions[0] - world.herder_positions[0]))
     assert gap < CONTACT + 0.01 and rewards["hunter_0"] == 0.0

@@ -17,7 +17,9 @@ def stand_in_for_mpe2(monkeypatch):
     )
     monkeypatch.setattr(throughput, "SHEEP", (5, 10))
     monkeypatch.setattr(throughput, "kernel_microseconds", lambda n: {"numpy": 2.0, "numba": 1.0})
-    monkeypatch.setattr(throughput, "reset_memory_growth", lambda: 0.0)
+    monkeypatch.setattr(
+        throughput, "reset_memory_growth", lambda: dict.fromkeys(throughput.MEMORY_ENVS, 0.0)
+    )
 
 
 def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mpe2, tmp_path):
@@ -41,6 +43,8 @@ def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mp
     table = throughput.to_markdown(result)
     assert "medians of 3 alternating rounds" in table
     assert f"{result['ratio_10_sheep_1_herder_abstract_vs_mpe2']:.1f}x" in table
+    for name in throughput.MEMORY_ENVS:
+        assert f"| {name} | 0 |" in table
 
 
 def test_cli_writes_results_and_the_docs_table(stand_in_for_mpe2, tmp_path):

@@ -1,6 +1,10 @@
 """The pymunk world: batch bookkeeping, containment, contacts, removal."""
 
+import copy
+import gc
 import math
+import pickle
+import weakref
 
 import numpy as np
 import pymunk
@@ -84,6 +88,56 @@ def test_escaped_body_is_projected_back_and_counted():
     r = math.hypot(*world.sheep_positions[0])
     assert np.isclose(r, PARAMS.arena_radius - 0.1)
     assert np.isclose(math.hypot(*body.position), PARAMS.arena_radius - 0.1)
+
+
+def test_a_replaced_space_is_freed_at_once():
+    """No reference cycle keeps an old space (and its C memory) for the garbage collector,
+    also with a collision handler recording contacts."""
+    world = World(PARAMS, GROUPS)
+    world.record_contacts("herder", "sheep")
+    positions = {"herder": np.zeros((1, 2)), "sheep": np.array([[1.0, 0.0], [2.0, 0.0]])}
+    world.reset(positions)
+    world.step({})
+    world.remove("sheep", [0])
+    old = weakref.ref(world.space)
+    gc.disable()
+    try:
+        world.reset(positions)
+        assert old() is None
+    finally:
+        gc.enable()
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_copy_while_bodies_touch_continues_bit_for_bit(how):
+    """A herder pushing two sheep into the wall: Chipmunk carries overlap-correction velocities,
+    warm-started impulses and its pair order between steps, which a copy must reproduce."""
+    world = World(PARAMS, GROUPS)
+    world.record_contacts("herder", "sheep")
+    world.reset({"herder": np.array([[2.6, 0.0]]), "sheep": np.array([[2.9, 0.1], [3.0, -0.2]])})
+    push = {"herder": np.array([[1.5, 0.0]])}  # sheep held at rest
+    for _ in range(5):
+        world.step(push)
+    world.remove("sheep", [1])
+    world.step(push)
+    assert world.contacts("herder", "sheep")
+    twin = pickle.loads(pickle.dumps(world)) if how == "pickle" else copy.deepcopy(world)
+    assert twin.generation == world.generation
+    for k in range(40):
+        velocity = {"herder": np.array([[1.5 * math.cos(k / 5), 1.5 * math.sin(k / 5)]])}
+        world.step(velocity)
+        twin.step(velocity)
+        assert world._records.tobytes() == twin._records.tobytes()
+        assert world.contacts("herder", "sheep") == twin.contacts("herder", "sheep")
+
+
+def test_a_world_changed_through_its_space_cannot_be_copied():
+    world = _world([[0.0, 0.0]], [[1.0, 0.0]])
+    world.step({})
+    world._bodies["sheep"][0].position = (1.5, 0.0)  # behind the world's back
+    world.step({})
+    with pytest.raises(RuntimeError, match=r"could not copy the world.*world\.space"):
+        copy.deepcopy(world)
 
 
 def test_space_is_rebuilt_on_reset():
