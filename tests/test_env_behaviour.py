@@ -1,57 +1,23 @@
-"""herding_v0 behaviour beyond the PettingZoo contract: determinism, options, layout, errors."""
+"""herding_v0 behaviour beyond the PettingZoo contract and tests/test_every_env.py: layout,
+rewards, options, errors, the fused step."""
 
-import hashlib
 import math
-import subprocess
-import sys
 import warnings
 
 import numpy as np
 import pytest
+from _rollout import rollout_digest
 
 from herd_marl.envs import herding_v0
 from herd_marl.features import herding_features, spread
 
 
-def _digest_of(env, seed: int, steps: int) -> str:
-    """Digest of ``steps`` steps of ``env`` from ``reset(seed)`` with seeded random actions
-    (continuous ones also outside the box); observations, rewards and the state."""
-    env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    digest = hashlib.sha256()
-    for _ in range(steps):
-        if not env.agents:
-            env.reset()
-        if env.unwrapped.action_type == "continuous":  # also outside the box: clipped
-            actions = {a: rng.uniform(-1.3, 1.3, 2).astype(np.float32) for a in env.agents}
-        else:
-            actions = {a: int(rng.integers(env.action_space(a).n)) for a in env.agents}
-        obs, rewards, *_ = env.step(actions)
-        for agent in sorted(obs):
-            digest.update(obs[agent].tobytes())
-            digest.update(np.float64(rewards[agent]).tobytes())
-        digest.update(env.state().tobytes())
-    return digest.hexdigest()
-
-
-def _rollout_digest(seed: int, steps: int, action_type: str = "abstract") -> str:
-    """Digest of a 2-herder rollout with seeded random actions (observations, rewards, state)."""
-    env = herding_v0.parallel_env(num_herders=2, action_type=action_type, max_cycles=None)
-    return _digest_of(env, seed, steps)
-
-
-@pytest.mark.parametrize("action_type", ["abstract", "continuous"])
-def test_same_seed_same_trajectory_bit_for_bit(action_type):
-    assert _rollout_digest(7, 400, action_type) == _rollout_digest(7, 400, action_type)
-    assert _rollout_digest(7, 50, action_type) != _rollout_digest(8, 50, action_type)
-
-
-def test_same_seed_same_trajectory_across_processes():
-    code = "from tests.test_env_behaviour import _rollout_digest; print(_rollout_digest(11, 400))"
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="."
-    )
-    assert out.stdout.strip() == _rollout_digest(11, 400)
+def test_spaces_are_identical_objects_across_herders():
+    env = herding_v0.parallel_env(num_herders=3)
+    spaces = {id(env.observation_space(a)) for a in env.possible_agents}
+    assert len(spaces) == 1
+    assert env.observation_space("herder_1") is env.observation_space("herder_1")
+    assert env.metadata["name"] == "herding_v0" and env.metadata["render_fps"] == 20
 
 
 def test_observation_layout_matches_the_world():
@@ -265,7 +231,7 @@ def test_fused_step_equals_the_separate_hooks(action_type, num_herders, num_shee
         return None
 
     task.fused_velocities = decline
-    assert _digest_of(fused, 4, 900) == _digest_of(separate, 4, 900)
+    assert rollout_digest(fused, 4, 900) == rollout_digest(separate, 4, 900)
     assert calls  # the env offered the fused path, the task declined it
 
 

@@ -1,20 +1,13 @@
-"""hunting_v0: PettingZoo's own suite (scripted and learnable prey), capture by contact,
-removal of captured prey, heterogeneous roles, rewards, options and the baseline."""
+"""hunting_v0 beyond tests/test_every_env.py: capture by contact, removal of captured prey,
+heterogeneous roles, rewards, options and the baseline."""
 
 import numpy as np
 import pytest
-from _pettingzoo_suite import pettingzoo_suite, quiet_suite_warnings
-from pettingzoo.test import max_cycles_test
+from _pettingzoo_suite import quiet_suite_warnings
 
 from herd_marl.envs import hunting_v0
 from policies.heuristic import CutOffAgainstWall
 
-CONFIGS = [
-    ("abstract", 1, 3, False),
-    ("continuous", 3, 2, False),
-    ("abstract", 2, 3, True),
-    ("concrete", 1, 2, True),
-]
 CONTACT = 0.15 + 0.1  # hunter radius + prey radius (m)
 
 
@@ -26,25 +19,6 @@ def _quiet_expected_warnings():
         "Agents have different observation space", "Observations are different shapes"
     ):
         yield
-
-
-def _kwargs(action_type, num_hunters, num_prey, learnable_prey):
-    return {
-        "action_type": action_type,
-        "num_hunters": num_hunters,
-        "num_prey": num_prey,
-        "learnable_prey": learnable_prey,
-    }
-
-
-@pytest.mark.parametrize(("action_type", "num_hunters", "num_prey", "learnable_prey"), CONFIGS)
-def test_pettingzoo_suite(action_type, num_hunters, num_prey, learnable_prey):
-    kwargs = _kwargs(action_type, num_hunters, num_prey, learnable_prey)
-    pettingzoo_suite(hunting_v0, kwargs, api_cycles=200, seed_cycles=100)
-
-
-def test_max_cycles():
-    max_cycles_test(hunting_v0)
 
 
 def test_roles_agents_and_spaces():
@@ -205,23 +179,6 @@ def test_reference_point_is_the_nearest_prey_for_hunters_and_nearest_hunter_for_
         task.reference_points(world, ["hunter_0", "prey_1", "hunter_1", "prey_0"]),
         [[-1.0, 1.0], [2.0, 0.0], [1.0, -1.0], [-2.0, 0.0]],
     )
-
-
-def test_same_seed_same_trajectory_bit_for_bit():
-    def run(seed):
-        env = hunting_v0.parallel_env(num_hunters=2, num_prey=4, action_type="abstract")
-        env.reset(seed=seed)
-        trace = [env.state()]
-        t = 0
-        while env.agents and t < 200:
-            _, rewards, *_ = env.step({a: (t + i) % 3 for i, a in enumerate(env.agents)})
-            trace.append(env.state())
-            trace.append(np.array(list(rewards.values()), dtype=np.float32))
-            t += 1
-        return np.concatenate(trace)
-
-    assert np.array_equal(run(3), run(3))
-    assert not np.array_equal(run(3)[:200], run(4)[:200])
 
 
 def test_reset_options_and_bad_input_raise_like_herding():

@@ -1,21 +1,15 @@
-"""tracking_v0: PettingZoo's own suite, the target model, rewards, options and the baseline."""
+"""tracking_v0 beyond tests/test_every_env.py: the target model, rewards, options and the
+baseline."""
 
-import functools
 import math
 
 import numpy as np
 import pytest
-from _pettingzoo_suite import pettingzoo_suite, quiet_suite_warnings
-from pettingzoo.test import max_cycles_test
+from _pettingzoo_suite import quiet_suite_warnings
 
 from herd_marl.envs import tracking_v0
 from policies.heuristic import PursueAndSpread
 
-CONFIGS = [
-    ("abstract", 1, 0),
-    ("concrete", 3, 0),
-    ("continuous", 2, 3),
-]
 R = 3.5
 DT = 0.05
 
@@ -24,20 +18,6 @@ DT = 0.05
 def _quiet_unknown_option_warning():
     with quiet_suite_warnings():
         yield
-
-
-def _kwargs(action_type, num_trackers, num_sheep):
-    return {"action_type": action_type, "num_trackers": num_trackers, "num_sheep": num_sheep}
-
-
-@pytest.mark.parametrize(("action_type", "num_trackers", "num_sheep"), CONFIGS)
-def test_pettingzoo_suite(action_type, num_trackers, num_sheep):
-    kwargs = _kwargs(action_type, num_trackers, num_sheep)
-    pettingzoo_suite(tracking_v0, kwargs, api_cycles=200, seed_cycles=100)
-
-
-def test_max_cycles():
-    max_cycles_test(tracking_v0)
 
 
 def test_metadata_and_factories():
@@ -60,18 +40,6 @@ def _run(env, seed, steps, actions_of):
         trace.append(np.concatenate([observations[a] for a in env.possible_agents]))
         trace.append(np.array([rewards[a] for a in env.possible_agents], dtype=np.float32))
     return np.concatenate(trace)
-
-
-def test_same_seed_same_trajectory_bit_for_bit_and_other_seed_differs():
-    def actions_of(t, env):
-        return {a: (t + i) % 6 for i, a in enumerate(env.agents)}
-
-    make = functools.partial(tracking_v0.parallel_env, num_trackers=2, num_sheep=3)
-    first = _run(make(), 5, 150, actions_of)
-    again = _run(make(), 5, 150, actions_of)
-    other = _run(make(), 6, 150, actions_of)
-    assert np.array_equal(first, again)
-    assert first.shape == other.shape and not np.array_equal(first, other)
 
 
 def test_observation_matches_the_documented_layout():
