@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from herd_marl._jit import njit
 
 __all__ = ["hypot"]
 
@@ -26,7 +26,7 @@ _SPLIT = 134217729.0  # 2**27 + 1: Veltkamp's constant for doubles
 _DBL_MIN = 2.2250738585072014e-308  # smallest normal double
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def _exact_square(x: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """(hi, lo) with hi = fl(x * x) and hi + lo = x * x exactly (Dekker's product)."""
     p = x * x
@@ -36,7 +36,7 @@ def _exact_square(x: float) -> tuple[float, float]:  # pragma: no cover - compil
     return p, ((xh * xh - p) + xh * xl + xl * xh) + xl * xl
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def _scaled_norm(x: float, y: float, top: float) -> float:  # pragma: no cover - compiled
     """``vector_norm`` of (x, y) >= 0 with max ``top`` > 0 (frexp exponent >= -1023)."""
     _, exponent = math.frexp(top)
@@ -62,7 +62,7 @@ def _scaled_norm(x: float, y: float, top: float) -> float:  # pragma: no cover -
     return h / scale
 
 
-@numba.njit(cache=True)
+@njit
 def hypot(x: float, y: float) -> float:  # pragma: no cover - compiled; pinned by a test
     """``math.hypot(x, y)`` as CPython computes it, callable from compiled code."""
     x = abs(x)

@@ -33,11 +33,11 @@ import math
 from abc import ABC, abstractmethod
 from typing import Any
 
-import numba
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from herd_marl._jit import njit
 from herd_marl._pymath import hypot
 from herd_marl.config import ActionParams
 
@@ -231,7 +231,7 @@ class AbstractActions(_DiscreteActions):
         )
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def decode_discrete(
     kind: int,
     a: int,
@@ -287,7 +287,7 @@ def decode_discrete(
     return hx * scale, hy * scale
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def decode_continuous(
     x: float, y: float, speed: float
 ) -> tuple[float, float]:  # pragma: no cover - compiled; pinned to a Python reference by a test
@@ -297,7 +297,7 @@ def decode_continuous(
     return x / d * speed, y / d * speed
 
 
-@numba.njit(cache=True)
+@njit
 def _continuous_kernel(
     moves: FloatArray, speed: float
 ) -> FloatArray:  # pragma: no cover - compiled
@@ -308,7 +308,7 @@ def _continuous_kernel(
     return out
 
 
-@numba.njit(cache=True)
+@njit
 def _discrete_kernel(
     kind: int,
     actions: NDArray[np.int64],

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from herd_marl._jit import njit
 
 __all__ = [
     "com",
@@ -30,7 +31,7 @@ def com(points: FloatArray) -> FloatArray:
     return np.mean(points, axis=-2)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def com_xy(points: FloatArray) -> tuple[float, float]:  # pragma: no cover - compiled
     """The COM (x, y) of ``points`` (n >= 1, 2) for compiled code: the coordinates summed in
     index order, then divided by n (every kernel that needs the flock's COM uses this one, so
@@ -44,7 +45,7 @@ def com_xy(points: FloatArray) -> tuple[float, float]:  # pragma: no cover - com
     return cx / n, cy / n
 
 
-@numba.njit(cache=True)
+@njit
 def com_rows(points: FloatArray, k: int) -> FloatArray:  # pragma: no cover - compiled
     """The COM of ``points`` (n, 2) repeated as ``k`` rows (k, 2): the reference point of k
     herders' discrete actions, in one compiled call (``np.mean`` + broadcast cost ~5 us)."""

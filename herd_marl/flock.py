@@ -29,10 +29,10 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from herd_marl._jit import njit
 from herd_marl.config import FlockParams
 
 __all__ = [
@@ -104,7 +104,7 @@ def potential_field(
     return cap_speed(c1 - c2 - c3, params.sheep_max_speed)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def _unit_norm(dx: float, dy: float) -> tuple[float, float, float]:  # pragma: no cover
     """Unit vector (zero for the zero vector) and norm of (dx, dy)."""
     d = np.sqrt(dx * dx + dy * dy)
@@ -113,7 +113,7 @@ def _unit_norm(dx: float, dy: float) -> tuple[float, float, float]:  # pragma: n
     return 0.0, 0.0, d
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def field_into(
     sheep: FloatArray,
     herders: FloatArray,
@@ -165,7 +165,7 @@ def field_into(
         out[k, 1] = vy
 
 
-@numba.njit(cache=True)
+@njit
 def _field_kernel(
     sheep: FloatArray,
     herders: FloatArray,

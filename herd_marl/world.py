@@ -39,12 +39,12 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numba
 import numpy as np
 import pymunk
 import pymunk.batch as pb
 from numpy.typing import NDArray
 
+from herd_marl._jit import njit
 from herd_marl.config import WorldParams
 
 __all__ = ["BodyGroup", "World"]
@@ -173,7 +173,7 @@ def _direct_step() -> Callable[..., None] | None:
         return None
 
 
-@numba.njit(cache=True)
+@njit
 def _scale_rows(
     gain: FloatArray, value: FloatArray, out: FloatArray
 ) -> None:  # pragma: no cover - compiled
@@ -185,7 +185,7 @@ def _scale_rows(
         out[k, 1] = g * value[k, 1]
 
 
-@numba.njit(cache=True)
+@njit
 def _max_radius(records: FloatArray, col: int) -> float:  # pragma: no cover - compiled
     """Largest distance from the origin of the points ``records[k, col:col + 2]``."""
     best = 0.0

@@ -6,24 +6,23 @@ kernel at numba-IR level (``inline="always"``), so a kernel runs the same floati
 operations in the same order as when the loops were written out in it, and its output is
 bit-for-bit the same.
 
-Numba's on-disk cache (``cache=True``) of a calling kernel is keyed on the caller's own source
-file: after editing a helper here (or any compiled helper another module inlines), clear the
-``*.nbi``/``*.nbc`` files under ``herd_marl/`` so the callers are recompiled; the test suite does
-so by itself whenever a source of the package changed (``tests/conftest.py``).
+They are compiled with :func:`herd_marl._jit.njit`, whose on-disk cache is stamped with every
+source of the package, so a calling kernel is recompiled after an edit here.
 """
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from herd_marl._jit import njit
 
 __all__ = ["clip_row", "fill_nearest_minus_own", "fill_others_minus_own", "fill_own_state"]
 
 FloatArray = NDArray[np.float64]
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def fill_own_state(
     row: FloatArray, positions: FloatArray, velocities: FloatArray, i: int
 ) -> tuple[float, float]:  # pragma: no cover - compiled; covered through the task kernels
@@ -38,7 +37,7 @@ def fill_own_state(
     return x, y
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def _put_minus_own(
     row: FloatArray, c: int, points: FloatArray, j: int, x: float, y: float
 ) -> None:  # pragma: no cover - compiled; inlined into the helpers below
@@ -47,7 +46,7 @@ def _put_minus_own(
     row[c + 1] = points[j, 1] - y
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def fill_others_minus_own(
     row: FloatArray, c: int, points: FloatArray, i: int, x: float, y: float
 ) -> int:  # pragma: no cover - compiled; covered through the task kernels
@@ -63,7 +62,7 @@ def fill_others_minus_own(
     return c
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def fill_nearest_minus_own(
     row: FloatArray,
     c: int,
@@ -96,7 +95,7 @@ def fill_nearest_minus_own(
     return c
 
 
-@numba.njit(cache=True, inline="always")
+@njit(inline="always")
 def clip_row(
     row: FloatArray, low: FloatArray, high: FloatArray
 ) -> None:  # pragma: no cover - compiled; covered through the task kernels

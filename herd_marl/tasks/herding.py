@@ -10,11 +10,11 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numba
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from herd_marl._jit import njit
 from herd_marl.actions import (
     CONTINUOUS,
     AbstractActions,
@@ -330,7 +330,7 @@ class HerdingTask(Task):
         ax.plot(*centre, marker="^", color="black", markersize=6)
 
 
-@numba.njit(cache=True)
+@njit
 def _herding_observation(
     herders: FloatArray,
     herder_velocities: FloatArray,
@@ -385,7 +385,7 @@ def _herding_observation(
     return d2
 
 
-@numba.njit(cache=True)
+@njit
 def _herding_velocities(
     herders: FloatArray,
     sheep: FloatArray,

@@ -17,11 +17,11 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numba
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from herd_marl._jit import njit
 from herd_marl.config import ActionParams, FlockParams, HuntingParams, WorldParams
 from herd_marl.flock import PotentialField, SheepBehaviour
 from herd_marl.starts import flock_then_herders, place_bodies, sample_settled_flock
@@ -390,7 +390,7 @@ def _box(low: FloatArray, high: FloatArray) -> spaces.Box:
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
-@numba.njit(cache=True)
+@njit
 def _nearest_points(points: FloatArray, others: FloatArray) -> FloatArray:  # pragma: no cover
     """For each row of ``points`` (k, 2), the nearest row of ``others`` (n, 2) (ties: lower
     index); the point itself when ``others`` is empty (discrete actions then stand still)."""
@@ -413,7 +413,7 @@ def _nearest_points(points: FloatArray, others: FloatArray) -> FloatArray:  # pr
     return out
 
 
-@numba.njit(cache=True)
+@njit
 def _hunter_observation(
     hunters: FloatArray,
     hunter_velocities: FloatArray,
@@ -451,7 +451,7 @@ def _hunter_observation(
         clip_row(row, low, high)
 
 
-@numba.njit(cache=True)
+@njit
 def _prey_observation(
     hunters: FloatArray,
     hunter_velocities: FloatArray,

@@ -28,11 +28,11 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numba
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from herd_marl._jit import njit
 from herd_marl.config import ActionParams, FlockParams, TrackingParams, WorldParams
 from herd_marl.flock import EPS, PotentialField, SheepBehaviour
 from herd_marl.starts import place_bodies, retry_start, sample_in_disc, sample_settled_flock
@@ -373,7 +373,7 @@ class TrackingTask(Task):
         )
 
 
-@numba.njit(cache=True)
+@njit
 def _tracking_observation(
     trackers: FloatArray,
     tracker_velocities: FloatArray,

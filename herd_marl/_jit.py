@@ -1,0 +1,112 @@
+"""``njit``: numba's decorator for every compiled kernel of herd_marl, with a cache that cannot
+go stale.
+
+Numba's own on-disk cache (``cache=True``) checks only the source file of the cached function,
+but a kernel also contains the compiled code of every jitted helper it calls or inlines from
+other files (``_pymath.hypot``, ``actions.decode_discrete``, ``flock.field_into``,
+``features.com_xy``, ``tasks/_kernels.py``): after an edit of such a helper numba would load
+the old kernel. Here every herd_marl kernel's cache entry is stamped with one SHA-256 of all
+Python sources of the package, so an edit of any of them recompiles every kernel on first use
+(and only then: an installed, unedited package compiles once).
+
+The cache lives outside the package: in ``NUMBA_CACHE_DIR`` when it is set (the tests set
+it), else in numba's user-wide cache folder (``~/.cache/numba`` on Linux). Where numba's cache
+machinery is not as expected (other numba versions), kernels are compiled without a cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import Callable
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numba
+from numba.core import caching
+
+__all__ = ["CACHED", "njit", "package_digest"]
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+@lru_cache(maxsize=1)
+def package_digest() -> str:
+    """SHA-256 of every ``*.py`` file of the package (relative paths and contents): the source
+    stamp of every cached kernel."""
+    digest = hashlib.sha256()
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        digest.update(path.relative_to(_PACKAGE).as_posix().encode())
+        digest.update(b"\0")
+        digest.update(path.read_bytes())
+        digest.update(b"\0")
+    return digest.hexdigest()
+
+
+def _cache_root() -> str:
+    """``NUMBA_CACHE_DIR`` if set, else numba's user-wide cache folder."""
+    if numba.config.CACHE_DIR:
+        return str(numba.config.CACHE_DIR)
+    from numba.misc.appdirs import AppDirs
+
+    return str(AppDirs(appname="numba", appauthor=False).user_cache_dir)
+
+
+def _make_locator() -> type | None:
+    """The cache locator class for herd_marl's kernels, or None if numba's differ."""
+    base = getattr(caching, "_CacheLocator", None)
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    if base is None or impl is None or not isinstance(impl._locator_classes, list):
+        return None
+
+    class PackageSourcesLocator(base):  # type: ignore[misc, valid-type]
+        """Locates the cache of a herd_marl kernel outside the package and stamps it with
+        :func:`package_digest`."""
+
+        def __init__(self, py_func: Callable[..., Any], py_file: str) -> None:
+            self._lineno = py_func.__code__.co_firstlineno
+            # one folder per source folder (named by its path, as numba does), so that two
+            # checkouts of the package do not overwrite each other's entries
+            subpath = self.get_suitable_cache_subpath(py_file)
+            self._cache_path = os.path.join(_cache_root(), "herd_marl", subpath)
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+        def get_source_stamp(self) -> str:
+            return package_digest()
+
+        def get_disambiguator(self) -> str:
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func: Callable[..., Any], py_file: str) -> Any:
+            if not Path(py_file).resolve().is_relative_to(_PACKAGE):
+                return None  # not ours: numba's own locators decide
+            locator = cls(py_func, py_file)
+            locator.ensure_cache_path()  # the root was found writable at import
+            return locator
+
+    try:  # a cache folder we cannot write to: no cache (numba would fall back into the tree)
+        root = os.path.join(_cache_root(), "herd_marl")
+        os.makedirs(root, exist_ok=True)
+        tempfile.TemporaryFile(dir=root).close()
+    except OSError:
+        return None
+    impl._locator_classes.insert(0, PackageSourcesLocator)
+    return PackageSourcesLocator
+
+
+_LOCATOR = _make_locator()
+CACHED = _LOCATOR is not None
+"""True if herd_marl's kernels are cached (stamped with :func:`package_digest`)."""
+
+
+def njit(*args: Any, **kwargs: Any) -> Any:
+    """``numba.njit`` with the package's cache (:data:`CACHED`); takes numba's options, except
+    ``cache``, which this module decides."""
+    if "cache" in kwargs:
+        raise TypeError("njit() decides the cache itself; do not pass cache=")
+    return numba.njit(*args, cache=CACHED, **kwargs)
