@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, TypeVar
@@ -38,12 +39,67 @@ def _require(condition: bool, name: str, value: object, expected: str) -> None:
         raise ValueError(f"{name}={value!r} is invalid: expected {expected}")
 
 
+FLOAT32_MAX = 3.4028234663852886e38
+"""Largest finite float32: observation and state bounds are float32, so every bound derived
+from a parameter must stay below it."""
+MAX_GAIN = 1e290
+"""Largest potential-field gain: the field divides gains by squared distances floored at
+1e-6 m (a factor 1e12) and sums up to a million such terms, which must stay finite."""
+MAX_SPEED = FLOAT32_MAX / 2
+"""Largest speed: velocity observations are bounded by twice a top speed, as float32."""
+MAX_REWARD = FLOAT32_MAX
+"""Largest reward parameter: rewards multiply them by distances up to the arena diameter."""
+
+
+def _check_types(obj: object) -> None:
+    """Check that every field holds a number of its declared kind, then store it as a plain
+    ``float`` or ``int``.
+
+    A ``float`` field takes any real number (``numbers.Real``: int, float, numpy floats and
+    integers), an ``int`` field any integer (``numbers.Integral``, numpy integers included);
+    a bool is neither, and a string is rejected here, naming the field, instead of failing
+    later inside a comparison.
+    """
+    for field in fields(obj):  # type: ignore[arg-type]
+        value = getattr(obj, field.name)
+        if field.type == "float":
+            _require(
+                isinstance(value, numbers.Real) and not isinstance(value, bool),
+                field.name,
+                value,
+                f"a real number, not {type(value).__name__}",
+            )
+            object.__setattr__(obj, field.name, float(value))
+        elif field.type == "int":
+            _require(
+                isinstance(value, numbers.Integral) and not isinstance(value, bool),
+                field.name,
+                value,
+                f"an integer, not {type(value).__name__}",
+            )
+            object.__setattr__(obj, field.name, int(value))
+
+
+def _reward(name: str, value: float) -> None:
+    """A reward parameter: finite and small enough that rewards stay finite."""
+    _require(math.isfinite(value), name, value, "a finite number")
+    _at_most(name, value, MAX_REWARD, "rewards multiply it by distances and would overflow")
+
+
+def _at_most(name: str, value: float, limit: float, why: str) -> None:
+    """Reject a finite but absurd ``value`` whose consequences would overflow (``why``)."""
+    _require(abs(value) <= limit, name, value, f"a magnitude <= {limit:.3g} ({why})")
+
+
 def _positive(name: str, value: float) -> None:
     _require(math.isfinite(value) and value > 0, name, value, "a finite number > 0")
 
 
 def _non_negative(name: str, value: float) -> None:
     _require(math.isfinite(value) and value >= 0, name, value, "a finite number >= 0")
+
+
+_SPEED_WHY = "velocity observations are bounded by twice it, as float32"
 
 
 @dataclass(frozen=True)
@@ -67,9 +123,13 @@ class FlockParams:
     sheep_max_speed: float = 0.5
 
     def __post_init__(self) -> None:
+        _check_types(self)
         for name in ("k1", "k2", "k3", "k4", "shift"):
             _non_negative(name, getattr(self, name))
+        for name in ("k1", "k2", "k3", "k4"):
+            _at_most(name, getattr(self, name), MAX_GAIN, "the field would overflow")
         _positive("sheep_max_speed", self.sheep_max_speed)
+        _at_most("sheep_max_speed", self.sheep_max_speed, MAX_SPEED, _SPEED_WHY)
 
 
 @dataclass(frozen=True)
@@ -101,6 +161,7 @@ class WorldParams:
     herder_mass: float = 5.0
 
     def __post_init__(self) -> None:
+        _check_types(self)
         for name in (
             "arena_diameter",
             "sheep_radius",
@@ -124,6 +185,24 @@ class WorldParams:
             self.wall_segments,
             "an integer >= 16",
         )
+        _at_most(
+            "arena_diameter",
+            self.arena_diameter,
+            FLOAT32_MAX / 2,
+            "observation bounds reach twice the arena radius, as float32",
+        )
+        _at_most("herder_max_speed", self.herder_max_speed, MAX_SPEED, _SPEED_WHY)
+        for mass in ("herder_mass", "sheep_mass"):
+            # the world drives a body with the force mass x speed / substep that reaches its
+            # commanded speed in one substep; contacts can double the speed
+            force = getattr(self, mass) * 2.0 * self.herder_max_speed * self.substeps / self.dt
+            _require(
+                math.isfinite(force) and force <= 1e300,
+                f"{mass}/herder_max_speed/dt",
+                (getattr(self, mass), self.herder_max_speed, self.dt),
+                "values whose driving force, mass x 2 x herder_max_speed x substeps / dt, stays "
+                "<= 1e300 (it would overflow)",
+            )
         largest = max(self.sheep_radius, self.herder_radius)
         _require(
             largest < self.arena_radius / 2,
@@ -155,6 +234,7 @@ class ActionParams:
     concrete_headings: int = 32
 
     def __post_init__(self) -> None:
+        _check_types(self)
         _require(
             math.isfinite(self.approach_angle) and 0 < self.approach_angle < math.pi,
             "approach_angle",
@@ -163,6 +243,7 @@ class ActionParams:
         )
         _positive("around_radius", self.around_radius)
         _non_negative("around_gain", self.around_gain)
+        _at_most("around_gain", self.around_gain, 1e300, "the heading would overflow")
         _require(
             isinstance(self.concrete_headings, int) and self.concrete_headings >= 4,
             "concrete_headings",
@@ -204,10 +285,13 @@ class HerdingParams:
     observed_sheep: int = 5
 
     def __post_init__(self) -> None:
+        _check_types(self)
         _positive("goal_radius", self.goal_radius)
-        for name in ("step_penalty", "progress_weight", "success_bonus"):
+        for name in ("goal_x", "goal_y"):
             value = getattr(self, name)
             _require(math.isfinite(value), name, value, "a finite number")
+        for name in ("step_penalty", "progress_weight", "success_bonus"):
+            _reward(name, getattr(self, name))
         for name in ("start_com_radius", "start_herder_radius"):
             _positive(name, getattr(self, name))
         for name in ("start_min_goal_distance", "start_min_herder_com_distance"):
@@ -312,6 +396,7 @@ class TrackingParams:
     observed_sheep: int = 5
 
     def __post_init__(self) -> None:
+        _check_types(self)
         for name in (
             "tracking_radius",
             "target_max_speed",
@@ -328,9 +413,11 @@ class TrackingParams:
             "start_min_distance",
         ):
             _non_negative(name, getattr(self, name))
+        for name in ("target_max_speed", "wander_speed"):
+            _at_most(name, getattr(self, name), MAX_SPEED, _SPEED_WHY)
+        _at_most("flee_gain", self.flee_gain, MAX_GAIN, "the target's flight would overflow")
         for name in ("tracked_reward", "distance_penalty"):
-            value = getattr(self, name)
-            _require(math.isfinite(value), name, value, "a finite number")
+            _reward(name, getattr(self, name))
         _require(
             isinstance(self.observed_sheep, int) and self.observed_sheep >= 1,
             "observed_sheep",
@@ -361,12 +448,8 @@ class HuntingParams:
     start_min_distance: float = 1.5
 
     def __post_init__(self) -> None:
-        _require(
-            math.isfinite(self.capture_reward),
-            "capture_reward",
-            self.capture_reward,
-            "a finite number",
-        )
+        _check_types(self)
+        _reward("capture_reward", self.capture_reward)
         for name in ("start_prey_radius", "start_hunter_radius"):
             _positive(name, getattr(self, name))
         _non_negative("start_min_distance", self.start_min_distance)

@@ -7,6 +7,7 @@ rendering) and the world; the task owns the rules. Versioned public modules unde
 
 from __future__ import annotations
 
+import numbers
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -72,7 +73,7 @@ class HerdMarlEnv(ParallelEnv):
     ) -> None:
         if max_cycles is not None and (
             isinstance(max_cycles, bool)
-            or not isinstance(max_cycles, (int, np.integer))
+            or not isinstance(max_cycles, numbers.Integral)
             or max_cycles < 1
         ):
             raise ValueError(
@@ -134,6 +135,11 @@ class HerdMarlEnv(ParallelEnv):
         ``options`` may hold the task's placement keys (``task.option_keys``); other keys are
         ignored with a warning that names them.
         """
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(
+                f"reset(options={options!r}) is invalid: expected None or a dict of option "
+                f"keys {sorted(self.task.option_keys)}, not a {type(options).__name__}"
+            )
         if seed is not None:
             self.np_random, self.np_random_seed = seeding.np_random(seed)
         options = dict(options or {})

@@ -109,6 +109,23 @@ def test_bad_reset_options(options, match):
         env.reset(seed=0, options=options)
 
 
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ([("start", "constrained")], r"reset\(options=.*expected None or a dict .* not a list"),
+        ("start", r"reset\(options='start'\) is invalid"),
+        ({"sheep_positions": [[0, 0], [1]]}, r"options\['sheep_positions'\] .* rectangular array"),
+        ({"herder_positions": np.array([[0.5 + 1j, 0.0]])}, r"'herder_positions'\].*complex128"),
+        ({"herder_positions": [["a", "b"]]}, r"options\['herder_positions'\] .* dtype <U1"),
+        ({"herder_positions": [[True, False]]}, r"options\['herder_positions'\] .* dtype bool"),
+    ],
+)
+def test_reset_options_of_the_wrong_type_name_the_option(options, match):
+    env = herding_v0.parallel_env()
+    with pytest.raises(ValueError, match=match):
+        env.reset(seed=0, options=options)
+
+
 def test_unknown_option_warns_with_its_name():
     env = herding_v0.parallel_env()
     with pytest.warns(UserWarning, match="herder_position"):

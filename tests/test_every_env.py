@@ -36,6 +36,7 @@ from _rollout import (
 from pettingzoo.test import max_cycles_test
 
 from benchmarks import throughput
+from herd_marl.config import MAX_GAIN, MAX_SPEED
 
 MODULES = env_modules()
 CASES = golden_cases()
@@ -174,6 +175,32 @@ def test_a_copy_mid_episode_with_contacts_continues_like_the_original(
         assert _step_digest(twin, random_actions(twin, twin_rng)) == _step_digest(env, actions), (
             f"the copy differs from the original at step {step} after the copy"
         )
+
+
+LIMITS = {
+    "herder_max_speed": MAX_SPEED,
+    "sheep_max_speed": MAX_SPEED,
+    **dict.fromkeys(("k1", "k2", "k3", "k4"), MAX_GAIN),
+}
+"""The largest accepted values of the parameters every env takes."""
+
+
+@pytest.mark.parametrize("action_type", ["abstract", "continuous"])
+@pytest.mark.parametrize(("name", "variant"), COPY_CASES)
+def test_observations_stay_finite_at_the_parameter_limits(name, variant, action_type):
+    env = MODULES[name].parallel_env(action_type=action_type, **variant, **LIMITS)
+    spaces = [env.observation_space(a) for a in env.possible_agents] + [env.state_space]
+    assert all(np.isfinite(s.low).all() and np.isfinite(s.high).all() for s in spaces)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    with np.errstate(all="raise"):  # no overflow anywhere on the way
+        for _ in range(100):
+            if not env.agents:
+                env.reset()
+            obs, rewards, *_ = env.step(random_actions(env, rng))
+            for agent, value in obs.items():
+                assert np.isfinite(value).all() and env.observation_space(agent).contains(value)
+            assert np.isfinite(list(rewards.values())).all() and np.isfinite(env.state()).all()
 
 
 def test_memory_growth_figure_covers_every_env_and_stays_flat():

@@ -252,3 +252,13 @@ def test_heuristic_actions_are_in_the_box():
             )
             assert actions.shape == (m, 2) and np.all(np.abs(actions) <= 1.0)
             assert np.all(np.hypot(*actions.T) <= 1.0 + 1e-9)
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [([0.0, [1.0]], "rectangular array"), (np.array([1j, 0.0]), "complex128")],
+)
+def test_a_target_position_that_is_not_real_numbers_names_the_option(value, match):
+    env = tracking_v0.parallel_env()
+    with pytest.raises(ValueError, match=rf"options\['target_position'\] .*{match}"):
+        env.reset(seed=0, options={"target_position": value})

@@ -7,6 +7,7 @@ was expected.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from typing import Any
 
@@ -14,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from herd_marl.config import WorldParams
-from herd_marl.tasks.base import check_positions
+from herd_marl.tasks.base import check_positions, option_array
 
 __all__ = ["check_count", "check_point", "herder_and_sheep_options", "option_positions"]
 
@@ -22,14 +23,16 @@ FloatArray = NDArray[np.float64]
 
 
 def check_count(name: str, value: Any, minimum: int = 1) -> None:
-    """Raise ``ValueError`` unless ``value`` is an integer (not a bool) >= ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+    """Raise ``ValueError`` unless ``value`` is an integer (``numbers.Integral``, numpy
+    integers included; not a bool) >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
         raise ValueError(f"{name}={value!r} is invalid: expected an integer >= {minimum}")
 
 
 def check_point(name: str, value: Any, arena_radius: float, body_radius: float) -> FloatArray:
-    """Validate a reset option holding one body position: shape (2,), finite, inside the arena."""
-    array = np.asarray(value, dtype=np.float64)
+    """Validate a reset option holding one body position: real numbers
+    (:func:`~herd_marl.tasks.base.option_array`), shape (2,), finite, inside the arena."""
+    array = option_array(name, value)
     if array.shape != (2,):
         raise ValueError(f"options[{name!r}] has shape {array.shape}, expected (2,)")
     if not np.all(np.isfinite(array)):

@@ -34,7 +34,7 @@ from herd_marl.actions import ActionType
 from herd_marl.config import ActionParams, FlockParams, WorldParams
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["Outcome", "Role", "Task", "check_positions"]
+__all__ = ["Outcome", "Role", "Task", "check_positions", "option_array"]
 
 FloatArray = NDArray[np.float64]
 
@@ -65,11 +65,34 @@ class Outcome:
     infos: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
+def option_array(name: str, value: Any) -> FloatArray:
+    """Reset option ``options[name]`` as a float64 array.
+
+    Raises:
+        ValueError: ``value`` is not a rectangular array of real numbers (a ragged list,
+            strings, complex or boolean numbers, objects); the message names the option.
+    """
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError) as error:
+        raise ValueError(
+            f"options[{name!r}] is invalid: expected a rectangular array of real numbers, got "
+            f"a {type(value).__name__} numpy cannot make one of ({error})"
+        ) from None
+    if array.dtype.kind not in "iuf":
+        raise ValueError(
+            f"options[{name!r}] is invalid: expected real numbers, got an array of dtype "
+            f"{array.dtype} (from a {type(value).__name__})"
+        )
+    return array.astype(np.float64)
+
+
 def check_positions(
     name: str, value: Any, count: int, arena_radius: float, body_radius: float
 ) -> FloatArray:
-    """Validate a reset option of body positions: shape (count, 2), finite, inside the arena."""
-    array = np.asarray(value, dtype=np.float64)
+    """Validate a reset option of body positions: real numbers (:func:`option_array`), shape
+    (count, 2), finite, inside the arena."""
+    array = option_array(name, value)
     if array.shape != (count, 2):
         raise ValueError(f"options[{name!r}] has shape {array.shape}, expected ({count}, 2)")
     if not np.all(np.isfinite(array)):

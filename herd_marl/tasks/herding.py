@@ -87,8 +87,8 @@ class HerdingTask(Task):
                 f"circle of radius goal_radius={params.goal_radius} lies inside the arena "
                 f"(distance from the origin <= {world_params.arena_radius - params.goal_radius})"
             )
-        self.num_herders = num_herders
-        self.num_sheep = num_sheep
+        self.num_herders = int(num_herders)
+        self.num_sheep = int(num_sheep)
         self.start = start
         self.params = params
         self.behaviour: SheepBehaviour = behaviour or PotentialField(
