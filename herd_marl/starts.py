@@ -8,7 +8,9 @@ task's starts are reproducible from the seed.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import TypeVar
 
@@ -21,6 +23,8 @@ from herd_marl.flock import potential_field_single
 __all__ = [
     "BODY_TRIES",
     "MAX_START_TRIES",
+    "PlacementLog",
+    "check_room",
     "flock_then_herders",
     "place_bodies",
     "place_formation",
@@ -132,47 +136,112 @@ def sample_settled_flock(
     raise RuntimeError(f"could not place the flock's COM {reason}")
 
 
+def check_room(
+    count: int, body_radius: float, region_radius: float, name: str, region: str
+) -> None:
+    """Raise ``ValueError`` up front if ``count`` bodies of ``body_radius`` (m) cannot have
+    their centres in a disc of ``region_radius`` (m) without overlapping.
+
+    Centres at least d = 2 ``body_radius`` apart in a convex region of area A and perimeter P
+    number at most 2 A / (sqrt(3) d^2) + P / (2 d) + 1 (Oler's inequality), so more bodies
+    than that can never be placed, however long the sampler tries. ``name`` is the count's
+    argument and ``region`` says which start parameters make the disc, for the message.
+    """
+    d = 2.0 * body_radius
+    area = math.pi * region_radius**2
+    most = int(2.0 * area / (math.sqrt(3.0) * d * d) + math.pi * region_radius / d + 1.0)
+    if count > most:
+        raise ValueError(
+            f"{name}={count} is invalid: {count} bodies of radius {body_radius} m cannot have "
+            f"their centres in {region} (radius {region_radius:.3g} m) without overlapping; "
+            f"at most {most} fit (Oler's packing bound)"
+        )
+
+
+@dataclass
+class PlacementLog:
+    """What :func:`place_bodies` could not do, for :func:`retry_start`'s message.
+
+    Attributes:
+        bodies: the placed bodies' name in the message, e.g. ``"herders"``.
+        count: how many an attempt must place.
+        best: the most placed in any attempt so far.
+        rejected: per constraint (the predicate's reason), how many draws it rejected.
+    """
+
+    bodies: str
+    count: int
+    best: int = 0
+    rejected: Counter[str] = field(default_factory=Counter)
+
+    def summary(self) -> str:
+        """Which constraints rejected the draws, most frequent first."""
+        total = sum(self.rejected.values())
+        reasons = ", ".join(
+            f"{reason} ({100.0 * n / total:.0f}% of rejected draws)"
+            for reason, n in self.rejected.most_common(3)
+        )
+        return (
+            f"at most {self.best} of {self.count} {self.bodies} found room; their draws were "
+            f"rejected by: {reasons or 'nothing'}"
+        )
+
+
 def place_bodies(
     rng: np.random.Generator,
     count: int,
     radius: float,
-    accept: Callable[[FloatArray, list[FloatArray]], bool],
+    accept: Callable[[FloatArray, list[FloatArray]], str | None],
     tries: int = BODY_TRIES,
+    log: PlacementLog | None = None,
 ) -> FloatArray | None:
     """Positions (count, 2) of bodies placed one by one, each uniform in a disc, or None.
 
     Each body's point is drawn in the disc of ``radius`` (m) about the origin and redrawn until
-    ``accept(point, placed)`` holds, ``placed`` being the bodies already placed (the predicate
-    carries the task's rules: gaps to the flock, to each other, a cone). None when a body finds
-    no accepted point in ``tries`` draws: the caller then starts its whole attempt over.
+    ``accept(point, placed)`` returns None, ``placed`` being the bodies already placed (the
+    predicate carries the task's rules: gaps to the flock, to each other, a cone, and returns
+    the violated rule's name otherwise, which ``log`` counts). None when a body finds no
+    accepted point in ``tries`` draws: the caller then starts its whole attempt over.
     """
     placed: list[FloatArray] = []
     for _ in range(count):
         for _ in range(tries):
             point = sample_in_disc(rng, radius)
-            if accept(point, placed):
+            reason = accept(point, placed)
+            if reason is None:
                 placed.append(point)
                 break
+            if log is not None:
+                log.rejected[reason] += 1
         else:
+            if log is not None:
+                log.best = max(log.best, len(placed))
             return None
     return np.array(placed).reshape(count, 2)
 
 
 def retry_start(
-    attempt: Callable[[], T | None], what: str, count_name: str, tries: int = MAX_START_TRIES
+    attempt: Callable[[], T | None],
+    what: str,
+    count_name: str,
+    tries: int = MAX_START_TRIES,
+    log: PlacementLog | None = None,
 ) -> T:
     """The first result of ``attempt()`` that is not None, trying at most ``tries`` times.
 
     ``attempt`` samples a whole start and returns None when a part of it found no room.
 
     Raises:
-        RuntimeError: every attempt failed; ``what`` names the start and ``count_name`` the
-            body count to check, in the message.
+        RuntimeError: every attempt failed; the message names the start (``what``), and the
+            constraints that rejected the bodies' draws (``log``) or else the body count to
+            check (``count_name``).
     """
     for _ in range(tries):
         result = attempt()
         if result is not None:
             return result
+    if log is not None and log.rejected:
+        raise RuntimeError(f"could not sample a {what} start in {tries} tries: {log.summary()}")
     raise RuntimeError(
         f"could not sample a {what} start in {tries} tries; the start "
         f"parameters leave no room (check start_* parameters and {count_name})"
@@ -187,13 +256,15 @@ def flock_then_herders(
     sample_herders: Callable[[np.random.Generator, FloatArray], FloatArray | None],
     what: str,
     count_name: str,
+    log: PlacementLog | None = None,
 ) -> dict[str, FloatArray]:
     """The ``{"herder": ..., "sheep": ...}`` start of a task with herder bodies and one flock.
 
     ``flock`` and ``herders`` are the positions the reset options fix (None: sample them). Each
     attempt takes the flock (``sample_flock(rng)`` unless fixed), then the herders around it
     (``sample_herders(rng, flock)`` unless fixed, None when they found no room); attempts are
-    repeated by :func:`retry_start` (``what`` and ``count_name`` go into its error message).
+    repeated by :func:`retry_start` (``what``, ``count_name`` and ``log``, which the herders'
+    placement fills, go into its error message).
     """
 
     def attempt() -> dict[str, FloatArray] | None:
@@ -201,4 +272,4 @@ def flock_then_herders(
         placed = herders if herders is not None else sample_herders(rng, sheep)
         return None if placed is None else {"herder": placed, "sheep": sheep}
 
-    return retry_start(attempt, what, count_name)
+    return retry_start(attempt, what, count_name, log=log)

@@ -210,3 +210,31 @@ def test_memory_growth_figure_covers_every_env_and_stays_flat():
     assert set(growth) == set(throughput.MEMORY_ENVS)
     # a leak of ~1 KB per episode shows; allocator noise in so short a run stays below 2 KB
     assert all(value is None or value < 2048 for value in growth.values()), growth
+
+
+COUNT_ARGUMENTS = {
+    "herding_v0": "num_herders",
+    "hunting_v0": "num_hunters",
+    "tracking_v0": "num_trackers",
+}
+
+
+@pytest.mark.parametrize("name", sorted(COUNT_ARGUMENTS))
+def test_more_agents_than_can_ever_fit_are_rejected_up_front(name):
+    argument = COUNT_ARGUMENTS[name]
+    with pytest.raises(ValueError, match=rf"^{argument}=600 is invalid: .* at most \d+ fit"):
+        MODULES[name].parallel_env(**{argument: 600})
+
+
+@pytest.mark.parametrize(
+    ("name", "kwargs", "constraint"),
+    [
+        ("herding_v0", {"start_min_herder_com_distance": 8.0}, "start_min_herder_com_distance"),
+        ("hunting_v0", {"start_min_distance": 8.0}, "start_min_distance"),
+        ("tracking_v0", {"start_min_distance": 8.0}, "start_min_distance"),
+    ],
+)
+def test_a_start_that_finds_no_room_names_the_constraint(name, kwargs, constraint):
+    env = MODULES[name].parallel_env(**kwargs)
+    with pytest.raises(RuntimeError, match=rf"found room; .*rejected by: {constraint} .*\(100%"):
+        env.reset(seed=0)

@@ -27,7 +27,13 @@ from herd_marl.actions import (
 from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
 from herd_marl.features import com_rows, com_xy, signed_angle
 from herd_marl.flock import PotentialField, SheepBehaviour, field_into
-from herd_marl.starts import flock_then_herders, place_bodies, sample_settled_flock
+from herd_marl.starts import (
+    PlacementLog,
+    check_room,
+    flock_then_herders,
+    place_bodies,
+    sample_settled_flock,
+)
 from herd_marl.tasks._checks import check_count, herder_and_sheep_options
 from herd_marl.tasks._kernels import (
     clip_row,
@@ -96,6 +102,13 @@ class HerdingTask(Task):
         )
         self.goal = np.array(params.goal, dtype=np.float64)
         self.observed_sheep = min(params.observed_sheep, num_sheep)
+        check_room(
+            self.num_herders,
+            world_params.herder_radius,
+            self._herder_limit(),
+            "num_herders",
+            "the herders' start disc (start_herder_radius, inside the wall)",
+        )
         self._role = Role("herder", "herder", num_herders, world_params.herder_max_speed)
         self._obs_space = self._make_observation_space()
         self._state_space = self._make_state_space()
@@ -168,14 +181,16 @@ class HerdingTask(Task):
         herders, sheep = herder_and_sheep_options(
             options, self.world_params, self.num_herders, self.num_sheep
         )
+        log = PlacementLog("herders", self.num_herders)
         return flock_then_herders(
             rng,
             sheep,
             herders,
             self._sample_flock,
-            lambda rng, flock: self._sample_herders(rng, flock, start),
+            lambda rng, flock: self._sample_herders(rng, flock, start, log),
             repr(start),
             "num_sheep",
+            log,
         )
 
     def _sample_flock(self, rng: np.random.Generator) -> FloatArray:
@@ -195,8 +210,13 @@ class HerdingTask(Task):
             reason="away from the goal",
         )
 
+    def _herder_limit(self) -> float:
+        """Radius (m) of the disc the herders' start positions are drawn in."""
+        wp = self.world_params
+        return min(self.params.start_herder_radius, wp.arena_radius - wp.herder_radius)
+
     def _sample_herders(
-        self, rng: np.random.Generator, flock: FloatArray, start: str
+        self, rng: np.random.Generator, flock: FloatArray, start: str, log: PlacementLog
     ) -> FloatArray | None:
         """Herders away from the flock's COM (behind it, in the cone, if ``"constrained"``),
         not touching a sheep or each other; None if one finds no room."""
@@ -204,21 +224,22 @@ class HerdingTask(Task):
         wp = self.world_params
         centre = flock.mean(axis=0)
         behind = centre - self.goal
-        limit = min(p.start_herder_radius, wp.arena_radius - wp.herder_radius)
 
-        def free(h: FloatArray, placed: list[FloatArray]) -> bool:
+        def free(h: FloatArray, placed: list[FloatArray]) -> str | None:
             away = h - centre
             if np.hypot(*away) < p.start_min_herder_com_distance:
-                return False
+                return "start_min_herder_com_distance (to the flock's COM)"
             if start == "constrained":
                 angle = abs(float(signed_angle(behind, away)))
                 if angle > p.start_cone_half_angle:
-                    return False
+                    return "start_cone_half_angle (the cone behind the flock)"
             if np.min(np.hypot(*(flock - h).T)) < wp.sheep_radius + wp.herder_radius:
-                return False
-            return not any(np.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed)
+                return "touching a sheep"
+            if any(np.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed):
+                return "touching another herder (num_herders, herder_radius)"
+            return None
 
-        return place_bodies(rng, self.num_herders, limit, free)
+        return place_bodies(rng, self.num_herders, self._herder_limit(), free, log=log)
 
     def agent_body(self, agent: str) -> tuple[str, int]:
         return "herder", self._agent_index[agent]

@@ -24,7 +24,13 @@ from numpy.typing import NDArray
 from herd_marl._jit import njit
 from herd_marl.config import ActionParams, FlockParams, HuntingParams, WorldParams
 from herd_marl.flock import PotentialField, SheepBehaviour
-from herd_marl.starts import flock_then_herders, place_bodies, sample_settled_flock
+from herd_marl.starts import (
+    PlacementLog,
+    check_room,
+    flock_then_herders,
+    place_bodies,
+    sample_settled_flock,
+)
 from herd_marl.tasks._checks import check_count, herder_and_sheep_options
 from herd_marl.tasks._kernels import clip_row, fill_others_minus_own, fill_own_state
 from herd_marl.tasks.base import Outcome, Role, Task
@@ -78,6 +84,13 @@ class HuntingTask(Task):
         self.num_prey = int(num_prey)
         self.learnable_prey = bool(learnable_prey)
         self.params = params
+        check_room(
+            self.num_hunters,
+            world_params.herder_radius,
+            self._hunter_limit(),
+            "num_hunters",
+            "the hunters' start disc (start_hunter_radius, inside the wall)",
+        )
         self.behaviour: SheepBehaviour = behaviour or PotentialField(
             flock_params, world_params.arena_radius
         )
@@ -189,8 +202,16 @@ class HuntingTask(Task):
         hunters, prey = herder_and_sheep_options(
             options, self.world_params, self.num_hunters, self.num_prey
         )
+        log = PlacementLog("hunters", self.num_hunters)
         return flock_then_herders(
-            rng, prey, hunters, self._sample_prey, self._sample_hunters, "hunting", "num_prey"
+            rng,
+            prey,
+            hunters,
+            self._sample_prey,
+            lambda rng, flock: self._sample_hunters(rng, flock, log),
+            "hunting",
+            "num_prey",
+            log,
         )
 
     def _sample_prey(self, rng: np.random.Generator) -> FloatArray:
@@ -204,19 +225,27 @@ class HuntingTask(Task):
             name="num_prey",
         )
 
-    def _sample_hunters(self, rng: np.random.Generator, prey: FloatArray) -> FloatArray | None:
+    def _hunter_limit(self) -> float:
+        """Radius (m) of the disc the hunters' start positions are drawn in."""
+        wp = self.world_params
+        return min(self.params.start_hunter_radius, wp.arena_radius - wp.herder_radius)
+
+    def _sample_hunters(
+        self, rng: np.random.Generator, prey: FloatArray, log: PlacementLog
+    ) -> FloatArray | None:
         """Hunters at least ``start_min_distance`` from every prey (and never touching one),
         not touching each other; None if one finds no room."""
         wp = self.world_params
-        limit = min(self.params.start_hunter_radius, wp.arena_radius - wp.herder_radius)
         gap = max(self.params.start_min_distance, wp.sheep_radius + wp.herder_radius)
 
-        def free(h: FloatArray, placed: list[FloatArray]) -> bool:
+        def free(h: FloatArray, placed: list[FloatArray]) -> str | None:
             if np.min(np.hypot(*(prey - h).T)) < gap:
-                return False
-            return not any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed)
+                return "start_min_distance (to every prey)"
+            if any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed):
+                return "touching another hunter (num_hunters, herder_radius)"
+            return None
 
-        return place_bodies(rng, self.num_hunters, limit, free)
+        return place_bodies(rng, self.num_hunters, self._hunter_limit(), free, log=log)
 
     def on_reset(self, world: World, rng: np.random.Generator) -> None:
         self._live = list(range(self.num_prey))

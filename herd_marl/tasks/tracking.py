@@ -35,7 +35,14 @@ from numpy.typing import NDArray
 from herd_marl._jit import njit
 from herd_marl.config import ActionParams, FlockParams, TrackingParams, WorldParams
 from herd_marl.flock import EPS, PotentialField, SheepBehaviour
-from herd_marl.starts import place_bodies, retry_start, sample_in_disc, sample_settled_flock
+from herd_marl.starts import (
+    PlacementLog,
+    check_room,
+    place_bodies,
+    retry_start,
+    sample_in_disc,
+    sample_settled_flock,
+)
 from herd_marl.tasks._checks import check_count, check_point, option_positions
 from herd_marl.tasks._kernels import (
     clip_row,
@@ -85,6 +92,13 @@ class TrackingTask(Task):
         self.num_trackers = int(num_trackers)
         self.num_sheep = int(num_sheep)
         self.params = params
+        check_room(
+            self.num_trackers,
+            world_params.herder_radius,
+            self._tracker_limit(),
+            "num_trackers",
+            "the trackers' start disc (start_tracker_radius, inside the wall)",
+        )
         self.behaviour: SheepBehaviour = behaviour or PotentialField(
             flock_params, world_params.arena_radius
         )
@@ -176,17 +190,21 @@ class TrackingTask(Task):
             options, "herder_positions", self.num_trackers, r, wp.herder_radius
         )
 
+        log = PlacementLog("trackers", self.num_trackers)
+
         def attempt() -> dict[str, FloatArray] | None:
             point = target if target is not None else self._sample_target(rng)
             flock = sheep if sheep is not None else self._sample_sheep(rng, point)
             if flock is None:
                 return None
-            placed = trackers if trackers is not None else self._sample_trackers(rng, point, flock)
+            placed = trackers
+            if placed is None:
+                placed = self._sample_trackers(rng, point, flock, log)
             if placed is None:
                 return None
             return {"herder": placed, "target": point[None, :].copy(), "sheep": flock}
 
-        return retry_start(attempt, "tracking", "num_sheep")
+        return retry_start(attempt, "tracking", "num_sheep", log=log)
 
     def _sample_target(self, rng: np.random.Generator) -> FloatArray:
         wp = self.world_params
@@ -204,24 +222,30 @@ class TrackingTask(Task):
             return None
         return flock
 
+    def _tracker_limit(self) -> float:
+        """Radius (m) of the disc the trackers' start positions are drawn in."""
+        wp = self.world_params
+        return min(self.params.start_tracker_radius, wp.arena_radius - wp.herder_radius)
+
     def _sample_trackers(
-        self, rng: np.random.Generator, target: FloatArray, flock: FloatArray
+        self, rng: np.random.Generator, target: FloatArray, flock: FloatArray, log: PlacementLog
     ) -> FloatArray | None:
         """Trackers at least ``start_min_distance`` from the target, not touching a sheep or
         each other; None if one finds no room."""
         wp = self.world_params
-        limit = min(self.params.start_tracker_radius, wp.arena_radius - wp.herder_radius)
 
-        def free(h: FloatArray, placed: list[FloatArray]) -> bool:
+        def free(h: FloatArray, placed: list[FloatArray]) -> str | None:
             if math.hypot(*(h - target)) < self.params.start_min_distance:
-                return False
+                return "start_min_distance (to the target)"
             if len(flock) and np.min(np.hypot(*(flock - h).T)) < (
                 wp.sheep_radius + wp.herder_radius
             ):
-                return False
-            return not any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed)
+                return "touching a sheep"
+            if any(math.hypot(*(h - q)) < 2 * wp.herder_radius for q in placed):
+                return "touching another tracker (num_trackers, herder_radius)"
+            return None
 
-        return place_bodies(rng, self.num_trackers, limit, free)
+        return place_bodies(rng, self.num_trackers, self._tracker_limit(), free, log=log)
 
     def agent_body(self, agent: str) -> tuple[str, int]:
         return "herder", self._agent_index[agent]
