@@ -22,7 +22,9 @@ def stand_in_for_mpe2(monkeypatch):
     )
     monkeypatch.setattr(throughput, "SHEEP", (5, 10))
     monkeypatch.setattr(throughput, "kernel_microseconds", lambda n: {"numpy": 2.0, "numba": 1.0})
-    monkeypatch.setattr(throughput, "reset_memory_growth", lambda: 0.0)
+    monkeypatch.setattr(
+        throughput, "reset_memory_growth", lambda: dict.fromkeys(throughput.MEMORY_ENVS, 0.0)
+    )
 
 
 def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mpe2, tmp_path):
@@ -50,6 +52,8 @@ def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mp
     assert "| MPE2 simple_tag_v4 | discrete |" in table
     assert "herding_v0 (10 sheep, 1 herder, abstract actions) / MPE2 simple_tag_v4 (1 prey" in table
     assert "episodes of at most 400 steps" in table
+    for name in throughput.MEMORY_ENVS:
+        assert f"| {name} | 0 |" in table
 
 
 def _fake_mpe2(monkeypatch, names):
