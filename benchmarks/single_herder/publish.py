@@ -4,7 +4,8 @@ Usage::
 
     python -m benchmarks.single_herder.publish results/single_herder/RUN [--docs DIR]
 
-Re-renders nothing: it copies ``fig3``-``fig6`` and ``summary.md`` (the README shows these), so
+Re-renders nothing: it copies ``fig3``-``fig7``, ``summary.md`` and the tree policies as text
+(``trees/``; fig7 and trees only when the run has a tree method; the README shows these), so
 the committed files always come from a run anyone can repeat with the command in the run's
 ``config.json``.
 """
@@ -25,6 +26,8 @@ FILES = (
     "summary.md",
     "summary.json",
 )
+OPTIONAL = ("fig7_compactness.png",)
+"""Written only by runs with a tree method."""
 
 
 def publish(run: Path, docs: Path) -> list[Path]:
@@ -34,9 +37,15 @@ def publish(run: Path, docs: Path) -> list[Path]:
         raise FileNotFoundError(f"{run} is not a finished run: missing {missing}")
     docs.mkdir(parents=True, exist_ok=True)
     written = []
-    for name in FILES:
+    for name in FILES + tuple(n for n in OPTIONAL if (run / n).exists()):
         shutil.copyfile(run / name, docs / name)
         written.append(docs / name)
+    trees = sorted((run / "policies").glob("tree_*.txt"))
+    if trees:
+        (docs / "trees").mkdir(exist_ok=True)
+        for path in trees:
+            shutil.copyfile(path, docs / "trees" / path.name)
+            written.append(docs / "trees" / path.name)
     config = json.loads((run / "config.json").read_text())
     command = " ".join(["python -m benchmarks.single_herder", *config["command"][1:]])
     (docs / "command.txt").write_text(command + "\n")
