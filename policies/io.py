@@ -81,6 +81,7 @@ def _learner_entry(learner: QLearner, key: str, arrays: dict[str, np.ndarray]) -
         "epsilon": learner.epsilon,
         "last_td_error": learner.last_td_error,
         "last_delta_q": learner.last_delta_q,
+        "traces": [[s, a, e] for (s, a), e in learner.traces.items()],
     }
     rng_state, uniforms = learner.random_state()
     entry["rng_state"] = rng_state
@@ -155,6 +156,7 @@ def _rebuild_learner(entry: dict[str, Any], key: str, arrays: Any) -> QLearner:
         epsilon=schedule_from_dict(params["epsilon"]),
         seed=params["seed"],
         initial_q=params["initial_q"],
+        trace_decay=params.get("trace_decay", 0.0),
     )
     q = np.asarray(arrays[f"{key}/q"], dtype=np.float64)
     if q.shape != (rep.size, learner.n_actions):
@@ -173,6 +175,7 @@ def _rebuild_learner(entry: dict[str, Any], key: str, arrays: Any) -> QLearner:
     learner.alpha = float(entry["alpha"])
     learner.epsilon = float(entry["epsilon"])
     learner.last_td_error = float(entry["last_td_error"])
+    learner.traces = {(int(t[0]), int(t[1])): float(t[2]) for t in entry.get("traces", [])}
     learner.last_delta_q = float(entry["last_delta_q"])
     learner.set_random_state(
         entry["rng_state"], np.asarray(arrays[f"{key}/uniforms"], dtype=np.float64).tolist()

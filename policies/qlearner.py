@@ -21,6 +21,8 @@ import numpy as np
 from policies.representation import QTable, StateRepresentation, as_feature_tuple
 from policies.schedules import Schedule, as_schedule
 
+TRACE_CUTOFF = 1e-3
+"""Eligibility traces below this are dropped (``trace_decay > 0``)."""
 UNIFORM_BLOCK = 4096
 """Number of uniform variates drawn from the Generator at a time."""
 
@@ -47,6 +49,8 @@ class QLearner:
         epsilon: exploration probability, a number in [0, 1] or a schedule (default 0.1).
         seed: seed of the learner's Generator; ``None`` draws fresh OS entropy (not
             reproducible).
+        trace_decay: lambda of Q(lambda) eligibility traces (default 0: plain one-step
+            Q-learning, eq. 5); see :meth:`_trace_update`.
         initial_q: initial value of every Q entry (default 0: docs/design.md, "Decided
             defaults"; ties are broken at random).
 
@@ -66,6 +70,7 @@ class QLearner:
         epsilon: float | Schedule = 0.1,
         seed: int | None = None,
         initial_q: float = 0.0,
+        trace_decay: float = 0.0,
     ) -> None:
         if not isinstance(representation, StateRepresentation):
             raise ValueError(
@@ -87,6 +92,17 @@ class QLearner:
         self.gamma = float(gamma)
         self.seed = None if seed is None else int(seed)
         self.initial_q = float(initial_q)
+        if (
+            isinstance(trace_decay, bool)
+            or not isinstance(trace_decay, (int, float))
+            or not 0 <= trace_decay < 1
+        ):
+            raise ValueError(
+                f"trace_decay={trace_decay!r} is not valid; expected a number in [0, 1)"
+            )
+        self.trace_decay = float(trace_decay)
+        # eligibility traces {(state, action): e} of the current episode (trace_decay > 0)
+        self.traces: dict[tuple[int, int], float] = {}
         self.alpha_schedule = as_schedule(alpha, "alpha")
         self.epsilon_schedule = as_schedule(epsilon, "epsilon")
         self.updates = 0
@@ -125,10 +141,33 @@ class QLearner:
             raise ValueError(f"epsilon={value!r} is not valid; expected a probability in [0, 1]")
         return value
 
+    def _trace_update(self, s: int, action: int, td: float, terminated: bool) -> None:
+        """Q(lambda) without cutting traces at exploratory actions ("naive" Q(lambda), with
+        replacing traces): every pair visited this episode moves by ``alpha * td * e`` and its
+        trace decays by ``gamma * trace_decay``. In a coarse, aliased state set this credits
+        the actions that led here, as Monte Carlo returns would (Loch & Singh, 1998)."""
+        traces = self.traces
+        for a in range(self.n_actions):
+            traces.pop((s, a), None)
+        traces[(s, action)] = 1.0
+        step = self.alpha * td
+        decay = self.gamma * self.trace_decay
+        rows = self.table.rows
+        for (state, a), e in list(traces.items()):
+            rows[state][a] += step * e
+            e *= decay
+            if e < TRACE_CUTOFF:
+                del traces[(state, a)]
+            else:
+                traces[(state, a)] = e
+        if terminated:
+            traces.clear()
+
     def end_episode(self) -> None:
         """Mark the end of an episode: advances episode-based schedules and tells the
         representation (a tree numbers its records by episode and joins Monte Carlo returns)."""
         self.episodes += 1
+        self.traces.clear()
         if self._end_episode_hook is not None:
             self._end_episode_hook()
         if self.alpha_schedule.unit == "episode" and not self.alpha_schedule.constant:
@@ -221,7 +260,10 @@ class QLearner:
         row = rows[s]
         td = target - row[action]
         dq = self.alpha * td
-        row[action] += dq
+        if self.trace_decay:
+            self._trace_update(s, action, td, terminated)
+        else:
+            row[action] += dq
         self.last_td_error = td
         self.last_delta_q = dq
         self.updates += 1
@@ -280,6 +322,7 @@ class QLearner:
             "epsilon": self.epsilon_schedule.to_dict(),
             "seed": self.seed,
             "initial_q": self.initial_q,
+            "trace_decay": self.trace_decay,
         }
 
     def __repr__(self) -> str:

@@ -28,6 +28,8 @@ class Method:
     description: str = ""
     teacher: str | None = None
     """For ``"distilled"``: the method whose trained policy is distilled."""
+    learner_options: dict[str, Any] = field(default_factory=dict)
+    """Extra :class:`policies.QLearner` arguments of this method (e.g. ``trace_decay``)."""
     prune: bool = False
     """Tree methods: after training, merge sibling leaves that agree on the greedy action (the
     policy is unchanged; the tree is reported at the size its policy needs)."""
@@ -113,6 +115,23 @@ METHODS: dict[str, Method] = {
             prune=True,
         ),
         Method(
+            "AA+DTB:value-lambda",
+            "abstract",
+            6,
+            "tree",
+            {
+                "split_rule": "value",
+                "value_target": "model",
+                "buffer_size": 5000,
+                "value_delta": 1.0,
+                "value_cost": 0.1,
+            },
+            "AA+DTB:value learned by Q(lambda), lambda = 0.9 (traces credit the actions that "
+            "led into a coarse leaf)",
+            learner_options={"trace_decay": 0.9},
+            prune=True,
+        ),
+        Method(
             "AA+DTB:value-mc",
             "abstract",
             6,
@@ -182,4 +201,9 @@ def make_learner(
         representation = TreeRepresentation(
             seed=seed + 7_919, **{**tree_params, **method.tree_options, **(tree_overrides or {})}
         )
-    return QLearner(representation, method.n_actions, seed=seed, **learner_params)
+    return QLearner(
+        representation,
+        method.n_actions,
+        seed=seed,
+        **{**learner_params, **method.learner_options},
+    )
