@@ -9,7 +9,9 @@ one action per live agent from its space, step, reset when the episode is over; 
 MPE2's included, runs episodes of at most :data:`EPISODE_STEPS` steps, so resets weigh the same
 in both sides of the ratio.
 
-It also measures the growth of peak memory per episode of every env (``MEMORY_ENVS``: resets,
+It also times the first reset of herding_v0 with many sheep (``FORMATION_SHEEP``), which is
+nearly all the computation of the settled flock formation (``herd_marl.starts``), and measures
+the growth of peak memory per episode of every env (``MEMORY_ENVS``: resets,
 contacts, captures and removed bodies), each in a fresh process.
 
 Usage::
@@ -44,8 +46,11 @@ from benchmarks.outputs import unusable_file, unusable_folder
 from herd_marl.config import FlockParams
 from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
 from herd_marl.flock import potential_field, potential_field_single
+from herd_marl.starts import EULER_MAX_SHEEP, forget_formations, settled_formation
 
 SHEEP = (5, 10, 30, 100)
+FORMATION_SHEEP = (300, 1000)
+"""Flock sizes whose first reset (the settled formation's computation) is timed."""
 HERDERS = (1, 3)
 TARGET_RATIO = 15.0
 REFERENCE = ("abstract", 10, 1)
@@ -94,6 +99,22 @@ def kernel_microseconds(num_sheep: int, repeats: int = 2000) -> dict[str, float]
             fn(sheep, herders, params, 3.5)
         out[name] = (time.perf_counter() - start) / repeats * 1e6
     return out
+
+
+def first_reset_seconds(num_sheep: int) -> float:
+    """Wall time (s) of the first ``reset(seed=0)`` of a herding_v0 with ``num_sheep`` sheep.
+
+    The first reset computes the settled formation (later ones reuse it): the formation's
+    cache is emptied first and its compiled kernels are warmed up on a flock just above
+    ``EULER_MAX_SHEEP`` (the smallest that takes the large-flock path), so the time is the
+    computation's, not numba's compilation.
+    """
+    settled_formation(EULER_MAX_SHEEP + 1, FlockParams())
+    forget_formations()
+    env = herding_v0.parallel_env(num_sheep=num_sheep)
+    start = time.perf_counter()
+    env.reset(seed=0)
+    return time.perf_counter() - start
 
 
 MEMORY_ENVS: dict[str, Callable[[], Any]] = {
@@ -261,6 +282,7 @@ def run(seconds: float, rounds: int = 3) -> dict[str, Any]:
         "machine": {"python": platform.python_version(), "processor": platform.processor()},
         "rows": rows,
         "flock_kernel_us": {n: kernel_microseconds(n) for n in SHEEP},
+        "first_reset_s": {n: first_reset_seconds(n) for n in FORMATION_SHEEP},
         "memory_episodes": MEMORY_EPISODES,
         "memory_steps_per_episode": MEMORY_STEPS,
         "peak_memory_growth_bytes_per_episode": reset_memory_growth(),
@@ -327,6 +349,12 @@ def to_markdown(result: dict[str, Any]) -> str:
         lines.append(
             f"| {n} | {k['numpy']:.1f} | {k['numba']:.2f} | {k['numpy'] / k['numba']:.0f}x |"
         )
+    lines += [
+        "",
+        "| sheep | first reset, settled formation included (s) |",
+        "|---:|---:|",
+    ]
+    lines += [f"| {n} | {t:.2f} |" for n, t in result["first_reset_s"].items()]
     return "\n".join(lines) + "\n"
 
 

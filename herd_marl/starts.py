@@ -17,15 +17,18 @@ from typing import TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from herd_marl._settle import relax_flock
 from herd_marl.config import FlockParams, WorldParams
-from herd_marl.flock import potential_field_single
+from herd_marl.flock import EPS, potential_field_single
 
 __all__ = [
     "BODY_TRIES",
+    "EULER_MAX_SHEEP",
     "MAX_START_TRIES",
     "PlacementLog",
     "check_room",
     "flock_then_herders",
+    "forget_formations",
     "place_bodies",
     "place_formation",
     "retry_start",
@@ -45,19 +48,31 @@ _FLOCK_WALL_MARGIN = 0.05
 """Gap (m) kept between a sampled settled flock and the wall."""
 
 _SETTLE_SCHEDULE = (0.05, 0.02, 0.01, 0.005, 0.002, 0.001, 0.0005)
-"""Euler step sizes (s), 2,000 steps each: the capped field chatters at large steps in big
-flocks, so the step shrinks until the flock is at rest."""
+"""Euler step sizes (s), 2,000 steps each, of the small flocks' settle: the capped field
+chatters at large steps in big flocks, so the step shrinks until the flock is at rest."""
 _SETTLE_STEPS = 2000
 _SETTLED_SPEED = 1e-3
+"""A flock is at rest when no sheep's field speed (m/s) reaches this."""
+EULER_MAX_SHEEP = 100
+"""Largest flock settled by integrating the field; larger ones are relaxed by L-BFGS."""
+_LBFGS_MEMORY = 20
+"""Curvature pairs L-BFGS keeps (5-40 all converge; 20 took the fewest steps at 1,000 sheep)."""
+_LBFGS_MAX_ITERATIONS = 20_000
+"""Bound on L-BFGS steps for parameters whose flock never comes to rest (no attraction)."""
 
 
-@lru_cache(maxsize=64)
-def _settled(n: int, params: FlockParams) -> FloatArray:
-    # start from a sunflower (Vogel) spiral at roughly the rest spacing, deterministic
+def _spiral(n: int) -> FloatArray:
+    """The deterministic start of every settle: a sunflower (Vogel) spiral at roughly the
+    rest spacing of two sheep, shape (n, 2)."""
     k = np.arange(n) + 0.5
     radius = 0.25 * np.sqrt(k)
     angle = k * math.pi * (3.0 - math.sqrt(5.0))
-    pos = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+    return np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+
+
+def _settle_euler(pos: FloatArray, params: FlockParams) -> FloatArray:
+    """Integrate the capped field (no herder, no wall) over :data:`_SETTLE_SCHEDULE` until the
+    flock is at rest or the schedule ends."""
     no_herders = np.zeros((0, 2))
     for dt in _SETTLE_SCHEDULE:
         for _ in range(_SETTLE_STEPS):
@@ -66,6 +81,41 @@ def _settled(n: int, params: FlockParams) -> FloatArray:
             pos = pos + dt * velocity
         if np.max(np.sqrt(np.sum(velocity * velocity, axis=1))) < _SETTLED_SPEED:
             break
+    return pos
+
+
+def _settle_lbfgs(pos: FloatArray, params: FlockParams) -> FloatArray:
+    """Minimise the pair potential of eq. 2 by L-BFGS until every sheep's field speed is
+    below :data:`_SETTLED_SPEED` (see :mod:`herd_marl._settle`)."""
+    n = pos.shape[0]
+    flat = np.ascontiguousarray(pos.T).reshape(2 * n)  # x block, then y block
+    relaxed, _, _ = relax_flock(
+        flat,
+        params.k1,
+        params.k2,
+        params.shift,
+        EPS,
+        _SETTLED_SPEED,
+        _LBFGS_MEMORY,
+        _LBFGS_MAX_ITERATIONS,
+    )
+    return np.stack([relaxed[:n], relaxed[n:]], axis=1)
+
+
+@lru_cache(maxsize=64)
+def _settled(n: int, params: FlockParams) -> FloatArray:
+    """The settled formation of ``n`` sheep, centred on its COM, read-only (cached).
+
+    Both methods start from :func:`_spiral` and stop at the same rest criterion. Up to
+    :data:`EULER_MAX_SHEEP` sheep, the field is integrated, exactly as before L-BFGS existed:
+    the tasks' starts, the benchmarks and the committed golden rollouts are built on those
+    formations bit for bit, and 100 sheep settle that way in well under a second. Larger
+    flocks took 8.5 s (300 sheep) to 93 s (1,000) that way and were still moving at the speed
+    cap when the schedule ended; their field between sheep is minus the gradient of a pair
+    potential, so L-BFGS on it finds a rest state in about a second at 1,000 sheep.
+    """
+    start = _spiral(n)
+    pos = _settle_euler(start, params) if n <= EULER_MAX_SHEEP else _settle_lbfgs(start, params)
     pos = pos - pos.mean(axis=0)
     pos.setflags(write=False)
     return pos
@@ -74,12 +124,19 @@ def _settled(n: int, params: FlockParams) -> FloatArray:
 def settled_formation(n: int, params: FlockParams) -> FloatArray:
     """Offsets (n, 2) from the COM of ``n`` sheep at rest under eq. 1-2 (no herder, no wall).
 
-    Computed once per (n, params) by integrating the field from a deterministic spiral, so it
-    does not consume randomness; callers rotate and translate it.
+    Computed once per (n, params) from a deterministic spiral (by integrating the field up to
+    :data:`EULER_MAX_SHEEP` sheep, by L-BFGS on the field's potential beyond), so it does not
+    consume randomness; callers rotate and translate it.
     """
     if n < 1:
         raise ValueError(f"num_sheep={n} is invalid: expected an integer >= 1")
     return _settled(int(n), params).copy()
+
+
+def forget_formations() -> None:
+    """Empty the cache of :func:`settled_formation`: the next call for each size computes it
+    again (the throughput benchmark times that computation)."""
+    _settled.cache_clear()
 
 
 def sample_in_disc(rng: np.random.Generator, radius: float) -> FloatArray:

@@ -22,6 +22,7 @@ def stand_in_for_mpe2(monkeypatch):
     )
     monkeypatch.setattr(throughput, "SHEEP", (5, 10))
     monkeypatch.setattr(throughput, "kernel_microseconds", lambda n: {"numpy": 2.0, "numba": 1.0})
+    monkeypatch.setattr(throughput, "first_reset_seconds", lambda n: n / 1000.0)
     monkeypatch.setattr(
         throughput, "reset_memory_growth", lambda: dict.fromkeys(throughput.MEMORY_ENVS, 0.0)
     )
@@ -54,6 +55,8 @@ def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mp
     assert "episodes of at most 400 steps" in table
     for name in throughput.MEMORY_ENVS:
         assert f"| {name} | 0 |" in table
+    assert result["first_reset_s"] == {300: 0.3, 1000: 1.0}
+    assert "| 1000 | 1.00 |" in table
 
 
 def _fake_mpe2(monkeypatch, names):
