@@ -26,7 +26,7 @@ FILES = (
     "summary.md",
     "summary.json",
 )
-OPTIONAL = ("fig7_compactness.png",)
+OPTIONAL = ("fig7_compactness.png", "smallest_tree.md")
 """Written only by runs with a tree method."""
 
 

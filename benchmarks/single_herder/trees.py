@@ -16,7 +16,7 @@ from policies.export import tree_to_dot, tree_to_text
 
 from .job import policy_path
 
-__all__ = ["export_trees", "smallest_working_tree"]
+__all__ = ["export_trees", "smallest_tree_markdown", "smallest_working_tree"]
 
 
 def export_trees(out: Path, results: list[dict[str, Any]]) -> dict[tuple[str, int], Path]:
@@ -58,3 +58,25 @@ def smallest_working_tree(
         if best is None or leaves < best["representation"]["leaves"]:
             best = r
     return best
+
+
+def smallest_tree_markdown(
+    results: list[dict[str, Any]], trees: dict[tuple[str, int], Path], which: str
+) -> str | None:
+    """The smallest working tree (see :func:`smallest_working_tree`) as a Markdown block: one
+    line naming the job, its size and its greedy success, then the tree as text."""
+    best = smallest_working_tree(results, which)
+    if best is None or (best["method"], best["seed"]) not in trees:
+        return None
+    rates = [
+        best["evaluation"][f"{which}_{k}"]["success_rate"] for k in ("constrained", "unconstrained")
+    ]
+    label = which.replace("_", "-")
+    head = (
+        f"Smallest tree with greedy success >= 0.9 on both {label} start sets: "
+        f"{best['method']} seed {best['seed']}, {best['representation']['leaves']} leaves, "
+        f"{rates[0]:.3f} constrained / {rates[1]:.3f} unconstrained, "
+        f"{sum(c['success'] for c in best['cases'])} of 6 cases."
+    )
+    text = trees[(best["method"], best["seed"])].read_text()
+    return f"{head}\n\n```\n{text}```\n"
