@@ -99,6 +99,21 @@ METHODS: dict[str, Method] = {
             prune=True,
         ),
         Method(
+            "AA+DTB:value-d2",
+            "abstract",
+            6,
+            "tree",
+            {
+                "split_rule": "value",
+                "value_target": "model",
+                "buffer_size": 5000,
+                "value_delta": 2.0,
+                "value_cost": 0.1,
+            },
+            "AA+DTB:value with gain > 2 (the validation search's best over two seeds)",
+            prune=True,
+        ),
+        Method(
             "AA+DTB:value-init",
             "abstract",
             6,
