@@ -68,6 +68,7 @@ def test_every_case_has_a_committed_golden_digest():
     )
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("key", sorted(CASES))
 def test_rollout_matches_its_golden_digest(key):
     module, kwargs = CASES[key]

@@ -32,6 +32,7 @@ def _digest(offsets: np.ndarray) -> str:
     return hashlib.sha256(offsets.tobytes()).hexdigest()
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("n", sorted(OLD_SHA256))
 def test_small_flocks_keep_the_integrated_formation_bit_for_bit(n):
     assert n <= EULER_MAX_SHEEP
