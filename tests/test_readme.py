@@ -47,3 +47,10 @@ def test_readme_shows_the_committed_benchmark_tables():
         assert (docs / name).read_text().strip() in README
     tasks = (docs / "tasks.md").read_text().strip().replace("### ", "#### ")
     assert tasks in README
+
+
+def test_readme_prints_the_smallest_working_tree_and_links_the_search():
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    assert (docs / "single_herder" / "smallest_tree.md").read_text().strip() in README
+    assert "docs/single_herder/validation_sweep.md" in README
+    assert (docs / "single_herder" / "validation_sweep.md").exists()
