@@ -845,13 +845,29 @@ class TreeRepresentation:
             clusters=episodes if monte_carlo else None,
             select=select,
         )
-        share = self._visits[leaf] / max(1, self._clock - self._created[leaf])
         gain = np.nan_to_num(values.gain, nan=-np.inf)
         z = np.nan_to_num(values.z, nan=-np.inf)
-        ok = (gain > self.value_delta) & (z > self.value_z) & (share * gain > self.value_cost)
+        ok = (gain > self.value_delta) & (z > self.value_z)
+        self._split_best(leaf, table, dims, ths, ok, gain, gain, z)
+
+    def _split_best(
+        self,
+        leaf: int,
+        table: QTable,
+        dims: np.ndarray,
+        ths: np.ndarray,
+        ok: np.ndarray,
+        rank: np.ndarray,
+        gain: np.ndarray,
+        z: np.ndarray | None,
+    ) -> int | None:
+        """Split ``leaf`` at the passing candidate of highest ``rank`` whose ``gain`` times the
+        leaf's share of all visits also exceeds ``value_cost``; returns its index (or None)."""
+        share = self._visits[leaf] / max(1, self._clock - self._created[leaf])
+        ok = ok & (share * gain > self.value_cost)
         if not ok.any():
-            return
-        best = int(np.argmax(np.where(ok, gain, -np.inf)))
+            return None
+        best = int(np.argmax(np.where(ok, rank, -np.inf)))
         self._split(
             leaf,
             int(dims[best]),
@@ -860,8 +876,9 @@ class TreeRepresentation:
             None,
             table,
             gain=float(gain[best]),
-            z=float(z[best]),
+            z=None if z is None else float(z[best]),
         )
+        return best
 
     def _check_model(
         self,
@@ -899,28 +916,11 @@ class TreeRepresentation:
             self.value_min_records,
             select,
         )
-        share = self._visits[leaf] / max(1, self._clock - self._created[leaf])
         g_choose = np.nan_to_num(values.gain_choose, nan=-np.inf)
         g_measure = np.nan_to_num(values.gain_measure, nan=-np.inf)
-        ok = (
-            (g_choose > self.value_delta)
-            & (g_measure > self.value_delta)
-            & (share * g_measure > self.value_cost)
-        )
-        if not ok.any():
-            return
-        best = int(np.argmax(np.where(ok, g_choose, -np.inf)))
-        self._split(
-            leaf,
-            int(dims[best]),
-            float(ths[best]),
-            None,
-            None,
-            table,
-            gain=float(g_measure[best]),
-            z=None,
-        )
-        if self.value_init_children and values.q_below is not None:
+        ok = (g_choose > self.value_delta) & (g_measure > self.value_delta)
+        best = self._split_best(leaf, table, dims, ths, ok, g_choose, g_measure, None)
+        if best is not None and self.value_init_children and values.q_below is not None:
             for child, q in (
                 (self._left[leaf], values.q_below),
                 (self._right[leaf], values.q_above),

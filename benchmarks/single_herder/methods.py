@@ -35,6 +35,35 @@ class Method:
     policy is unchanged; the tree is reported at the size its policy needs)."""
 
 
+_VALUE_RULE: dict[str, Any] = {
+    "split_rule": "value",
+    "value_target": "model",
+    "buffer_size": 5000,
+    "value_delta": 1.0,
+    "value_cost": 0.1,
+}
+"""The tree options of ``AA+DTB:value``, the model-based value rule (chosen on validation)."""
+
+
+def _value_method(
+    name: str,
+    description: str,
+    learner_options: dict[str, Any] | None = None,
+    **tree_changes: Any,
+) -> Method:
+    """``AA+DTB:value`` or a variant of it (other tree options or learner options), pruned."""
+    return Method(
+        name,
+        "abstract",
+        6,
+        "tree",
+        {**_VALUE_RULE, **tree_changes},
+        description,
+        learner_options=learner_options or {},
+        prune=True,
+    )
+
+
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
@@ -82,69 +111,26 @@ METHODS: dict[str, Method] = {
             {"merge_siblings": True},
             "literal, plus merging sibling leaves whose greedy actions agree",
         ),
-        Method(
+        _value_method(
             "AA+DTB:value",
-            "abstract",
-            6,
-            "tree",
-            {
-                "split_rule": "value",
-                "value_target": "model",
-                "buffer_size": 5000,
-                "value_delta": 1.0,
-                "value_cost": 0.1,
-            },
             "value of split from the leaf's transitions (model based), gain > 1, "
             "share x gain > 0.1, agreeing siblings pruned after training",
-            prune=True,
         ),
-        Method(
+        _value_method(
             "AA+DTB:value-d2",
-            "abstract",
-            6,
-            "tree",
-            {
-                "split_rule": "value",
-                "value_target": "model",
-                "buffer_size": 5000,
-                "value_delta": 2.0,
-                "value_cost": 0.1,
-            },
             "AA+DTB:value with gain > 2 (the validation search's best over two seeds)",
-            prune=True,
+            value_delta=2.0,
         ),
-        Method(
+        _value_method(
             "AA+DTB:value-init",
-            "abstract",
-            6,
-            "tree",
-            {
-                "split_rule": "value",
-                "value_target": "model",
-                "buffer_size": 5000,
-                "value_delta": 1.0,
-                "value_cost": 0.1,
-                "value_init_children": True,
-            },
             "AA+DTB:value, children start from the split's estimated action values",
-            prune=True,
+            value_init_children=True,
         ),
-        Method(
+        _value_method(
             "AA+DTB:value-lambda",
-            "abstract",
-            6,
-            "tree",
-            {
-                "split_rule": "value",
-                "value_target": "model",
-                "buffer_size": 5000,
-                "value_delta": 1.0,
-                "value_cost": 0.1,
-            },
             "AA+DTB:value learned by Q(lambda), lambda = 0.9 (traces credit the actions that "
             "led into a coarse leaf)",
             learner_options={"trace_decay": 0.9},
-            prune=True,
         ),
         Method(
             "AA+DTB:value-mc",
