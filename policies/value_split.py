@@ -81,7 +81,8 @@ def _cluster_codes(clusters: np.ndarray) -> tuple[np.ndarray, int]:
 
 def _side_stats(
     weights: np.ndarray,
-    onehot: np.ndarray,
+    actions: np.ndarray,
+    n_actions: int,
     values: np.ndarray,
     keys: np.ndarray | None,
     n_keys: int,
@@ -94,8 +95,6 @@ def _side_stats(
     clusters' residual sums, and the effective count is ``min(records, clusters)`` (one episode
     of records is not many independent samples).
     """
-    n_actions = onehot.shape[1]
-    actions = onehot.argmax(axis=1)
     count = _group_sums(weights, actions, n_actions)
     total = _group_sums(weights * values, actions, n_actions)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -157,8 +156,6 @@ def value_of_split(
         raise ValueError(
             f"actions {actions.shape} and returns {returns.shape} must both have shape ({n},)"
         )
-    onehot = np.zeros((n, n_actions))
-    onehot[np.arange(n), actions] = 1.0
     keys: np.ndarray | None = None
     n_keys = 0
     if clusters is not None:
@@ -172,7 +169,7 @@ def value_of_split(
     rows = np.arange(n_cand)
 
     def best(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        count, mean, _ = _side_stats(weights, onehot, returns, keys, n_keys)
+        count, mean, _ = _side_stats(weights, actions, n_actions, returns, keys, n_keys)
         eligible = count >= min_records
         arg = np.argmax(np.where(eligible, mean, -np.inf), axis=1)
         return np.where(eligible.any(axis=1), arg, -1), eligible
@@ -191,7 +188,7 @@ def value_of_split(
     var = np.zeros(n_cand)
     ok = (chosen_below >= 0) & (chosen_above >= 0) & (chosen_below != chosen_above)
     for weights, own in ((below * measure, chosen_below), (above * measure, chosen_above)):
-        count, mean, var_mean = _side_stats(weights, onehot, returns, keys, n_keys)
+        count, mean, var_mean = _side_stats(weights, actions, n_actions, returns, keys, n_keys)
         own_c = np.maximum(own, 0)
         ok &= (count[rows, own_c] >= min_records) & (count[rows, leaf_action] >= min_records)
         share = weights.sum(axis=1) / n_measure if n_measure else np.zeros(n_cand)
@@ -234,15 +231,14 @@ class ModelSplitValues:
 
 def _model(
     weights: np.ndarray,
-    onehot: np.ndarray,
+    actions: np.ndarray,
+    n_actions: int,
     outside: np.ndarray,
     stay_below: np.ndarray,
     stay_above: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per (candidate, action) on one side: count, mean outside value, and the probabilities
     of staying in the leaf below / above the threshold."""
-    actions = onehot.argmax(axis=1)
-    n_actions = onehot.shape[1]
     count = _group_sums(weights, actions, n_actions)
     with np.errstate(invalid="ignore", divide="ignore"):
         y = _group_sums(weights * outside, actions, n_actions) / count
@@ -338,8 +334,6 @@ def model_value_of_split(
     side = np.asarray(side, dtype=bool)
     n_cand, n = side.shape
     actions = np.asarray(actions, dtype=np.intp)
-    onehot = np.zeros((n, n_actions))
-    onehot[np.arange(n), actions] = 1.0
     stays_f = np.asarray(stays, dtype=np.float64)[None, :]
     stay_below = stays_f * np.asarray(next_side, dtype=np.float64)
     stay_above = stays_f - stay_below
@@ -349,8 +343,11 @@ def model_value_of_split(
 
     def models(mask: np.ndarray) -> tuple[Model, Model]:
         w = mask.astype(np.float64)[None, :]
-        split = [_model(s, onehot, outside, stay_below, stay_above) for s in (side * w, ~side * w)]
-        whole = [_model(w, onehot, outside, stays_f, stays_f * 0.0)]
+        split = [
+            _model(s, actions, n_actions, outside, stay_below, stay_above)
+            for s in (side * w, ~side * w)
+        ]
+        whole = [_model(w, actions, n_actions, outside, stays_f, stays_f * 0.0)]
         return _stack(split), _stack(whole)
 
     split_c, whole_c = models(choose)
