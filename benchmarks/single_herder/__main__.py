@@ -245,14 +245,13 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
     elapsed = time.perf_counter() - started
     _merge_trials(args.out, specs)
     from .figures import make_figures
-    from .report import write_summary
+    from .report import eval_set, write_summary
     from .trees import export_trees, smallest_tree_markdown
 
     summary = write_summary(args.out, results, elapsed, len(specs) - finished_before)
     make_figures(args.out, results)
     trees = export_trees(args.out, results)
-    which = next(iter(results[0]["evaluation"])).rsplit("_", 1)[0]
-    smallest = smallest_tree_markdown(results, trees, which)
+    smallest = smallest_tree_markdown(results, trees, eval_set(results))
     if smallest is not None:
         (args.out / "smallest_tree.md").write_text(smallest)
     print(summary)

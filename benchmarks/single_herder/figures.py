@@ -15,6 +15,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Wedge
 
+from .report import eval_set
+
 __all__ = ["make_figures"]
 
 WINDOW = 500
@@ -237,7 +239,7 @@ def fig7(out: Path, results: list[dict[str, Any]]) -> None:
     AA grid's mean is a line; each distilled job also draws its candidate sizes as a curve
     (scored on the validation starts, where its size was chosen).
     """
-    which = next(iter(results[0]["evaluation"])).rsplit("_", 1)[0]
+    which = eval_set(results)
     key = f"{which}_unconstrained"
     fig, ax = plt.subplots(figsize=(7, 4.5))
     grid = [r["evaluation"][key]["success_rate"] for r in results if r["method"] == "AA"]

@@ -257,9 +257,9 @@ def _run_distilled(spec: JobSpec, method: Method, folder: Path) -> dict[str, Any
         teacher,
         env,
         DISTILL_SIZES,
-        distillation_seeds(int(settings.get("distill_episodes", 300))),
-        validation_seeds(int(settings.get("distill_validation_episodes", 200))),
-        dagger_rounds=int(settings.get("distill_dagger_rounds", 3)),
+        distillation_seeds(int(settings["distill_episodes"])),
+        validation_seeds(int(settings["distill_validation_episodes"])),
+        dagger_rounds=int(settings["distill_dagger_rounds"]),
         seed=spec.seed,
     )
     seconds = time.perf_counter() - started

@@ -12,7 +12,7 @@ import numpy as np
 
 from .stats import iqm_ci
 
-__all__ = ["PAPER", "TARGET_SUCCESS", "summarise", "write_summary"]
+__all__ = ["PAPER", "TARGET_SUCCESS", "eval_set", "summarise", "write_summary"]
 
 PAPER: dict[str, dict[str, Any]] = {
     "CA": {"distinct_states_14k": "> 2,000"},
@@ -71,7 +71,7 @@ def summarise(
     """Per method: seed ranges of every reported quantity (greedy success on the start set
     the jobs were evaluated on: held-out, or validation)."""
     trials = _per_job_trials(out)
-    which = _eval_set(results)
+    which = eval_set(results)
     by_method: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in results:
         by_method[r["method"]].append(r)
@@ -152,7 +152,7 @@ def _fmt_iqm(value: dict[str, Any] | None, digits: int = 2) -> str:
     return f"{value['iqm']:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
-def _eval_set(results: list[dict[str, Any]]) -> str:
+def eval_set(results: list[dict[str, Any]]) -> str:
     """The evaluation set of a run's results ("held_out" or "validation"), one for all."""
     names = {name.rsplit("_", 1)[0] for r in results for name in r["evaluation"]}
     if len(names) != 1:

@@ -14,6 +14,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from .report import eval_set
+
 __all__ = ["main", "rows", "to_markdown"]
 
 
@@ -32,7 +34,7 @@ def rows(runs: list[Path]) -> list[dict[str, Any]]:
         for result_path in sorted((run / "jobs").glob("*/result.json")):
             r = json.loads(result_path.read_text())
             ev = r["evaluation"]
-            which = next(iter(ev)).rsplit("_", 1)[0]
+            which = eval_set([r])
             rep = r["representation"]
             out.append(
                 {
