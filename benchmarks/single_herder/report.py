@@ -81,6 +81,19 @@ def summarise(
         total = len(series[0]["success"])
         at_14k = min(14_000, total)
         rep = [r["representation"] for r in runs]
+        # per-seed values reported both as ranges and as IQMs
+        per_seed: dict[str, list[float | None] | None] = {
+            "leaves": [x.get("leaves") for x in rep] if "leaves" in rep[0] else None,
+            "training_success_last_500": [_window_success(s["success"], total) for s in series],
+            f"greedy_{which}_constrained": [
+                r["evaluation"][f"{which}_constrained"]["success_rate"] for r in runs
+            ],
+            f"greedy_{which}_unconstrained": [
+                r["evaluation"][f"{which}_unconstrained"]["success_rate"] for r in runs
+            ],
+            "cases_solved": [float(sum(c["success"] for c in r["cases"])) for r in runs],
+        }
+        reach = [_first_reaching(s["success"]) for s in series]
         methods[name] = {
             "seeds": [r["seed"] for r in runs],
             "distinct_states_at": {
@@ -88,15 +101,13 @@ def summarise(
                 **(_range([float(s["distinct_states"][at_14k - 1]) for s in series]) or {}),
             },
             "distinct_states_final": _range([r["distinct_states"] for r in runs]),
-            "leaves": _range([x.get("leaves") for x in rep]) if "leaves" in rep[0] else None,
+            "leaves": _maybe_range(per_seed["leaves"]),
             "leaves_grown": _range([r.get("leaves_grown") for r in runs]),
             "nodes_created": _range([x.get("nodes_created") for x in rep])
             if "nodes_created" in rep[0]
             else None,
             "depth": _range([x.get("depth") for x in rep]) if "depth" in rep[0] else None,
-            "training_success_last_500": _range(
-                [_window_success(s["success"], total) for s in series]
-            ),
+            "training_success_last_500": _maybe_range(per_seed["training_success_last_500"]),
             "last_window_trials": min(WINDOW, total),
             "training_success_at_2000": _range(
                 [_window_success(s["success"], 2000) for s in series]
@@ -104,22 +115,23 @@ def summarise(
             "training_success_at_5000": _range(
                 [_window_success(s["success"], 5000) for s in series]
             ),
-            f"greedy_{which}_constrained": _range(
-                [r["evaluation"][f"{which}_constrained"]["success_rate"] for r in runs]
-            ),
-            f"greedy_{which}_unconstrained": _range(
-                [r["evaluation"][f"{which}_unconstrained"]["success_rate"] for r in runs]
+            f"greedy_{which}_constrained": _maybe_range(per_seed[f"greedy_{which}_constrained"]),
+            f"greedy_{which}_unconstrained": _maybe_range(
+                per_seed[f"greedy_{which}_unconstrained"]
             ),
             "mean_time_to_goal_constrained_s": _range(
                 [r["evaluation"][f"{which}_constrained"]["mean_time_to_goal_s"] for r in runs]
             ),
-            "cases_solved": _range([float(sum(c["success"] for c in r["cases"])) for r in runs]),
-            "trials_to_0_9": _range([_first_reaching(s["success"]) for s in series]),
-            "never_reached_0_9": sum(_first_reaching(s["success"]) is None for s in series),
+            "cases_solved": _maybe_range(per_seed["cases_solved"]),
+            "trials_to_0_9": _range(reach),
+            "never_reached_0_9": sum(r is None for r in reach),
             "train_seconds": _range([r["train_seconds"] for r in runs]),
             "paper": PAPER.get(name, {}),
         }
-        methods[name]["iqm"] = _iqm_block(runs, series, which, total)
+        # IQM and 95% stratified bootstrap CI (rliable) of the same per-seed values
+        methods[name]["iqm"] = {
+            key: None if values is None else iqm_ci(values) for key, values in per_seed.items()
+        }
     summary: dict[str, Any] = {"wall_seconds": elapsed, "jobs_run": jobs_run}
     if which != "held_out":  # summaries of held-out runs keep their original keys
         summary["eval_set"] = which
@@ -127,22 +139,9 @@ def summarise(
     return summary
 
 
-def _iqm_block(
-    runs: list[dict[str, Any]], series: list[dict[str, np.ndarray]], which: str, total: int
-) -> dict[str, Any]:
-    """IQM and 95% stratified bootstrap CI (rliable) of the per-seed quantities."""
-    rep = [r["representation"] for r in runs]
-    return {
-        "leaves": iqm_ci([x.get("leaves") for x in rep]) if "leaves" in rep[0] else None,
-        "training_success_last_500": iqm_ci([_window_success(s["success"], total) for s in series]),
-        f"greedy_{which}_constrained": iqm_ci(
-            [r["evaluation"][f"{which}_constrained"]["success_rate"] for r in runs]
-        ),
-        f"greedy_{which}_unconstrained": iqm_ci(
-            [r["evaluation"][f"{which}_unconstrained"]["success_rate"] for r in runs]
-        ),
-        "cases_solved": iqm_ci([float(sum(c["success"] for c in r["cases"])) for r in runs]),
-    }
+def _maybe_range(values: list[float | None] | None) -> dict[str, float] | None:
+    """:func:`_range` of ``values``, or None where the quantity does not apply."""
+    return None if values is None else _range(values)
 
 
 def _fmt_iqm(value: dict[str, Any] | None, digits: int = 2) -> str:
