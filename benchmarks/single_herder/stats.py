@@ -36,7 +36,10 @@ def iqm_ci(values: Sequence[float | None], seed: int = 0) -> dict[str, Any] | No
     """IQM of ``values`` (one per seed; None skipped) with its 95% stratified bootstrap CI.
 
     Returns ``{"iqm": x, "ci95": [low, high], "runs": n}``, or None without values. The
-    bootstrap draws from a RandomState seeded with ``seed``, so the interval is reproducible.
+    interval is reproducible: rliable 1.2 draws its resamples from numpy's *global* random
+    state (its ``StratifiedBootstrap.update_indices`` calls ``np.random.choice`` and ignores
+    ``random_state``), so that state is seeded with ``seed`` for the call and restored after it,
+    leaving every other user of the global state undisturbed.
     """
     clean = [float(v) for v in values if v is not None]
     if not clean:
@@ -45,14 +48,19 @@ def iqm_ci(values: Sequence[float | None], seed: int = 0) -> dict[str, Any] | No
     from rliable import metrics
 
     scores = {"runs": np.asarray(clean, dtype=np.float64).reshape(-1, 1)}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)  # arch's notice about RandomState
-        point, interval = rly.get_interval_estimates(
-            scores,
-            lambda s: np.array([metrics.aggregate_iqm(s)]),
-            reps=BOOTSTRAP_REPS,
-            random_state=np.random.RandomState(seed),
-        )
+    saved = np.random.get_state()  # noqa: NPY002
+    np.random.seed(seed)  # noqa: NPY002 - rliable's resampling reads only the global state
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)  # arch's notice about RandomState
+            point, interval = rly.get_interval_estimates(
+                scores,
+                lambda s: np.array([metrics.aggregate_iqm(s)]),
+                reps=BOOTSTRAP_REPS,
+                random_state=np.random.RandomState(seed),
+            )
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
     return {
         "iqm": float(point["runs"][0]),
         "ci95": [float(interval["runs"][0, 0]), float(interval["runs"][1, 0])],
