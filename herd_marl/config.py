@@ -51,6 +51,13 @@ MAX_REWARD = FLOAT32_MAX
 """Largest reward parameter: rewards multiply them by distances up to the arena diameter."""
 
 
+_NUMBER_KINDS: dict[str, tuple[type, type, str]] = {
+    "float": (numbers.Real, float, "a real number"),
+    "int": (numbers.Integral, int, "an integer"),
+}
+"""Declared field type -> (accepted abstract type, stored type, name in messages)."""
+
+
 def _check_types(obj: object) -> None:
     """Check that every field holds a number of its declared kind, then store it as a plain
     ``float`` or ``int``.
@@ -61,23 +68,18 @@ def _check_types(obj: object) -> None:
     later inside a comparison.
     """
     for field in fields(obj):  # type: ignore[arg-type]
+        kind = _NUMBER_KINDS.get(str(field.type))
+        if kind is None:
+            continue
+        abstract, concrete, what = kind
         value = getattr(obj, field.name)
-        if field.type == "float":
-            _require(
-                isinstance(value, numbers.Real) and not isinstance(value, bool),
-                field.name,
-                value,
-                f"a real number, not {type(value).__name__}",
-            )
-            object.__setattr__(obj, field.name, float(value))
-        elif field.type == "int":
-            _require(
-                isinstance(value, numbers.Integral) and not isinstance(value, bool),
-                field.name,
-                value,
-                f"an integer, not {type(value).__name__}",
-            )
-            object.__setattr__(obj, field.name, int(value))
+        _require(
+            isinstance(value, abstract) and not isinstance(value, bool),
+            field.name,
+            value,
+            f"{what}, not {type(value).__name__}",
+        )
+        object.__setattr__(obj, field.name, concrete(value))
 
 
 def _reward(name: str, value: float) -> None:
