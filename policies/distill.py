@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.adapters import info_features
+from policies.adapters import info_features, run_episode
 from policies.dtb import TreeRepresentation
 from policies.qlearner import QLearner
 from policies.tabular import DEFAULT_HIGH, DEFAULT_LOW
@@ -150,13 +150,10 @@ class DistillResult:
 
 
 def _greedy_success(env: Any, learner: QLearner, seeds: Sequence[int], start: str) -> float:
-    wins = 0
-    for seed in seeds:
-        _, infos = env.reset(seed=int(seed), options={"start": start})
-        while env.agents:
-            action = learner.act(info_features(infos["herder_0"]), greedy=True)
-            _, _, _, _, infos = env.step({"herder_0": action})
-        wins += bool(infos["herder_0"]["success"])
+    wins = sum(
+        run_episode(env, learner, int(seed), {"start": start}, learn=False, greedy=True).success
+        for seed in seeds
+    )
     return wins / len(seeds) if seeds else 0.0
 
 
