@@ -27,7 +27,7 @@ from typing import Any
 import numba
 from numba.core import caching
 
-__all__ = ["CACHED", "njit", "package_digest"]
+__all__ = ["CACHED", "njit", "njit_batched", "package_digest"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -110,3 +110,24 @@ def njit(*args: Any, **kwargs: Any) -> Any:
     if "cache" in kwargs:
         raise TypeError("njit() decides the cache itself; do not pass cache=")
     return numba.njit(*args, cache=CACHED, **kwargs)
+
+
+def njit_batched(func: Callable[..., Any]) -> tuple[Any, Any]:
+    """``func`` (a loop over envs written with ``numba.prange``) compiled twice: serially and
+    with ``parallel=True`` over all cores.
+
+    One source serves every batch size: a single env (B = 1) calls the serial build, which has
+    no thread start-up cost (a parallel launch costs microseconds, a fifth of a whole env step),
+    and a vector env of many sub-envs calls the parallel one. The parallel build compiles a copy
+    of the function under another qualified name, because numba's cache index tells entries
+    apart by signature, not by compile flags: both builds then have cache entries of their own.
+    """
+    import types
+
+    twin = types.FunctionType(
+        func.__code__, func.__globals__, func.__name__, func.__defaults__, func.__closure__
+    )
+    twin.__qualname__ = func.__qualname__ + "__parallel"
+    twin.__doc__ = func.__doc__
+    twin.__module__ = func.__module__
+    return njit(func), njit(parallel=True)(twin)

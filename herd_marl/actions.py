@@ -85,7 +85,7 @@ class ActionType(ABC):
     ``kind`` (:data:`CONCRETE`, :data:`ABSTRACT` or :data:`CONTINUOUS`), ``table`` (the
     concrete headings' cosines and sines; empty otherwise) and ``coefficients`` (speed first)
     tell compiled code how to decode the actions (:func:`decode_discrete`,
-    :func:`decode_continuous`), in an action type's own kernel or in a task's fused step.
+    :func:`decode_continuous`), in an action type's own kernel or in a task's batched step.
     """
 
     name: str
@@ -246,7 +246,7 @@ def decode_discrete(
     (rx, ry), for ``kind`` :data:`CONCRETE` or :data:`ABSTRACT` (an action type's ``kind``,
     ``table`` and ``coefficients``: speed, cos and sin of the approach angle, the "go around"
     gain g and radius r_c). Compiled code that decodes actions (the action types' kernels, a
-    task's fused step) calls this one function, so all give the same bits.
+    task's batched step) calls this one function, so all give the same bits.
 
     The bearing is the unit vector towards the reference point (zero if they coincide), its
     length taken with CPython's ``hypot``, bit for bit.

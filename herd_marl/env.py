@@ -10,7 +10,6 @@ from __future__ import annotations
 import numbers
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -21,27 +20,12 @@ from pettingzoo import ParallelEnv
 
 from herd_marl.actions import ActionType, make_action_type
 from herd_marl.render import Renderer
-from herd_marl.tasks.base import Role, Task
+from herd_marl.tasks.base import Drive, Role, Task
 from herd_marl.world import World
 
 __all__ = ["RENDER_MODES", "HerdMarlEnv"]
 
 RENDER_MODES = ("human", "rgb_array")
-
-
-@dataclass(frozen=True)
-class _Drive:
-    """The live agents of one role and the rows of their group's bodies they drive.
-
-    ``indices`` is None when the agents drive every body of the group in order (the common
-    case: no fancy indexing per step), else the rows as an index array.
-    """
-
-    group: str
-    agents: list[str]
-    action_type: ActionType
-    rows: list[int]
-    indices: NDArray[np.intp] | None
 
 
 class HerdMarlEnv(ParallelEnv):
@@ -114,7 +98,7 @@ class HerdMarlEnv(ParallelEnv):
             a: self._action_types[self._role_of[a].prefix].validate for a in self.possible_agents
         }
         self._drive_key: tuple[int, list[str]] | None = None
-        self._drive_plan: list[_Drive] = []
+        self._drive_plan: list[Drive] = []
         self._live_set: frozenset[str] = frozenset()
 
     # ------------------------------------------------------------------ spaces
@@ -183,17 +167,7 @@ class HerdMarlEnv(ParallelEnv):
             return {}, {}, {}, {}, {}
         world = self.world
         task = self.task
-        fused = None
-        if len(drives) == 1 and drives[0].indices is None:
-            # one role driving its whole group in order: the task may fuse the step
-            drive = drives[0]
-            fused = task.fused_velocities(
-                world, drive.action_type, [canonical[a] for a in drive.agents]
-            )
-        if fused is not None:
-            world.step_all(fused)
-        else:
-            self._step_world(drives, canonical)
+        world.step(task.desired_velocities(world, drives, canonical, self.np_random))
         task.after_step(world, self.np_random)
         self._cycles += 1
         outcome = task.evaluate(world, self.agents, first=False)
@@ -212,33 +186,7 @@ class HerdMarlEnv(ParallelEnv):
             outcome.infos,
         )
 
-    def _step_world(self, drives: list[_Drive], canonical: dict[str, Any]) -> None:
-        """Step the world through the task's separate hooks: scripted velocities, then each
-        role's actions about its reference points."""
-        world = self.world
-        task = self.task
-        velocities = task.scripted_velocities(world, self.np_random)
-        for drive in drives:
-            positions = world.positions(drive.group)
-            if drive.indices is not None:
-                positions = positions[drive.indices]
-            moved = drive.action_type.velocities(
-                [canonical[a] for a in drive.agents],
-                positions,
-                task.reference_points(world, drive.agents),
-            )
-            if drive.indices is not None or drive.group in velocities:
-                # the role's live agents drive only some bodies of the group (or not in
-                # order), or the task scripts the group's other bodies: merge
-                merged = np.zeros((world.count(drive.group), 2))
-                if drive.group in velocities:
-                    merged[:] = velocities[drive.group]
-                merged[drive.rows] = moved
-                moved = merged
-            velocities[drive.group] = moved
-        world.step(velocities)
-
-    def _drives(self) -> list[_Drive]:
+    def _drives(self) -> list[Drive]:
         """How each role's live agents drive their bodies; rebuilt only when the live agents
         or the world's bodies change (agents die, bodies are removed, a reset)."""
         key = (self.world.generation, self.agents)
@@ -253,7 +201,7 @@ class HerdMarlEnv(ParallelEnv):
                 rows = [self.task.agent_body(a)[1] for a in live]
                 in_order = rows == list(range(self.world.count(role.group)))
                 self._drive_plan.append(
-                    _Drive(
+                    Drive(
                         role.group,
                         live,
                         self._action_types[role.prefix],

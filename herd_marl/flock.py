@@ -128,7 +128,7 @@ def field_into(
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled; pinned to potential_field by a test
     """Write eq. 1-4 for ``sheep`` (n, 2) into ``out`` (n, 2): the compiled field, callable
-    from other compiled code (a task's fused step) with the same bits as
+    from other compiled code (a task's batched step) with the same bits as
     :func:`potential_field_single`; the scalars are :attr:`PotentialField.kernel_args`."""
     n = sheep.shape[0]
     m = herders.shape[0]

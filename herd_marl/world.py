@@ -437,10 +437,7 @@ class World:
         self._gain = mass / self._substep_dt
         self._force_records = np.zeros((self._n_records, 2))
         self._force_blocks: dict[str, tuple[FloatArray, FloatArray]] | None = None
-        self._force_block_all: tuple[FloatArray, FloatArray] | None = None
         if in_order:
-            n = len(ordered)
-            self._force_block_all = (self._gain[:n], self._force_records[:n])
             self._force_blocks = {
                 name: (self._gain[part], self._force_records[part])
                 for name, part in self._slices.items()
@@ -501,24 +498,6 @@ class World:
             for name, value in velocities.items():
                 records[self._group_perm[name]] = value
             np.multiply(self._gain, records, out=forces)
-        return self._advance()
-
-    def step_all(self, velocities: FloatArray) -> int:
-        """:meth:`step` with the desired velocities of every body as one (n, 2) float64 array
-        in group order (the order of the groups, then of their bodies): one compiled write
-        of all forces, for callers that compute all velocities in one pass."""
-        n = len(self._perm)
-        if type(velocities) is not np.ndarray or velocities.dtype is not _FLOAT64:
-            velocities = np.asarray(velocities, dtype=np.float64)
-        if velocities.shape != (n, 2):
-            raise ValueError(
-                f"velocities of shape {velocities.shape} given, expected ({n}, 2): one row "
-                "per body in group order"
-            )
-        block = self._force_block_all
-        if block is None:  # bodies were removed: groups are scattered over the records
-            return self.step({name: velocities[part] for name, part in self._slices.items()})
-        _scale_rows(block[0], velocities, block[1])
         return self._advance()
 
     def _advance(self) -> int:

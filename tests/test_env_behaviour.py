@@ -1,5 +1,5 @@
 """herding_v0 behaviour beyond the PettingZoo contract and tests/test_every_env.py: layout,
-rewards, options, errors, the fused step."""
+rewards, options, errors, the compiled step."""
 
 import math
 import warnings
@@ -235,31 +235,31 @@ def test_any_number_of_herders_observations_stay_finite(num_herders, action_type
 
 @pytest.mark.parametrize("action_type", ["abstract", "concrete", "continuous"])
 @pytest.mark.parametrize(("num_herders", "num_sheep"), [(1, 5), (3, 10)])
-def test_fused_step_equals_the_separate_hooks(action_type, num_herders, num_sheep):
-    """The herding task's one-pass velocities give the trajectory of its separate hooks
-    (reference points, scripted field, action decoding), bit for bit."""
+def test_compiled_step_equals_the_per_env_hooks(action_type, num_herders, num_sheep):
+    """The herding task's batched kernel (here with a batch of one) gives the trajectory of the
+    generic per-env hooks a plain-numpy task uses (reference points, scripted field, action
+    decoding), bit for bit."""
     kwargs = {"num_herders": num_herders, "num_sheep": num_sheep, "action_type": action_type}
-    fused, separate = herding_v0.parallel_env(**kwargs), herding_v0.parallel_env(**kwargs)
-    task = separate.unwrapped.task
+    compiled, hooks = herding_v0.parallel_env(**kwargs), herding_v0.parallel_env(**kwargs)
+    task = hooks.unwrapped.task
     calls = []
 
-    def decline(*args):
-        calls.append(args)
+    def decline(drives):
+        calls.append(drives)
         return None
 
-    task.fused_velocities = decline
-    assert rollout_digest(fused, 4, 900) == rollout_digest(separate, 4, 900)
-    assert calls  # the env offered the fused path, the task declined it
+    task._kernel_args = decline
+    assert rollout_digest(compiled, 4, 900) == rollout_digest(hooks, 4, 900)
+    assert calls  # the task was asked for its kernel and took the per-env hooks
 
 
-def test_fused_step_is_declined_for_custom_flocks():
+def test_custom_flocks_take_the_per_env_hooks():
     class Still:
         def __call__(self, sheep, sheep_velocities, herders, rng):
             return np.zeros_like(sheep)
 
     env = herding_v0.parallel_env(behaviour=Still())
     env.reset(seed=0)
-    action_type = env.unwrapped._action_types["herder"]
-    assert env.unwrapped.task.fused_velocities(env.unwrapped.world, action_type, [0]) is None
+    assert env.unwrapped.task._kernel_args(env.unwrapped._drives()) is None
     env.step({"herder_0": 0})
     assert np.array_equal(env.unwrapped.world.sheep_velocities, np.zeros((5, 2)))

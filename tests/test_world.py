@@ -190,30 +190,6 @@ def test_prepared_batch_calls_match_the_public_batch_api():
         assert np.array_equal(fast.herder_velocities, public.herder_velocities)
 
 
-def test_step_all_equals_step_with_per_group_velocities():
-    """One (n, 2) array in group order moves the bodies exactly as the per-group dict does,
-    also once a removal scattered the groups over Chipmunk's records."""
-    rng = np.random.default_rng(8)
-    herders, sheep = rng.uniform(-1, 1, (2, 2)), rng.uniform(-2, 2, (5, 2))
-    by_group, all_at_once = _world(herders, sheep), _world(herders, sheep)
-    for step in range(60):
-        if step == 30:
-            by_group.remove("sheep", [1])
-            all_at_once.remove("sheep", [1])
-        n = all_at_once.count("sheep")
-        velocities = {"herder": rng.uniform(-1.5, 1.5, (2, 2)), "sheep": rng.uniform(-1, 1, (n, 2))}
-        by_group.step(velocities)
-        all_at_once.step_all(np.concatenate([velocities["herder"], velocities["sheep"]]))
-        assert np.array_equal(by_group.sheep_positions, all_at_once.sheep_positions)
-        assert np.array_equal(by_group.herder_velocities, all_at_once.herder_velocities)
-
-
-def test_step_all_names_the_expected_shape():
-    world = _world([[0.0, 0.0]], [[1.0, 0.0], [2.0, 0.0]])
-    with pytest.raises(ValueError, match=r"expected \(3, 2\): one row per body in group order"):
-        world.step_all(np.zeros((2, 2)))
-
-
 def test_batch_buffers_live_as_long_as_the_world():
     """pymunk never frees a batch Buffer's C arrays: a world that made new ones per reset
     leaked about 1 KB per episode. It keeps its three for its whole life."""

@@ -10,11 +10,13 @@ Hooks, in the order the env calls them:
 1. :meth:`Task.start_positions` at every reset: body positions for the world (uses the env's
    Generator and the reset options).
 2. :meth:`Task.on_reset`, after the world is rebuilt: per-episode bookkeeping.
-3. Every step: :meth:`Task.reference_points` (where each agent's discrete actions point),
-   :meth:`Task.scripted_velocities` (sheep, targets, scripted prey), the world step, then
-   :meth:`Task.after_step` (captures, removals: may change the world and the live agents).
-   A task may compute all velocities in one compiled pass instead
-   (:meth:`Task.fused_velocities`), with the same results.
+3. Every step: :meth:`Task.desired_velocities` gives the velocity every body is driven at,
+   then the world steps, then :meth:`Task.after_step` (captures, removals: may change the world
+   and the live agents). Its default composes two per-env hooks, which a task written in plain
+   numpy implements: :meth:`Task.scripted_velocities` (sheep, targets, scripted prey) and
+   :meth:`Task.reference_points` (where each agent's discrete actions point), decoded by the
+   role's action type. A task with compiled rules overrides it instead (herding runs one
+   batched kernel, the same for one env and for the vector env).
 4. :meth:`Task.evaluate` after reset and after every step: observations, rewards,
    terminations and infos of the live agents, computed once from the world.
 """
@@ -34,7 +36,7 @@ from herd_marl.actions import ActionType
 from herd_marl.config import ActionParams, FlockParams, WorldParams
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["Outcome", "Role", "Task", "check_positions", "option_array"]
+__all__ = ["Drive", "Outcome", "Role", "Task", "check_positions", "option_array"]
 
 FloatArray = NDArray[np.float64]
 
@@ -63,6 +65,21 @@ class Outcome:
     rewards: dict[str, float]
     terminations: dict[str, bool]
     infos: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The live agents of one role and the rows of their group's bodies they drive.
+
+    ``indices`` is None when the agents drive every body of the group in order (the common
+    case: no fancy indexing per step), else the rows as an index array.
+    """
+
+    group: str
+    agents: list[str]
+    action_type: ActionType
+    rows: list[int]
+    indices: NDArray[np.intp] | None
 
 
 def option_array(name: str, value: Any) -> FloatArray:
@@ -172,18 +189,40 @@ class Task(ABC):
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
         """Desired velocities of the bodies no learner drives, per group."""
 
-    def fused_velocities(
-        self, world: World, action_type: ActionType, actions: list[Any]
-    ) -> FloatArray | None:
-        """Optional fast path: the desired velocities of *every* body in one pass.
+    def desired_velocities(
+        self,
+        world: World,
+        drives: Sequence[Drive],
+        actions: Mapping[str, Any],
+        rng: np.random.Generator,
+    ) -> dict[str, FloatArray]:
+        """Desired velocities (n, 2) per body group for this step.
 
-        The env calls it instead of :meth:`reference_points`, :meth:`scripted_velocities` and
-        ``action_type.velocities`` when the task has one role whose live agents drive all
-        bodies of its group in order, with their canonical ``actions`` in agent order. Return
-        an (n, 2) array for all bodies in group order (what :meth:`World.step_all` takes),
-        identical to what those hooks give, or None to use them (the default).
+        ``drives`` say which live agents of each role drive which bodies, ``actions`` are their
+        canonical actions by agent name. The default asks :meth:`scripted_velocities` for the
+        bodies no learner drives and decodes each role's actions about its agents'
+        :meth:`reference_points`; a group left out is held at rest.
         """
-        return None
+        velocities = self.scripted_velocities(world, rng)
+        for drive in drives:
+            positions = world.positions(drive.group)
+            if drive.indices is not None:
+                positions = positions[drive.indices]
+            moved = drive.action_type.velocities(
+                [actions[a] for a in drive.agents],
+                positions,
+                self.reference_points(world, drive.agents),
+            )
+            if drive.indices is not None or drive.group in velocities:
+                # the role's live agents drive only some bodies of the group (or not in
+                # order), or the task scripts the group's other bodies: merge
+                merged = np.zeros((world.count(drive.group), 2))
+                if drive.group in velocities:
+                    merged[:] = velocities[drive.group]
+                merged[drive.rows] = moved
+                moved = merged
+            velocities[drive.group] = moved
+        return velocities
 
     def after_step(self, world: World, rng: np.random.Generator) -> None:  # noqa: B027
         """Rules applied after physics (captures, removals); optional."""

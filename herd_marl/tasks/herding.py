@@ -12,9 +12,10 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from numba import prange
 from numpy.typing import NDArray
 
-from herd_marl._jit import njit
+from herd_marl._jit import njit, njit_batched
 from herd_marl.actions import (
     CONTINUOUS,
     AbstractActions,
@@ -41,16 +42,19 @@ from herd_marl.tasks._kernels import (
     fill_others_minus_own,
     fill_own_state,
 )
-from herd_marl.tasks.base import Outcome, Role, Task
+from herd_marl.tasks.base import Drive, Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
 __all__ = ["START_DISTRIBUTIONS", "HerdingTask"]
 
 FloatArray = NDArray[np.float64]
 _FLOAT32 = np.dtype(np.float32)
-_NO_INDICES = np.zeros(0, dtype=np.int64)
-_NO_MOVES = np.zeros((0, 2))
-"""Placeholders for the fused kernel's action argument that the action type does not use."""
+_FIRST_ENV = np.zeros(1, dtype=np.intp)
+"""The sub-env list of a batch of one env."""
+_NO_INDICES = np.zeros((1, 0), dtype=np.int64)
+_NO_MOVES = np.zeros((1, 0, 2))
+"""Placeholders for the velocity kernel's action argument that the action type does not use
+(a batch of one env)."""
 
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
@@ -114,8 +118,9 @@ class HerdingTask(Task):
         self._state_space = self._make_state_space()
         self._prev_d2 = 0.0
         self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
-        self._scratch = np.empty((num_herders, self.obs_size))
-        self._fused: tuple[ActionType | None, SheepBehaviour | None, FloatArray] = (
+        self._scratch = np.empty((1, num_herders, self.obs_size))
+        self._d2 = np.zeros(1)
+        self._kernel_cache: tuple[ActionType | None, SheepBehaviour | None, FloatArray] = (
             None,
             None,
             np.zeros(0),
@@ -251,35 +256,57 @@ class HerdingTask(Task):
     def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
         return com_rows(world.sheep_positions, len(agents))
 
-    def fused_velocities(
-        self, world: World, action_type: ActionType, actions: list[Any]
-    ) -> FloatArray | None:
-        """Herders' actions and the paper's field in one compiled pass (about a quarter of a
-        step's time less than the separate hooks, with the same bits)."""
+    def desired_velocities(
+        self,
+        world: World,
+        drives: Sequence[Drive],
+        actions: Mapping[str, Any],
+        rng: np.random.Generator,
+    ) -> dict[str, FloatArray]:
+        """Herders' actions and the paper's field in one compiled pass: the batched kernel of
+        the vector env with a batch of one (:func:`herding_velocities`). A custom flock or
+        action type takes the per-env hooks of :class:`~herd_marl.tasks.base.Task` instead."""
+        kernel = self._kernel_args(drives)
+        if kernel is None:
+            return super().desired_velocities(world, drives, actions, rng)
+        action_type, field = kernel
+        moves = [actions[a] for a in drives[0].agents]
+        if action_type.kind == CONTINUOUS:
+            indices, moved = _NO_INDICES, np.array([moves])
+        else:
+            indices, moved = np.array([moves]), _NO_MOVES
+        m = self.num_herders
+        out = np.empty((1, m + self.num_sheep, 2))
+        herding_velocities(
+            world.herder_positions[None],
+            world.sheep_positions[None],
+            action_type.kind,
+            indices,
+            moved,
+            action_type.table,
+            action_type.coefficients,
+            field,
+            out,
+        )
+        return {"herder": out[0, :m], "sheep": out[0, m:]}
+
+    def _kernel_args(self, drives: Sequence[Drive]) -> tuple[ActionType, FloatArray] | None:
+        """The action type and field array of the compiled step, or None where it does not
+        apply: a custom sheep behaviour or action type, or herders not all live in order."""
+        if len(drives) != 1 or drives[0].indices is not None:
+            return None
+        action_type = drives[0].action_type
         behaviour = self.behaviour
-        if action_type is not self._fused[0] or behaviour is not self._fused[1]:
+        if action_type is not self._kernel_cache[0] or behaviour is not self._kernel_cache[1]:
             if type(behaviour) is not PotentialField or not isinstance(
                 action_type, (AbstractActions, ConcreteActions, ContinuousActions)
             ):
-                return None  # a custom flock or action type: the separate hooks
+                return None
             # decided once per (action type, behaviour)
-            self._fused = (action_type, behaviour, np.array(behaviour.kernel_args))
-        if len(actions) != self.num_herders:
+            self._kernel_cache = (action_type, behaviour, np.array(behaviour.kernel_args))
+        if len(drives[0].agents) != self.num_herders:
             return None
-        if action_type.kind == CONTINUOUS:
-            indices, moves = _NO_INDICES, np.array(actions)
-        else:
-            indices, moves = np.array(actions), _NO_MOVES
-        return _herding_velocities(
-            world.herder_positions,
-            world.sheep_positions,
-            action_type.kind,
-            indices,
-            moves,
-            action_type.table,
-            action_type.coefficients,
-            self._fused[2],
-        )
+        return action_type, self._kernel_cache[2]
 
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
         sheep = world.sheep_positions
@@ -287,20 +314,24 @@ class HerdingTask(Task):
 
     def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
         p = self.params
-        obs = self._scratch  # float64 work rows; never handed out
+        obs = self._scratch  # float64 work rows (a batch of one env); never handed out
         obs32 = np.empty(obs.shape, _FLOAT32)
-        d2 = _herding_observation(
-            world.herder_positions,
-            world.herder_velocities,
-            world.sheep_positions,
-            p.goal_x,
-            p.goal_y,
+        herding_observation(
+            _FIRST_ENV,
+            world.herder_positions[None],
+            world.herder_velocities[None],
+            world.sheep_positions[None],
+            self.goal,
             self.observed_sheep,
             self._obs_low,
             self._obs_high,
             obs,
             obs32,
+            self._d2,
         )
+        obs = obs[0]
+        obs32 = obs32[0]
+        d2 = float(self._d2[0])
         success = d2 < p.goal_radius
         reward = 0.0
         if not first:
@@ -351,8 +382,8 @@ class HerdingTask(Task):
         ax.plot(*centre, marker="^", color="black", markersize=6)
 
 
-@njit
-def _herding_observation(
+@njit(inline="always")
+def observe_one(
     herders: FloatArray,
     herder_velocities: FloatArray,
     sheep: FloatArray,
@@ -363,12 +394,14 @@ def _herding_observation(
     high: FloatArray,
     out: FloatArray,
     out32: NDArray[np.float32],
+    dist: FloatArray,
+    taken: NDArray[np.bool_],
 ) -> float:  # pragma: no cover - compiled; checked against numpy in the tests
-    """Fill ``out`` (M, obs_size) with the documented observation and ``out32`` with it as
-    float32 (rounded as ``astype`` rounds); return d2.
+    """Fill ``out`` (M, obs_size) with one env's documented observation and ``out32`` with it
+    as float32 (rounded as ``astype`` rounds); return d2.
 
-    One compiled pass instead of ~40 numpy calls: the observation is most of a step's cost.
-    Nearest sheep are chosen by repeated minimum (ties: lower index first), O(k N).
+    Nearest sheep are chosen by repeated minimum (ties: lower index first), O(k N), in the
+    scratch rows ``dist`` and ``taken`` (N,).
     """
     m = herders.shape[0]
     n = sheep.shape[0]
@@ -380,8 +413,6 @@ def _herding_observation(
     gcx = goal_x - cx
     gcy = goal_y - cy
     d2 = np.sqrt(gcx * gcx + gcy * gcy)
-    dist = np.empty(n)
-    taken = np.zeros(n, dtype=np.bool_)
     for i in range(m):
         row = out[i]
         hx, hy = fill_own_state(row, herders, herder_velocities, i)
@@ -406,8 +437,49 @@ def _herding_observation(
     return d2
 
 
-@njit
-def _herding_velocities(
+def _observe(
+    envs: NDArray[np.intp],
+    herders: FloatArray,
+    herder_velocities: FloatArray,
+    sheep: FloatArray,
+    goal: FloatArray,
+    k: int,
+    low: FloatArray,
+    high: FloatArray,
+    out: FloatArray,
+    out32: NDArray[np.float32],
+    d2: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`observe_one` for the sub-envs ``envs`` of a batch: positions and velocities are
+    (B, bodies, 2), ``out`` and ``out32`` (B, M, obs_size), ``d2`` (B,)."""
+    n = sheep.shape[1]
+    for t in prange(envs.shape[0]):
+        b = envs[t]
+        dist = np.empty(n)
+        taken = np.zeros(n, dtype=np.bool_)
+        d2[b] = observe_one(
+            herders[b],
+            herder_velocities[b],
+            sheep[b],
+            goal[0],
+            goal[1],
+            k,
+            low,
+            high,
+            out[b],
+            out32[b],
+            dist,
+            taken,
+        )
+
+
+herding_observation, herding_observation_parallel = njit_batched(_observe)
+"""The herders' observations of a batch of envs (serial build for a few envs, parallel build
+for many): one compiled pass, the observation being most of a step's cost."""
+
+
+@njit(inline="always")
+def velocities_one(
     herders: FloatArray,
     sheep: FloatArray,
     kind: int,
@@ -416,15 +488,14 @@ def _herding_velocities(
     table: FloatArray,
     coefficients: FloatArray,
     field: FloatArray,
-) -> FloatArray:  # pragma: no cover - compiled; pinned to the separate hooks by a test
-    """Velocities (M + N, 2) of the herders and then the sheep (eq. 1-4 with ``field`` =
-    :attr:`PotentialField.kernel_args` as an array). The herders' actions are ``moves``
-    (M, 2) if ``kind`` is continuous, else ``indices`` (M,) about the flock's COM
-    (:func:`~herd_marl.features.com_xy`)."""
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled; pinned to the numpy references by tests
+    """Write one env's desired velocities into ``out`` (M + N, 2): the herders', then the
+    sheep's (eq. 1-4 with ``field`` = :attr:`PotentialField.kernel_args` as an array). The
+    herders' actions are ``moves`` (M, 2) if ``kind`` is continuous, else ``indices`` (M,)
+    about the flock's COM (:func:`~herd_marl.features.com_xy`)."""
     m = herders.shape[0]
-    n = sheep.shape[0]
     rx, ry = com_xy(sheep)
-    out = np.empty((m + n, 2))
     for i in range(m):
         if kind == CONTINUOUS:
             out[i, 0], out[i, 1] = decode_continuous(moves[i, 0], moves[i, 1], coefficients[0])
@@ -445,7 +516,38 @@ def _herding_velocities(
         field[7],
         out[m:],
     )
-    return out
+
+
+def _velocities(
+    herders: FloatArray,
+    sheep: FloatArray,
+    kind: int,
+    indices: NDArray[np.int64],
+    moves: FloatArray,
+    table: FloatArray,
+    coefficients: FloatArray,
+    field: FloatArray,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`velocities_one` for every env of a batch: positions (B, bodies, 2), ``indices``
+    (B, M) or ``moves`` (B, M, 2) (the one the action type does not use may be (B, 0) or
+    (B, 0, 2)), ``out`` (B, M + N, 2)."""
+    for b in prange(herders.shape[0]):
+        velocities_one(
+            herders[b],
+            sheep[b],
+            kind,
+            indices[b],
+            moves[b],
+            table,
+            coefficients,
+            field,
+            out[b],
+        )
+
+
+herding_velocities, herding_velocities_parallel = njit_batched(_velocities)
+"""Desired velocities of every body of a batch of envs (serial and parallel builds)."""
 
 
 def _check_start(start: Any, name: str = "start") -> None:
