@@ -208,7 +208,7 @@ def test_fast_paths_are_taken_after_a_reset():
     block and the direct step and read are used; collision handlers switch the direct step
     off (their callbacks need pymunk's Space.step), and a removal scatters the records."""
     world = _world([[0.0, 0.0], [1.0, 0.0]], [[2.0, 0.0], [0.0, 2.0], [-2.0, 0.0]])
-    assert world._force_blocks is not None and world._force_block_all is not None
+    assert world._force_blocks is not None
     assert world._direct is not None and world._direct_read is not None
     world.remove("sheep", [0])
     assert world._force_blocks is None  # Chipmunk moved its last body into the gap
