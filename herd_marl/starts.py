@@ -27,6 +27,7 @@ __all__ = [
     "MAX_START_TRIES",
     "PlacementLog",
     "check_room",
+    "flock_com_limit",
     "flock_then_herders",
     "forget_formations",
     "place_bodies",
@@ -153,6 +154,28 @@ def place_formation(offsets: FloatArray, centre: FloatArray, angle: float) -> Fl
     return offsets @ rotation.T + centre
 
 
+def flock_com_limit(
+    offsets: FloatArray, world_params: WorldParams, com_radius: float, name: str = "num_sheep"
+) -> float:
+    """Radius (m) of the disc of COMs that keeps the formation ``offsets`` inside the wall
+    (``com_radius`` at most), as :func:`sample_settled_flock` draws them.
+
+    Raises:
+        ValueError: the formation does not fit in the arena (``name`` is the argument named).
+    """
+    extent = float(np.max(np.sqrt(np.sum(offsets * offsets, axis=1))))
+    limit = min(
+        com_radius,
+        world_params.arena_radius - world_params.sheep_radius - extent - _FLOCK_WALL_MARGIN,
+    )
+    if limit <= 0:
+        raise ValueError(
+            f"{name}={len(offsets)} is invalid: the settled flock ({extent:.2f} m "
+            f"radius) does not fit in the arena of radius {world_params.arena_radius} m"
+        )
+    return limit
+
+
 def sample_settled_flock(
     rng: np.random.Generator,
     num: int,
@@ -176,16 +199,7 @@ def sample_settled_flock(
         RuntimeError: no COM was accepted (``reason`` says where it was wanted).
     """
     offsets = settled_formation(num, flock_params)
-    extent = float(np.max(np.sqrt(np.sum(offsets * offsets, axis=1))))
-    limit = min(
-        com_radius,
-        world_params.arena_radius - world_params.sheep_radius - extent - _FLOCK_WALL_MARGIN,
-    )
-    if limit <= 0:
-        raise ValueError(
-            f"{name}={num} is invalid: the settled flock ({extent:.2f} m "
-            f"radius) does not fit in the arena of radius {world_params.arena_radius} m"
-        )
+    limit = flock_com_limit(offsets, world_params, com_radius, name)
     for _ in range(MAX_START_TRIES):
         centre = sample_in_disc(rng, limit)
         if accept is None or accept(centre):

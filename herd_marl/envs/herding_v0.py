@@ -86,8 +86,9 @@ from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
 from herd_marl.tasks.herding import HerdingTask
+from herd_marl.vector_env import HerdingVectorEnv
 
-__all__ = ["env", "parallel_env", "raw_env"]
+__all__ = ["env", "make_task", "parallel_env", "raw_env", "vector_env"]
 
 NAME = "herding_v0"
 
@@ -103,8 +104,20 @@ def parallel_env(
     **params: Any,
 ) -> HerdMarlEnv:
     """The herding task as a PettingZoo ``ParallelEnv`` (specification: module docstring)."""
+    task = make_task(num_herders, num_sheep, start, behaviour, **params)
+    return HerdMarlEnv(task, action_type, max_cycles, render_mode, name=NAME)
+
+
+def make_task(
+    num_herders: int = 1,
+    num_sheep: int = 5,
+    start: str = "constrained",
+    behaviour: SheepBehaviour | None = None,
+    **params: Any,
+) -> HerdingTask:
+    """The herding task with ``params`` routed to the parameter dataclasses (checked there)."""
     routed = split_params(params, WorldParams, FlockParams, ActionParams, HerdingParams)
-    task = HerdingTask(
+    return HerdingTask(
         num_herders=num_herders,
         num_sheep=num_sheep,
         start=start,
@@ -114,7 +127,25 @@ def parallel_env(
         params=HerdingParams(**routed[HerdingParams]),
         behaviour=behaviour,
     )
-    return HerdMarlEnv(task, action_type, max_cycles, render_mode, name=NAME)
+
+
+def vector_env(
+    num_envs: int,
+    num_herders: int = 1,
+    num_sheep: int = 5,
+    action_type: str = "abstract",
+    backend: str = "numba",
+    seed: int | None = None,
+    max_cycles: int = 400,
+    start: str = "constrained",
+    **params: Any,
+) -> HerdingVectorEnv:
+    """``num_envs`` herding envs stepped together (:class:`herd_marl.vector_env.HerdingVectorEnv`):
+    arrays in, arrays out, sub-envs reset in the same step they end. ``backend="numba"`` runs
+    the compiled circle physics on all cores, ``"pymunk"`` one pymunk world per sub-env (the
+    exact dynamics of :func:`parallel_env`)."""
+    task = make_task(num_herders, num_sheep, start, None, **params)
+    return HerdingVectorEnv(task, num_envs, action_type, backend, seed, max_cycles)
 
 
 raw_env, env = aec_factories(parallel_env, __doc__)

@@ -1,0 +1,234 @@
+"""Compiled rigid-body contacts for circles inside a circular wall: the vector env's physics.
+
+The pymunk world (:mod:`herd_marl.world`) runs Chipmunk, a general 2-D engine, one env at a
+time. Herding needs only a small part of it: velocity-controlled circles, frictionless and
+inelastic, in a circle. This module is that part written for a batch of envs, with the structure
+of Chipmunk's step so that the two agree where it matters:
+
+* each substep first moves every body by its velocity plus its *bias* velocity (Chipmunk's
+  overlap correction, used for one substep and then cleared), then finds the contacts at the new
+  positions, sets every velocity to the commanded one (the world drives bodies with the force
+  that reaches the commanded velocity in one substep, with damping off), and solves the contacts
+  by sequential impulses (``iterations`` Gauss-Seidel sweeps with accumulated, clamped impulses,
+  as Chipmunk does);
+* a contact removes the approaching normal velocity of its two bodies, split by their masses
+  (elasticity 0, friction 0), and pushes overlapping bodies apart through the bias velocity,
+  ``bias_coef * max(0, depth - slop) / dt`` with Chipmunk's default bias coefficient
+  ``1 - 0.9 ** (60 dt)`` and the world's slop of 2 mm;
+* after the control step, a centre found beyond the wall is projected back and counted as an
+  escape, as the world does.
+
+What it does not reproduce: the wall is the exact circle of radius R (the world's is a polygon
+of 64 thick chords tangent to that circle, up to 4 mm farther out at the corners); contact
+impulses are not warm-started from the previous step (Chipmunk caches them per touching pair);
+contacts are visited in index order (Chipmunk in the order of its bounding-box tree). Where no
+bodies touch both integrate the same velocities and agree to rounding; with contacts they agree
+in distribution (the fidelity tests compare success rates, times to goal and flock spacing).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from herd_marl._jit import njit
+
+__all__ = ["CONTACT_SLOP", "ContactModel", "advance_one", "bias_coefficient", "contact_capacity"]
+
+FloatArray = NDArray[np.float64]
+
+CONTACT_SLOP = 0.002
+"""Overlap (m) left uncorrected, the pymunk world's ``collision_slop``."""
+
+_ITERATIONS = 10
+"""Solver sweeps per substep, Chipmunk's default ``Space.iterations``."""
+
+
+def bias_coefficient(substep_dt: float) -> float:
+    """Chipmunk's share of an overlap corrected per substep: ``1 - collision_bias ** dt`` with
+    its default ``collision_bias = 0.9 ** 60`` (10% of the overlap per 1/60 s)."""
+    return 1.0 - math.pow(math.pow(0.9, 60.0), substep_dt)
+
+
+def contact_capacity(bodies: int) -> int:
+    """Room for contacts per env: circles touch at most 6 of their size, so 4 pairs per body
+    plus one wall contact each is ample; contacts beyond it are dropped (never seen)."""
+    return 5 * bodies + 8
+
+
+class ContactModel:
+    """The constants of :func:`advance_one` for one world configuration.
+
+    Args:
+        radius: (n,) body radii in group order (herders, then sheep).
+        mass: (n,) body masses.
+        arena_radius: R of the wall (m).
+        substep_dt: the substep (s).
+        substeps: substeps per control step.
+    """
+
+    def __init__(
+        self,
+        radius: FloatArray,
+        mass: FloatArray,
+        arena_radius: float,
+        substep_dt: float,
+        substeps: int,
+    ) -> None:
+        self.radius = np.ascontiguousarray(radius, dtype=np.float64)
+        self.inv_mass = 1.0 / np.ascontiguousarray(mass, dtype=np.float64)
+        self.arena_radius = float(arena_radius)
+        self.substep_dt = float(substep_dt)
+        self.substeps = int(substeps)
+        self.bias_coef = bias_coefficient(substep_dt)
+        self.capacity = contact_capacity(len(self.radius))
+
+
+@njit(inline="always")
+def _find_contacts(
+    pos: FloatArray,
+    radius: FloatArray,
+    inv_mass: FloatArray,
+    arena_radius: float,
+    bias_scale: float,
+    slop: float,
+    pairs: NDArray[np.int64],
+    data: FloatArray,
+) -> int:  # pragma: no cover - compiled
+    """Fill ``pairs[c] = (i, j)`` (j = -1: the wall) and ``data[c] = (nx, ny, normal mass,
+    target bias velocity, normal impulse, bias impulse)`` for every touching pair; return
+    their count. The normal points from body i to body j (to the wall: outward)."""
+    n = pos.shape[0]
+    cap = pairs.shape[0]
+    count = 0
+    for i in range(n):
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        ri = radius[i]
+        for j in range(i + 1, n):
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            reach = ri + radius[j]
+            d2 = dx * dx + dy * dy
+            if d2 >= reach * reach or count >= cap:
+                continue
+            d = math.sqrt(d2)
+            if d > 0.0:
+                nx = dx / d
+                ny = dy / d
+            else:  # coincident centres: any normal separates them
+                nx = 1.0
+                ny = 0.0
+            pairs[count, 0] = i
+            pairs[count, 1] = j
+            data[count, 0] = nx
+            data[count, 1] = ny
+            data[count, 2] = 1.0 / (inv_mass[i] + inv_mass[j])
+            data[count, 3] = bias_scale * max(0.0, reach - d - slop)
+            data[count, 4] = 0.0
+            data[count, 5] = 0.0
+            count += 1
+        r = math.sqrt(xi * xi + yi * yi)
+        if r + ri > arena_radius and count < cap and r > 0.0:
+            pairs[count, 0] = i
+            pairs[count, 1] = -1
+            data[count, 0] = xi / r
+            data[count, 1] = yi / r
+            data[count, 2] = 1.0 / inv_mass[i]
+            data[count, 3] = bias_scale * max(0.0, r + ri - arena_radius - slop)
+            data[count, 4] = 0.0
+            data[count, 5] = 0.0
+            count += 1
+    return count
+
+
+@njit(inline="always")
+def _impulse(
+    values: FloatArray,
+    i: int,
+    j: int,
+    nx: float,
+    ny: float,
+    target: float,
+    nmass: float,
+    accumulated: float,
+    inv_mass: FloatArray,
+) -> float:  # pragma: no cover - compiled
+    """One sequential-impulse update along the normal: bring the normal relative velocity of
+    ``values`` (velocities or bias velocities) of i and j (j < 0: the static wall) to
+    ``target`` or more, with the accumulated impulse kept >= 0; return the new accumulation."""
+    if j >= 0:
+        vrn = (values[j, 0] - values[i, 0]) * nx + (values[j, 1] - values[i, 1]) * ny
+    else:
+        vrn = -(values[i, 0] * nx + values[i, 1] * ny)
+    new = max(accumulated + (target - vrn) * nmass, 0.0)
+    step = new - accumulated
+    values[i, 0] -= nx * step * inv_mass[i]
+    values[i, 1] -= ny * step * inv_mass[i]
+    if j >= 0:
+        values[j, 0] += nx * step * inv_mass[j]
+        values[j, 1] += ny * step * inv_mass[j]
+    return new
+
+
+@njit(inline="always")
+def advance_one(
+    pos: FloatArray,
+    vel: FloatArray,
+    bias: FloatArray,
+    desired: FloatArray,
+    radius: FloatArray,
+    inv_mass: FloatArray,
+    arena_radius: float,
+    dt: float,
+    substeps: int,
+    bias_coef: float,
+    pairs: NDArray[np.int64],
+    data: FloatArray,
+) -> int:  # pragma: no cover - compiled; pinned to the pymunk world by the fidelity tests
+    """One control step of one env: ``substeps`` substeps of ``dt`` driving the bodies at
+    ``desired`` (n, 2), contacts solved as in the module docstring; ``pos``, ``vel`` and
+    ``bias`` (n, 2) are updated in place, ``pairs`` and ``data`` are contact scratch
+    (:func:`contact_capacity` rows). Returns the number of bodies projected back inside."""
+    n = pos.shape[0]
+    bias_scale = bias_coef / dt
+    for _ in range(substeps):
+        for k in range(n):
+            pos[k, 0] += (vel[k, 0] + bias[k, 0]) * dt
+            pos[k, 1] += (vel[k, 1] + bias[k, 1]) * dt
+            bias[k, 0] = 0.0
+            bias[k, 1] = 0.0
+        count = _find_contacts(
+            pos, radius, inv_mass, arena_radius, bias_scale, CONTACT_SLOP, pairs, data
+        )
+        for k in range(n):
+            vel[k, 0] = desired[k, 0]
+            vel[k, 1] = desired[k, 1]
+        if count == 0:
+            continue
+        for _ in range(_ITERATIONS):
+            for c in range(count):
+                i = pairs[c, 0]
+                j = pairs[c, 1]
+                nx = data[c, 0]
+                ny = data[c, 1]
+                nmass = data[c, 2]
+                data[c, 5] = _impulse(bias, i, j, nx, ny, data[c, 3], nmass, data[c, 5], inv_mass)
+                data[c, 4] = _impulse(vel, i, j, nx, ny, 0.0, nmass, data[c, 4], inv_mass)
+    escaped = 0
+    for k in range(n):
+        r = math.sqrt(pos[k, 0] ** 2 + pos[k, 1] ** 2)
+        if r > arena_radius:
+            ux = pos[k, 0] / r
+            uy = pos[k, 1] / r
+            limit = arena_radius - radius[k]
+            pos[k, 0] = ux * limit
+            pos[k, 1] = uy * limit
+            outward = vel[k, 0] * ux + vel[k, 1] * uy
+            if outward > 0.0:
+                vel[k, 0] -= outward * ux
+                vel[k, 1] -= outward * uy
+            escaped += 1
+    return escaped

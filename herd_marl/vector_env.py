@@ -1,0 +1,565 @@
+"""Thousands of herding envs per call: ``herding_v0.vector_env``.
+
+A :class:`HerdingVectorEnv` holds B sub-envs of the herding task as arrays (B envs x bodies x 2)
+and steps them all in one call: the herders' actions and the sheep's field, the physics, the
+observations and rewards. The rules are the kernels of :mod:`herd_marl.tasks.herding` that the
+PettingZoo env runs with a batch of one, so the two differ only in the physics backend:
+
+* ``backend="numba"``: the compiled circle physics of :mod:`herd_marl.circle_physics`, fused with
+  the rules into one kernel that runs over the sub-envs on all cores;
+* ``backend="pymunk"``: one pymunk :class:`~herd_marl.world.World` per sub-env, stepped in a
+  loop: the exact dynamics of ``herding_v0.parallel_env`` (the fidelity reference).
+
+Sub-envs that end (success or ``max_cycles``) are reset in the same step, as Gymnasium's
+same-step autoreset: the step returns their new first observation in ``obs``, their last one in
+``infos["final_obs"]`` and a mask in ``infos["_final"]``. Every sub-env owns a
+``numpy.random.Generator``; sub-env i of ``seed=s`` is seeded by
+``SeedSequence(s, spawn_key=(i,))``, so its episodes are the same whatever the batch size.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numba import prange
+from numpy.typing import NDArray
+
+from herd_marl._jit import njit_batched
+from herd_marl.actions import CONTINUOUS, make_action_type
+from herd_marl.circle_physics import ContactModel, advance_one
+from herd_marl.starts import flock_com_limit, settled_formation
+from herd_marl.tasks.base import option_array
+from herd_marl.tasks.herding import (
+    HerdingTask,
+    herding_observation,
+    herding_observation_parallel,
+    herding_velocities,
+    herding_velocities_parallel,
+    observe_one,
+    velocities_one,
+)
+from herd_marl.vector_starts import StartRules, sample_starts
+from herd_marl.world import World
+
+__all__ = ["BACKENDS", "HerdingVectorEnv"]
+
+FloatArray = NDArray[np.float64]
+
+BACKENDS = ("numba", "pymunk")
+
+PARALLEL_FROM = 16
+"""Batches of at least this many sub-envs run the parallel build of a kernel; smaller ones the
+serial build (a parallel launch costs a few microseconds)."""
+
+
+def _step_numba(
+    pos: FloatArray,
+    vel: FloatArray,
+    bias: FloatArray,
+    desired: FloatArray,
+    m: int,
+    kind: int,
+    indices: NDArray[np.int64],
+    moves: FloatArray,
+    table: FloatArray,
+    coefficients: FloatArray,
+    field: FloatArray,
+    radius: FloatArray,
+    inv_mass: FloatArray,
+    physics: FloatArray,
+    substeps: int,
+    pairs: NDArray[np.int64],
+    data: FloatArray,
+    goal: FloatArray,
+    k: int,
+    low: FloatArray,
+    high: FloatArray,
+    out: FloatArray,
+    out32: NDArray[np.float32],
+    d2: FloatArray,
+    escapes: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled; pinned to the pymunk backend by the fidelity tests
+    """One control step of every sub-env: rules, circle physics, observation (d2 into ``d2``).
+
+    ``physics`` holds (arena radius, substep, bias coefficient); ``pairs`` and ``data`` are
+    per-env contact scratch (B, capacity, ...).
+    """
+    n = pos.shape[1] - m
+    for b in prange(pos.shape[0]):
+        velocities_one(
+            pos[b, :m],
+            pos[b, m:],
+            kind,
+            indices[b],
+            moves[b],
+            table,
+            coefficients,
+            field,
+            desired[b],
+        )
+        escapes[b] += advance_one(
+            pos[b],
+            vel[b],
+            bias[b],
+            desired[b],
+            radius,
+            inv_mass,
+            physics[0],
+            physics[1],
+            substeps,
+            physics[2],
+            pairs[b],
+            data[b],
+        )
+        dist = np.empty(n)
+        taken = np.zeros(n, dtype=np.bool_)
+        d2[b] = observe_one(
+            pos[b, :m],
+            vel[b, :m],
+            pos[b, m:],
+            goal[0],
+            goal[1],
+            k,
+            low,
+            high,
+            out[b],
+            out32[b],
+            dist,
+            taken,
+        )
+
+
+_step_serial, _step_parallel = njit_batched(_step_numba)
+
+
+def _positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ValueError(f"{name}={value!r} is invalid: expected an integer >= 1")
+    return int(value)
+
+
+class HerdingVectorEnv:
+    """B herding sub-envs stepped together (module docstring); built by
+    ``herding_v0.vector_env``.
+
+    Args:
+        task: the herding task (parameters, spaces, start rules); its sheep must follow the
+            paper's potential field.
+        num_envs: B >= 1.
+        action_type: "abstract", "concrete" or "continuous".
+        backend: one of :data:`BACKENDS`.
+        seed: seeds every sub-env's Generator (None: fresh entropy).
+        max_cycles: steps after which a sub-env is truncated.
+    """
+
+    def __init__(
+        self,
+        task: HerdingTask,
+        num_envs: int,
+        action_type: str = "abstract",
+        backend: str = "numba",
+        seed: int | None = None,
+        max_cycles: int = 400,
+    ) -> None:
+        self.num_envs = _positive_int("num_envs", num_envs)
+        self.max_cycles = _positive_int("max_cycles", max_cycles)
+        if backend not in BACKENDS:
+            raise ValueError(f"backend={backend!r} is invalid: expected one of {list(BACKENDS)}")
+        wp = task.world_params
+        self.task = task
+        self.backend = backend
+        self.action_type = action_type
+        self._actions = make_action_type(action_type, wp.herder_max_speed, task.action_params)
+        self.num_herders = m = task.num_herders
+        self.num_sheep = n = task.num_sheep
+        self.obs_size = task.obs_size
+        self.dt = wp.dt
+        self.single_observation_space: spaces.Box = task.observation_space(task.roles()[0])
+        self.single_action_space: spaces.Space = self._actions.space
+        self.state_space: spaces.Box = task.state_space()
+        b = self.num_envs
+        self._pos = np.zeros((b, m + n, 2))
+        self._vel = np.zeros((b, m + n, 2))
+        self._bias = np.zeros((b, m + n, 2))
+        self._desired = np.zeros((b, m + n, 2))
+        self._obs = np.zeros((b, m, self.obs_size))
+        self._obs32 = np.zeros((b, m, self.obs_size), dtype=np.float32)
+        self._d2 = np.zeros(b)
+        self._prev_d2 = np.zeros(b)
+        self._cycles = np.zeros(b, dtype=np.int64)
+        self._escapes = np.zeros(b, dtype=np.int64)
+        self._field = np.array(task.behaviour.kernel_args)
+        self._all = np.arange(b, dtype=np.intp)
+        self._rules = self._start_rules(task)
+        self._rngs: list[np.random.Generator] = []
+        self._seed_all(seed)
+        if backend == "numba":
+            model = ContactModel(
+                np.array([wp.herder_radius] * m + [wp.sheep_radius] * n),
+                np.array([wp.herder_mass] * m + [wp.sheep_mass] * n),
+                wp.arena_radius,
+                wp.dt / wp.substeps,
+                wp.substeps,
+            )
+            self._model = model
+            self._physics = np.array([model.arena_radius, model.substep_dt, model.bias_coef])
+            self._pairs = np.zeros((b, model.capacity, 2), dtype=np.int64)
+            self._data = np.zeros((b, model.capacity, 6))
+        else:
+            self._worlds = [World(wp, task.body_groups()) for _ in range(b)]
+        self._was_reset = False
+
+    # ------------------------------------------------------------------ setup
+    @staticmethod
+    def _start_rules(task: HerdingTask) -> StartRules:
+        """The task's start distribution for the compiled sampler."""
+        wp, p = task.world_params, task.params
+        offsets = settled_formation(task.num_sheep, task.flock_params)
+        return StartRules(
+            offsets,
+            flock_com_limit(offsets, wp, p.start_com_radius),
+            task.goal,
+            p.start_min_goal_distance,
+            task._herder_limit(),
+            p.start_min_herder_com_distance,
+            p.start_cone_half_angle,
+            wp.sheep_radius,
+            wp.herder_radius,
+            task.start == "constrained",
+        )
+
+    def _seed_all(self, seed: Any) -> None:
+        """Give sub-env i the Generator of ``SeedSequence(seed, spawn_key=(i,))``."""
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0
+        ):
+            raise ValueError(f"seed={seed!r} is invalid: expected None or an integer >= 0")
+        entropy = np.random.SeedSequence(None if seed is None else int(seed)).entropy
+        self._rngs = [
+            np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy, spawn_key=(i,))))
+            for i in range(self.num_envs)
+        ]
+
+    # ------------------------------------------------------------------ reading
+    @property
+    def herder_positions(self) -> FloatArray:
+        """(B, M, 2) herder positions (m), a copy."""
+        return self._pos[:, : self.num_herders].copy()
+
+    @property
+    def sheep_positions(self) -> FloatArray:
+        """(B, N, 2) sheep positions (m), a copy."""
+        return self._pos[:, self.num_herders :].copy()
+
+    @property
+    def herder_velocities(self) -> FloatArray:
+        """(B, M, 2) herder velocities (m/s), a copy."""
+        return self._vel[:, : self.num_herders].copy()
+
+    @property
+    def sheep_velocities(self) -> FloatArray:
+        """(B, N, 2) sheep velocities (m/s), a copy."""
+        return self._vel[:, self.num_herders :].copy()
+
+    def state(self) -> NDArray[np.float32]:
+        """(B, S) global states, each laid out as ``parallel_env(...).state()``."""
+        m = self.num_herders
+        b = self.num_envs
+        goal = np.broadcast_to(self.task.goal, (b, 2))
+        state = np.concatenate(
+            [
+                self._pos[:, :m].reshape(b, -1),
+                self._vel[:, :m].reshape(b, -1),
+                self._pos[:, m:].reshape(b, -1),
+                self._vel[:, m:].reshape(b, -1),
+                goal,
+            ],
+            axis=1,
+        )
+        high = self.task._state_high
+        return np.clip(state, -high, high).astype(np.float32)
+
+    # ------------------------------------------------------------------ episode
+    def reset(
+        self, seed: int | None = None, options: Mapping[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Reset every sub-env (or those of ``options["mask"]``); ``seed`` re-seeds them all.
+
+        ``options`` may hold ``"mask"`` (B,) bool, ``"herder_positions"`` (B, M, 2) and
+        ``"sheep_positions"`` (B, N, 2) (rows of sub-envs outside the mask are ignored).
+        Returns the observations (B, M, D) float32 and the infos.
+        """
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"mask", "herder_positions", "sheep_positions"})
+        if unknown:
+            raise ValueError(
+                f"reset(options=...) got unknown key(s) {unknown}; known keys: "
+                "['herder_positions', 'mask', 'sheep_positions']"
+            )
+        envs = self._all if "mask" not in options else self._mask_envs(options["mask"])
+        if not self._was_reset and envs.size < self.num_envs:
+            raise ValueError("the first reset() must reset every sub-env: drop options['mask']")
+        fixed = self._fixed_positions(options, envs)
+        if seed is not None:
+            self._seed_all(seed)
+        self._reset_envs(envs, fixed)
+        self._was_reset = True
+        return self._obs32.copy(), self._infos(np.zeros(self.num_envs, dtype=bool))
+
+    def _mask_envs(self, mask: Any) -> NDArray[np.intp]:
+        array = np.asarray(mask)
+        if array.dtype != np.bool_ or array.shape != (self.num_envs,):
+            raise ValueError(
+                f"options['mask'] is invalid: expected a bool array of shape ({self.num_envs},),"
+                f" got dtype {array.dtype} and shape {array.shape}"
+            )
+        return np.flatnonzero(array).astype(np.intp)
+
+    def _fixed_positions(
+        self, options: Mapping[str, Any], envs: NDArray[np.intp]
+    ) -> dict[str, FloatArray]:
+        """The checked position options, rows of ``envs`` only."""
+        wp = self.task.world_params
+        fixed = {}
+        for key, count, radius in (
+            ("herder_positions", self.num_herders, wp.herder_radius),
+            ("sheep_positions", self.num_sheep, wp.sheep_radius),
+        ):
+            if key in options:
+                fixed[key] = check_batch_positions(
+                    key, options[key], self.num_envs, count, wp.arena_radius, radius
+                )[envs]
+        return fixed
+
+    def _reset_envs(self, envs: NDArray[np.intp], fixed: Mapping[str, FloatArray]) -> None:
+        """Sample (or place) the starts of ``envs``, zero their state, observe them."""
+        m = self.num_herders
+        if "herder_positions" in fixed:
+            self._pos[envs, :m] = fixed["herder_positions"]
+        if "sheep_positions" in fixed:
+            self._pos[envs, m:] = fixed["sheep_positions"]
+        sample_starts(
+            self._rules,
+            self._rngs,
+            envs,
+            self._pos,
+            m,
+            fix_sheep="sheep_positions" in fixed,
+            fix_herders="herder_positions" in fixed,
+        )
+        self._vel[envs] = 0.0
+        self._bias[envs] = 0.0
+        self._cycles[envs] = 0
+        self._escapes[envs] = 0
+        if self.backend == "pymunk":
+            for b in envs.tolist():
+                self._worlds[b].reset({"herder": self._pos[b, :m], "sheep": self._pos[b, m:]})
+                self._read_world(b)
+        self._observe(envs)
+        self._prev_d2[envs] = self._d2[envs]
+
+    def _observe(self, envs: NDArray[np.intp]) -> None:
+        m = self.num_herders
+        kernel = herding_observation_parallel if envs.size >= PARALLEL_FROM else herding_observation
+        kernel(
+            envs,
+            self._pos[:, :m],
+            self._vel[:, :m],
+            self._pos[:, m:],
+            self.task.goal,
+            self.task.observed_sheep,
+            self.task._obs_low,
+            self.task._obs_high,
+            self._obs,
+            self._obs32,
+            self._d2,
+        )
+
+    def _read_world(self, b: int) -> None:
+        world = self._worlds[b]
+        m = self.num_herders
+        self._pos[b, :m] = world.herder_positions
+        self._pos[b, m:] = world.sheep_positions
+        self._vel[b, :m] = world.herder_velocities
+        self._vel[b, m:] = world.sheep_velocities
+        self._escapes[b] = world.escapes
+
+    # ------------------------------------------------------------------ stepping
+    def step(
+        self, actions: Any
+    ) -> tuple[
+        NDArray[np.float32], NDArray[np.float32], NDArray[np.bool_], NDArray[np.bool_], dict
+    ]:
+        """Advance every sub-env one control step; reset those that end (module docstring).
+
+        Args:
+            actions: (B, M) integers for discrete action types, (B, M, 2) finite reals for
+                "continuous" (clipped to [-1, 1]).
+
+        Returns:
+            ``obs`` (B, M, D) float32, ``rewards`` (B, M) float32 (the team reward of each
+            sub-env, per herder), ``terminations`` and ``truncations`` (B, M) bool, ``infos``
+            (arrays: ``d1``, ``d2``, ``theta`` (B, M) of the step taken, ``success`` and
+            ``escapes`` (B,), ``final_obs`` (B, M, D) and ``_final`` (B,)).
+
+        Raises:
+            ValueError: ``actions`` of the wrong shape, dtype or range, or NaN; raised before
+                any sub-env moves.
+            RuntimeError: ``step`` before the first ``reset``.
+        """
+        if not self._was_reset:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        indices, moves = self._check_actions(actions)
+        if self.backend == "numba":
+            self._step_compiled(indices, moves)
+        else:
+            self._step_pymunk(indices, moves)
+        p = self.task.params
+        self._cycles += 1
+        success = self._d2 < p.goal_radius
+        reward = -p.step_penalty + p.progress_weight * (self._prev_d2 - self._d2)
+        reward = np.where(success, reward + p.success_bonus, reward)
+        self._prev_d2[:] = self._d2
+        truncated = self._cycles >= self.max_cycles
+        infos = self._infos(success)
+        done = success | truncated
+        m = self.num_herders
+        rewards = np.repeat(reward.astype(np.float32)[:, None], m, axis=1)
+        terminations = np.repeat(success[:, None], m, axis=1)
+        truncations = np.repeat(truncated[:, None], m, axis=1)
+        infos["final_obs"] = self._obs32.copy()
+        infos["_final"] = done
+        if done.any():
+            self._reset_envs(np.flatnonzero(done).astype(np.intp), {})
+        return self._obs32.copy(), rewards, terminations, truncations, infos
+
+    def _infos(self, success: NDArray[np.bool_]) -> dict[str, Any]:
+        m = self.num_herders
+        return {
+            "d1": self._obs[:, :, 9].copy(),
+            "d2": np.repeat(self._d2[:, None], m, axis=1),
+            "theta": self._obs[:, :, 11].copy(),
+            "success": success,
+            "escapes": self._escapes.copy(),
+        }
+
+    def _check_actions(self, actions: Any) -> tuple[NDArray[np.int64], FloatArray]:
+        """The actions as the kernels take them (indices, moves), or a ValueError."""
+        b, m = self.num_envs, self.num_herders
+        try:
+            array = np.asarray(actions)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"actions are not an array: {error}") from None
+        if self._actions.kind == CONTINUOUS:
+            if array.shape != (b, m, 2) or array.dtype.kind not in "fiu":
+                raise ValueError(
+                    f"actions of shape {array.shape} and dtype {array.dtype} given, expected "
+                    f"real numbers of shape ({b}, {m}, 2) (num_envs, num_herders, 2) for "
+                    f"{self.single_action_space}"
+                )
+            moves = array.astype(np.float64)
+            if not np.all(np.isfinite(moves)):
+                bad = tuple(int(v) for v in np.argwhere(~np.isfinite(moves))[0][:2])
+                raise ValueError(f"actions[{bad[0]}, {bad[1]}] contains NaN or inf")
+            return np.zeros((b, 0), dtype=np.int64), np.clip(moves, -1.0, 1.0)
+        if array.shape != (b, m) or array.dtype.kind not in "iu":
+            raise ValueError(
+                f"actions of shape {array.shape} and dtype {array.dtype} given, expected "
+                f"integers of shape ({b}, {m}) (num_envs, num_herders) for "
+                f"{self.single_action_space}"
+            )
+        n = self._actions.n  # type: ignore[attr-defined]
+        outside = (array < 0) | (array >= n)
+        if outside.any():
+            bad = tuple(int(v) for v in np.argwhere(outside)[0])
+            raise ValueError(
+                f"actions[{bad[0]}, {bad[1]}] = {int(array[bad])} is out of range [0, {n}) of "
+                f"{self.single_action_space}"
+            )
+        return array.astype(np.int64), np.zeros((b, 0, 2))
+
+    def _step_compiled(self, indices: NDArray[np.int64], moves: FloatArray) -> None:
+        a = self._actions
+        kernel = _step_parallel if self.num_envs >= PARALLEL_FROM else _step_serial
+        kernel(
+            self._pos,
+            self._vel,
+            self._bias,
+            self._desired,
+            self.num_herders,
+            a.kind,
+            indices,
+            moves,
+            a.table,
+            a.coefficients,
+            self._field,
+            self._model.radius,
+            self._model.inv_mass,
+            self._physics,
+            self._model.substeps,
+            self._pairs,
+            self._data,
+            self.task.goal,
+            self.task.observed_sheep,
+            self.task._obs_low,
+            self.task._obs_high,
+            self._obs,
+            self._obs32,
+            self._d2,
+            self._escapes,
+        )
+
+    def _step_pymunk(self, indices: NDArray[np.int64], moves: FloatArray) -> None:
+        a = self._actions
+        m = self.num_herders
+        kernel = (
+            herding_velocities_parallel if self.num_envs >= PARALLEL_FROM else (herding_velocities)
+        )
+        kernel(
+            self._pos[:, :m],
+            self._pos[:, m:],
+            a.kind,
+            indices,
+            moves,
+            a.table,
+            a.coefficients,
+            self._field,
+            self._desired,
+        )
+        for b, world in enumerate(self._worlds):
+            world.step({"herder": self._desired[b, :m], "sheep": self._desired[b, m:]})
+            self._read_world(b)
+        self._observe(self._all)
+
+    def close(self) -> None:
+        """Release the sub-envs' worlds (pymunk backend); the env cannot be stepped after."""
+        self._worlds = []
+
+
+def check_batch_positions(
+    name: str, value: Any, num_envs: int, count: int, arena_radius: float, body_radius: float
+) -> FloatArray:
+    """A reset option of positions for every sub-env: real numbers of shape
+    (num_envs, count, 2), finite, inside the arena (the checks of the PettingZoo env's
+    options, per sub-env)."""
+    array = option_array(name, value)
+    if array.shape != (num_envs, count, 2):
+        raise ValueError(
+            f"options[{name!r}] has shape {array.shape}, expected ({num_envs}, {count}, 2)"
+        )
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"options[{name!r}] contains NaN or inf")
+    limit = arena_radius - body_radius
+    outside = np.argwhere(np.hypot(array[..., 0], array[..., 1]) > limit)
+    if outside.size:
+        b, k = (int(v) for v in outside[0])
+        raise ValueError(
+            f"options[{name!r}][{b}, {k}] = {array[b, k].tolist()} lies outside the arena: "
+            f"expected a distance from the origin <= {limit:.3f} m (arena radius minus body "
+            "radius)"
+        )
+    return array
