@@ -1,0 +1,282 @@
+"""herding_v0.vector_env: its API, seeding, autoreset and errors, and the pymunk backend being
+the PettingZoo env's dynamics bit for bit (the numba backend's fidelity: test_vector_fidelity)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from herd_marl.envs import herding_v0
+
+BACKENDS = ["numba", "pymunk"]
+
+
+def _rollout(env, actions):
+    """Observations and sheep positions of every step of ``actions`` after a reset."""
+    obs, _ = env.reset()
+    out = [(obs, env.sheep_positions)]
+    for a in actions:
+        obs, *_ = env.step(a)
+        out.append((obs, env.sheep_positions))
+    return out
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("action_type", ["abstract", "concrete", "continuous"])
+def test_shapes_dtypes_and_spaces(backend, action_type):
+    b, m, n = 5, 2, 7
+    env = herding_v0.vector_env(
+        b, num_herders=m, num_sheep=n, action_type=action_type, backend=backend, seed=0
+    )
+    single = herding_v0.parallel_env(num_herders=m, num_sheep=n, action_type=action_type)
+    assert env.single_observation_space == single.observation_space("herder_0")
+    assert env.single_action_space == single.action_space("herder_0")
+    obs, infos = env.reset()
+    assert obs.shape == (b, m, env.obs_size) and obs.dtype == np.float32
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        if action_type == "continuous":
+            actions = rng.uniform(-1, 1, (b, m, 2))
+        else:
+            actions = rng.integers(0, env.single_action_space.n, (b, m))
+        obs, rewards, terms, truncs, infos = env.step(actions)
+        assert obs.shape == (b, m, env.obs_size) and obs.dtype == np.float32
+        assert all(env.single_observation_space.contains(o) for o in obs.reshape(-1, obs.shape[-1]))
+        assert rewards.shape == (b, m) and rewards.dtype == np.float32
+        assert np.all(rewards == rewards[:, :1])  # one team reward per sub-env
+        assert terms.shape == truncs.shape == (b, m) and terms.dtype == np.bool_
+        for key in ("d1", "d2", "theta"):
+            assert infos[key].shape == (b, m)
+        assert infos["success"].shape == infos["escapes"].shape == infos["_final"].shape == (b,)
+        assert infos["final_obs"].shape == obs.shape
+    state = env.state()
+    assert state.shape == (b, *env.state_space.shape) and state.dtype == np.float32
+    assert env.herder_positions.shape == (b, m, 2) and env.sheep_positions.shape == (b, n, 2)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_same_seed_same_trajectory_and_sub_envs_independent_of_batch_size(backend):
+    rng = np.random.default_rng(1)
+    actions = rng.integers(0, 6, (60, 9, 1))
+    small = _rollout(herding_v0.vector_env(4, backend=backend, seed=3), actions[:, :4])
+    large = _rollout(herding_v0.vector_env(9, backend=backend, seed=3), actions)
+    again = _rollout(herding_v0.vector_env(9, backend=backend, seed=3), actions)
+    for (o4, s4), (o9, s9), (a9, t9) in zip(small, large, again, strict=True):
+        assert np.array_equal(o9, a9) and np.array_equal(s9, t9)
+        assert np.array_equal(o4, o9[:4]) and np.array_equal(s4, s9[:4])
+    other = _rollout(herding_v0.vector_env(9, backend=backend, seed=4), actions)
+    assert not np.array_equal(other[0][1], large[0][1])
+    # sub-envs of one batch start differently
+    assert not np.array_equal(large[0][1][0], large[0][1][1])
+
+
+@pytest.mark.parametrize("action_type", ["abstract", "continuous"])
+def test_pymunk_backend_is_the_parallel_env_bit_for_bit(action_type):
+    """Sub-env b of the pymunk backend, started where parallel_env is started, follows the
+    same trajectory to the bit: same world, same compiled rules."""
+    b, m = 3, 2
+    venv = herding_v0.vector_env(
+        b, num_herders=m, num_sheep=6, action_type=action_type, backend="pymunk", seed=0
+    )
+    obs, _ = venv.reset()
+    starts = (venv.herder_positions, venv.sheep_positions)
+    rng = np.random.default_rng(2)
+    steps = 120
+    if action_type == "continuous":
+        actions = rng.uniform(-1, 1, (steps, b, m, 2)).astype(np.float32)
+    else:
+        actions = rng.integers(0, 6, (steps, b, m))
+    envs = [
+        herding_v0.parallel_env(num_herders=m, num_sheep=6, action_type=action_type)
+        for _ in range(b)
+    ]
+    single_obs = [
+        env.reset(options={"herder_positions": starts[0][k], "sheep_positions": starts[1][k]})[0]
+        for k, env in enumerate(envs)
+    ]
+    for k in range(b):
+        assert np.array_equal(obs[k], np.stack([single_obs[k][a] for a in envs[k].agents]))
+    for t in range(steps):
+        obs, rewards, terms, _, infos = venv.step(actions[t])
+        for k, env in enumerate(envs):
+            if not env.agents:
+                continue
+            o, r, te, _, inf = env.step({a: actions[t, k, i] for i, a in enumerate(env.agents)})
+            view = infos["final_obs"] if infos["_final"][k] else obs
+            assert np.array_equal(view[k], np.stack([o[a] for a in o]))
+            assert rewards[k, 0] == np.float32(r["herder_0"])
+            assert bool(terms[k, 0]) == te["herder_0"]
+            assert infos["d2"][k, 0] == inf["herder_0"]["d2"]
+
+
+def test_same_step_autoreset_on_success_and_truncation():
+    env = herding_v0.vector_env(3, backend="numba", seed=0, max_cycles=5)
+    obs, _ = env.reset()
+    goal = env.task.goal
+    formation = env.sheep_positions[0] - env.sheep_positions[0].mean(axis=0)
+    sheep = env.sheep_positions
+    sheep[1] = formation + goal  # sub-env 1 starts on the goal: success on its first step
+    herders = env.herder_positions
+    herders[1] = [[0.0, 2.0]]
+    env.reset(
+        options={
+            "mask": np.array([False, True, False]),
+            "sheep_positions": sheep,
+            "herder_positions": herders,
+        }
+    )
+    stop = np.full((3, 1), 5)
+    obs, rewards, terms, truncs, infos = env.step(stop)
+    assert terms[:, 0].tolist() == [False, True, False]
+    assert infos["_final"].tolist() == [False, True, False]
+    assert infos["success"].tolist() == [False, True, False]
+    assert rewards[1, 0] > 9.0  # the success bonus
+    assert not np.array_equal(infos["final_obs"][1], obs[1])  # obs holds the new start
+    assert np.allclose(infos["final_obs"][1, 0, 10], infos["d2"][1, 0], atol=1e-6)
+    for _ in range(3):
+        obs, rewards, terms, truncs, infos = env.step(stop)
+        assert not truncs.any()
+    obs, rewards, terms, truncs, infos = env.step(stop)
+    # sub-envs 0 and 2 reach max_cycles = 5; sub-env 1 restarted 4 steps ago
+    assert truncs[:, 0].tolist() == [True, False, True]
+    assert infos["_final"].tolist() == [True, False, True]
+
+
+def test_masked_reset_changes_only_the_masked_sub_envs():
+    env = herding_v0.vector_env(4, seed=0)
+    env.reset()
+    for _ in range(5):
+        env.step(np.zeros((4, 1), dtype=np.int64))
+    before = env.sheep_positions
+    mask = np.array([True, False, True, False])
+    env.reset(options={"mask": mask})
+    after = env.sheep_positions
+    assert np.array_equal(before[~mask], after[~mask])
+    assert not np.array_equal(before[0], after[0]) and not np.array_equal(before[2], after[2])
+
+
+def test_fixed_positions_are_placed_and_the_rest_sampled_around_them():
+    env = herding_v0.vector_env(2, seed=0, start="constrained")
+    env.reset()
+    sheep = env.sheep_positions
+    sheep[0] = sheep[1]  # sub-env 0 gets sub-env 1's flock; herders are drawn around it
+    env.reset(options={"sheep_positions": sheep})
+    assert np.array_equal(env.sheep_positions, sheep)
+    herder = env.herder_positions[0, 0]
+    com = sheep[0].mean(axis=0)
+    p = env.task.params
+    assert np.hypot(*(herder - com)) >= p.start_min_herder_com_distance
+    behind, away = com - env.task.goal, herder - com
+    angle = np.arctan2(behind[0] * away[1] - behind[1] * away[0], behind @ away)
+    assert abs(angle) <= p.start_cone_half_angle
+
+
+def test_starts_follow_the_start_rules():
+    env = herding_v0.vector_env(400, seed=5, start="constrained")
+    env.reset()
+    p, wp = env.task.params, env.task.world_params
+    sheep, herders = env.sheep_positions, env.herder_positions[:, 0]
+    com = sheep.mean(axis=1)
+    assert np.all(np.hypot(*(com - env.task.goal).T) >= p.start_min_goal_distance)
+    assert np.all(np.hypot(*(herders - com).T) >= p.start_min_herder_com_distance)
+    behind, away = com - env.task.goal, herders - com
+    angle = np.arctan2(
+        behind[:, 0] * away[:, 1] - behind[:, 1] * away[:, 0], np.sum(behind * away, axis=1)
+    )
+    assert np.all(np.abs(angle) <= p.start_cone_half_angle)
+    gaps = np.hypot(*(sheep - herders[:, None]).transpose(2, 0, 1))
+    assert np.all(gaps >= wp.sheep_radius + wp.herder_radius)
+    # the flock is the settled formation, rotated: its pairwise distances are the formation's
+    formation = env._rules.offsets
+    pair = np.hypot(*(sheep[:, :, None] - sheep[:, None]).transpose(3, 0, 1, 2))
+    ref = np.hypot(*(formation[:, None] - formation[None]).transpose(2, 0, 1))
+    assert np.allclose(pair, ref[None], atol=1e-9)
+    # rotations and COMs spread over their ranges (not one fixed draw)
+    assert np.std(com[:, 0]) > 0.5 and np.std(angle) > 0.2
+    unconstrained = herding_v0.vector_env(400, seed=5, start="unconstrained")
+    unconstrained.reset()
+    com_u = unconstrained.sheep_positions.mean(axis=1)
+    away_u = unconstrained.herder_positions[:, 0] - com_u
+    behind_u = com_u - unconstrained.task.goal
+    angle_u = np.arctan2(
+        behind_u[:, 0] * away_u[:, 1] - behind_u[:, 1] * away_u[:, 0],
+        np.sum(behind_u * away_u, axis=1),
+    )
+    assert np.mean(np.abs(angle_u) > p.start_cone_half_angle) > 0.5
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize(
+    ("action_type", "actions", "message"),
+    [
+        (
+            "abstract",
+            np.zeros((3, 2), dtype=np.int64),
+            r"shape \(3, 2\).*expected integers of "
+            r"shape \(3, 1\)",
+        ),
+        ("abstract", np.zeros((3, 1)), r"dtype float64 given, expected integers"),
+        ("abstract", np.array([[0], [6], [1]]), r"actions\[1, 0\] = 6 is out of range \[0, 6\)"),
+        ("abstract", np.array([[0], [-1], [1]]), r"actions\[1, 0\] = -1 is out of range"),
+        ("concrete", np.array([[33], [0], [1]]), r"actions\[0, 0\] = 33 is out of range \[0, 33\)"),
+        ("continuous", np.zeros((3, 1)), r"expected real numbers of shape \(3, 1, 2\)"),
+        (
+            "continuous",
+            np.array([[[0.0, 0.0]], [[np.nan, 0.0]], [[0.0, 0.0]]]),
+            r"actions\[1, 0\] contains NaN",
+        ),
+        ("continuous", np.array([[["a", "b"]]] * 3), r"dtype <U1 given"),
+    ],
+)
+def test_bad_actions_are_refused_before_any_sub_env_moves(backend, action_type, actions, message):
+    env = herding_v0.vector_env(3, action_type=action_type, backend=backend, seed=0)
+    env.reset()
+    before = (env.sheep_positions, env.herder_positions)
+    with pytest.raises(ValueError, match=message):
+        env.step(actions)
+    assert np.array_equal(before[0], env.sheep_positions)
+    assert np.array_equal(before[1], env.herder_positions)
+
+
+def test_bad_arguments_and_options_name_what_was_expected():
+    with pytest.raises(ValueError, match=r"num_envs=0 is invalid: expected an integer >= 1"):
+        herding_v0.vector_env(0)
+    with pytest.raises(ValueError, match=r"backend='jax' is invalid: expected one of"):
+        herding_v0.vector_env(2, backend="jax")
+    with pytest.raises(ValueError, match=r"max_cycles=0 is invalid"):
+        herding_v0.vector_env(2, max_cycles=0)
+    with pytest.raises(ValueError, match=r"seed=-1 is invalid"):
+        herding_v0.vector_env(2, seed=-1)
+    with pytest.raises(TypeError, match="goal_radiuss"):
+        herding_v0.vector_env(2, goal_radiuss=1.0)
+    env = herding_v0.vector_env(2, seed=0)
+    with pytest.raises(RuntimeError, match=r"step\(\) called before reset\(\)"):
+        env.step(np.zeros((2, 1), dtype=np.int64))
+    with pytest.raises(ValueError, match="first reset"):
+        env.reset(options={"mask": np.array([True, False])})
+    env.reset()
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['herders'\]"):
+        env.reset(options={"herders": 1})
+    with pytest.raises(ValueError, match=r"options\['mask'\] is invalid: expected a bool array"):
+        env.reset(options={"mask": np.array([1, 0])})
+    with pytest.raises(ValueError, match=r"has shape \(1, 2\), expected \(2, 1, 2\)"):
+        env.reset(options={"herder_positions": [[0.0, 0.0]]})
+    far = np.array([[[0.0, 0.0]], [[9.0, 0.0]]])
+    with pytest.raises(ValueError, match=r"options\['herder_positions'\]\[1, 0\].*outside"):
+        env.reset(options={"herder_positions": far})
+    with pytest.raises(ValueError, match="NaN or inf"):
+        env.reset(options={"herder_positions": far * np.nan})
+
+
+def test_observations_stay_finite_with_bodies_piled_on_one_point():
+    env = herding_v0.vector_env(2, num_sheep=5, seed=0)
+    env.reset(
+        options={"sheep_positions": np.zeros((2, 5, 2)), "herder_positions": np.zeros((2, 1, 2))}
+    )
+    for _ in range(30):
+        obs, rewards, *_ = env.step(np.zeros((2, 1), dtype=np.int64))
+        assert np.isfinite(obs).all() and np.isfinite(rewards).all()
+    # the contact solver pulled the pile apart
+    sheep = env.sheep_positions[0]
+    gaps = np.hypot(*(sheep[:, None] - sheep[None]).transpose(2, 0, 1))[np.triu_indices(5, 1)]
+    assert gaps.min() > 0.1
