@@ -60,7 +60,7 @@ class HerdMarlEnv(ParallelEnv):
         "name": "herd_marl",
         "render_modes": list(RENDER_MODES),
         "is_parallelizable": True,
-        "render_fps": 20,
+        "render_fps": 20,  # at the default dt; each instance sets 1 / its own dt
     }
 
     def __init__(
@@ -84,7 +84,12 @@ class HerdMarlEnv(ParallelEnv):
                 f"render_mode={render_mode!r} is invalid: expected None or one of "
                 f"{list(RENDER_MODES)}"
             )
-        self.metadata = {**type(self).metadata, "name": name}
+        # frames are one control step apart, so a video plays in real time at 1/dt frames/s
+        self.metadata = {
+            **type(self).metadata,
+            "name": name,
+            "render_fps": 1.0 / task.world_params.dt,
+        }
         self.task = task
         self.max_cycles = max_cycles
         self.render_mode = render_mode
@@ -157,6 +162,8 @@ class HerdMarlEnv(ParallelEnv):
         self._cycles = 0
         self._was_reset = True
         outcome = self.task.evaluate(self.world, self.agents, first=True)
+        if self.render_mode == "human":
+            self.render()  # the window shows the start, not only the states after a step
         return outcome.observations, outcome.infos
 
     def step(

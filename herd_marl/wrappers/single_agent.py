@@ -37,6 +37,8 @@ class SingleHerdingEnv(gymnasium.Env):
         kwargs.setdefault("max_cycles", None)
         self.parallel = herding_v0.parallel_env(num_herders=1, render_mode=render_mode, **kwargs)
         self.render_mode = render_mode
+        # the wrapped env's frame rate, 1 / its dt (the class value is the default dt's)
+        self.metadata = {**type(self).metadata, "render_fps": self.parallel.metadata["render_fps"]}
         self.observation_space = self.parallel.observation_space(_AGENT)
         self.action_space = self.parallel.action_space(_AGENT)
         self._inner_seeded = False

@@ -1,0 +1,33 @@
+"""The scripted baseline of each env module: which policy of ``policies.heuristic`` drives it.
+
+The interactive mode (``python -m herd_marl.play``) lets these drive every agent the user does
+not, and ``python -m benchmarks.env_gifs`` records each env's docs GIF with them. Every
+baseline acts through the continuous action type (``action_type="continuous"``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from policies.heuristic import CutOffAgainstWall, DriveFromBehind, PursueAndSpread
+
+__all__ = ["BASELINES", "baseline_for"]
+
+BASELINES: dict[str, Callable[[], Callable[[Any], Mapping[str, Any]]]] = {
+    "herding_v0": DriveFromBehind,
+    "tracking_v0": PursueAndSpread,
+    "hunting_v0": CutOffAgainstWall,
+}
+"""Env module name -> the baseline's class (called with no arguments: its defaults)."""
+
+
+def baseline_for(env_name: str) -> Callable[[Any], Mapping[str, Any]]:
+    """A new instance of the baseline of env module ``env_name`` (e.g. ``"herding_v0"``).
+
+    Raises:
+        KeyError: no baseline is known for ``env_name`` (the message lists the known ones).
+    """
+    if env_name not in BASELINES:
+        raise KeyError(f"no scripted baseline for {env_name!r}; known: {sorted(BASELINES)}")
+    return BASELINES[env_name]()
