@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from herd_marl.world import World
 
-__all__ = ["GROUP_COLOURS", "Renderer"]
+__all__ = ["GROUP_COLOURS", "Renderer", "draw_scene"]
 
 GROUP_COLOURS = {
     "herder": "tab:red",
@@ -21,6 +21,25 @@ GROUP_COLOURS = {
     "prey": "tab:gray",
 }
 """Face colour of each body group; other groups get matplotlib's default cycle."""
+
+
+def draw_scene(ax: Any, world: World, task: Any) -> None:
+    """Draw the arena, the task's overlay and every body on the matplotlib axes ``ax`` (cleared
+    first). The renderer's frames and the interactive mode's window both draw through this."""
+    import matplotlib.patches as mpatches
+
+    ax.clear()
+    r = world.arena_radius
+    ax.set_xlim(-r * 1.05, r * 1.05)
+    ax.set_ylim(-r * 1.05, r * 1.05)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    ax.add_patch(mpatches.Circle((0, 0), r, fill=False, linewidth=2, color="black"))
+    task.draw(ax, world)
+    for k, (name, group) in enumerate(world.groups.items()):
+        colour = GROUP_COLOURS.get(name, f"C{k}")
+        for x, y in world.positions(name):
+            ax.add_patch(mpatches.Circle((x, y), group.radius, color=colour))
 
 
 class Renderer:
@@ -51,21 +70,7 @@ class Renderer:
 
     def draw(self, world: World, task: Any) -> NDArray[np.uint8] | None:
         """Draw the current frame; return it for "rgb_array", None for "human"."""
-        import matplotlib.patches as mpatches
-
-        ax = self.ax
-        ax.clear()
-        r = world.arena_radius
-        ax.set_xlim(-r * 1.05, r * 1.05)
-        ax.set_ylim(-r * 1.05, r * 1.05)
-        ax.set_aspect("equal")
-        ax.set_axis_off()
-        ax.add_patch(mpatches.Circle((0, 0), r, fill=False, linewidth=2, color="black"))
-        task.draw(ax, world)
-        for k, (name, group) in enumerate(world.groups.items()):
-            colour = GROUP_COLOURS.get(name, f"C{k}")
-            for x, y in world.positions(name):
-                ax.add_patch(mpatches.Circle((x, y), group.radius, color=colour))
+        draw_scene(self.ax, world, task)
         self.figure.canvas.draw()
         if self.mode == "rgb_array":
             buffer = np.asarray(self.figure.canvas.buffer_rgba())
