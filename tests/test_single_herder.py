@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import imageio.v3 as iio
 import numpy as np
 import pytest
 
@@ -65,6 +66,11 @@ def test_smoke_run_writes_every_output(tmp_path):
         learner = load(policy)
         assert learner.n_actions in (6, 33)
     assert len(list((out / "policies").glob("*.npz"))) == 3
+    # the greedy AA+DTB policy's episodes: case 1 and the first unconstrained held-out start
+    for name in ("episode_case1.gif", "episode_unconstrained.gif"):
+        frames = iio.imread(out / name, index=None)
+        assert frames.shape[1:3] == (240, 240) and len(frames) >= 2, name
+        assert (out / name).stat().st_size < 1_000_000, name
 
 
 def test_bad_set_key_fails_before_any_work(tmp_path, capsys):

@@ -4,9 +4,10 @@ Trains every method x seed job (local process pool, or Ray with ``--ray-address`
 the learned policies greedily, and writes into the run folder ``--out``: ``config.json``,
 ``trials.csv``, ``summary.json``, ``summary.md``, ``policies/*.npz`` and the figures
 ``fig3_learning.png``, ``fig4_colorwheel.png`` (+ ``fig4_snapshots.png``, every split),
-``fig5_trajectories.png``, ``fig6_state_trajectories.png``. Jobs checkpoint every 500 trials;
-rerunning with the same ``--out`` resumes where a killed run stopped and ends with identical
-results.
+``fig5_trajectories.png``, ``fig6_state_trajectories.png``, and two GIFs of the greedy AA+DTB
+policy, ``episode_case1.gif`` and ``episode_unconstrained.gif`` (``videos.py``). Jobs
+checkpoint every 500 trials; rerunning with the same ``--out`` resumes where a killed run
+stopped and ends with identical results.
 """
 
 from __future__ import annotations
@@ -247,9 +248,11 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
     from .figures import make_figures
     from .report import eval_set, write_summary
     from .trees import export_trees, smallest_tree_markdown
+    from .videos import write_episode_gifs
 
     summary = write_summary(args.out, results, elapsed, len(specs) - finished_before)
     make_figures(args.out, results)
+    write_episode_gifs(args.out, results, settings)
     trees = export_trees(args.out, results)
     smallest = smallest_tree_markdown(results, trees, eval_set(results))
     if smallest is not None:

@@ -26,8 +26,13 @@ FILES = (
     "summary.md",
     "summary.json",
 )
-OPTIONAL = ("fig7_compactness.png", "smallest_tree.md")
-"""Written only by runs with a tree method."""
+OPTIONAL = (
+    "fig7_compactness.png",
+    "smallest_tree.md",
+    "episode_case1.gif",
+    "episode_unconstrained.gif",
+)
+"""Written only by runs with a tree method (the GIFs: by runs since they were added)."""
 
 
 def publish(run: Path, docs: Path) -> list[Path]:
