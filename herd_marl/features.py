@@ -84,13 +84,14 @@ def herding_features(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The paper's state (d1, d2, theta) for herders (..., 2) and a flock COM (..., 2).
 
-    Returns:
-        d1: herder-to-goal distance (m).
-        d2: COM-to-goal distance (m).
-        theta: signed angle from the vector herder->goal to the vector COM->goal (rad,
-            [-pi, pi)): 0 when herder, COM and goal are aligned on the same side; its sign says
-            on which side of the goal-to-COM line the herder is, so "left" and "right" mean
-            something to a learner.
+    Returns the tuple ``(d1, d2, theta)``:
+
+    - d1: herder-to-goal distance (m);
+    - d2: COM-to-goal distance (m);
+    - theta: signed angle from the vector herder->goal to the vector COM->goal (rad,
+      [-pi, pi)): 0 when herder, COM and goal are aligned on the same side; its sign says on
+      which side of the goal-to-COM line the herder is, so "left" and "right" mean something
+      to a learner.
     """
     to_goal_h = np.asarray(goal) - herder
     to_goal_c = np.asarray(goal) - flock_com

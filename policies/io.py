@@ -1,7 +1,6 @@
 """Saving and loading learners: one versioned ``.npz`` file holding JSON plus arrays.
 
-File format (``FORMAT_NAME = "herd_marl.policies"``, ``FORMAT_VERSION = 1``)
----------------------------------------------------------------------------
+**File format** (``FORMAT_NAME = "herd_marl.policies"``, ``FORMAT_VERSION = 1``).
 A NumPy ``.npz`` archive (a zip, written with ``numpy.savez_compressed``; read with
 ``allow_pickle=False``), whatever the file name. Its members:
 
@@ -54,7 +53,9 @@ from policies.schedules import schedule_from_dict
 from policies.tabular import GridRepresentation
 
 FORMAT_NAME = "herd_marl.policies"
+"""The ``format`` of a policy file's ``meta`` JSON."""
 FORMAT_VERSION = 1
+"""The ``version`` this module writes and the only one it reads."""
 
 
 class PolicyFileError(ValueError):

@@ -7,6 +7,7 @@ team reward of herding_v0 is shared, so every herder gets the same reward; advan
 per herder from its own value estimates.
 
 Details that matter here:
+
 - ``num_envs`` copies of the PettingZoo ``ParallelEnv`` are stepped in a plain loop (no vector
   env library); all herders of an env terminate (success) or truncate (``max_cycles``) together,
   as herding_v0 specifies, and the env is reset at once.

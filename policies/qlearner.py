@@ -56,9 +56,12 @@ class QLearner:
 
     Attributes:
         table: the :class:`~policies.representation.QTable`.
-        updates: number of Q updates made; episodes: number of :meth:`end_episode` calls.
-        alpha, epsilon: the current values of the two schedules.
-        last_td_error, last_delta_q: of the most recent update (0 before any).
+        updates: number of Q updates made.
+        episodes: number of :meth:`end_episode` calls.
+        alpha: the current value of the learning-rate schedule.
+        epsilon: the current value of the exploration schedule.
+        last_td_error: the TD error of the most recent update (0 before any).
+        last_delta_q: the Q change of the most recent update (0 before any).
     """
 
     def __init__(

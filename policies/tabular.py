@@ -90,7 +90,8 @@ class GridRepresentation:
         high: upper edge per feature. Default ``(6.4, 6.4, pi)``.
 
     Attributes:
-        size / n_states: number of cells (all in use).
+        size: number of cells.
+        n_states: number of cells too (all are in use).
         visited: distinct cells updated at least once (counted by :meth:`observe`, so greedy
             evaluation does not inflate it).
     """

@@ -1,7 +1,8 @@
 """Smoke tests of the learner integrations: one short iteration per library.
 
-Each library's tests run (a) the snippet of ``docs/use_with_your_learner.md``, extracted from the
-Markdown and executed exactly as written, and (b) the matching script in ``examples/`` with a
+Each library's tests run (a) the snippet of the site's tutorial page
+``docs/site/tutorials/use_with_your_learner.md``, extracted from the Markdown and executed
+exactly as written, and (b) the matching script in ``examples/`` with a
 tiny budget. Both must produce finite losses and a finite episode return. A library whose extra
 is not installed is skipped with the ``pip install`` line that brings it.
 """
@@ -21,16 +22,15 @@ import pytest
 from _examples import load_example
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC = ROOT / "docs" / "use_with_your_learner.md"
+DOC = ROOT / "docs" / "site" / "tutorials" / "use_with_your_learner.md"
 README = ROOT / "README.md"
-SECTION = "Use with your learner"
 
-_BLOCK = re.compile(r"^### (?P<title>[^\n]+)\n(?P<body>.*?)(?=^### |\Z)", re.M | re.S)
+_BLOCK = re.compile(r"^## (?P<title>[^\n]+)\n(?P<body>.*?)(?=^## |\Z)", re.M | re.S)
 _FENCE = re.compile(r"^```(?P<lang>\w+)\n(?P<code>.*?)^```$", re.M | re.S)
 
 
 def snippets(text: str) -> dict[str, tuple[str, str]]:
-    """Map each ``###`` heading's first word (RLlib, TorchRL, ...) to (language, code)."""
+    """Map each ``##`` heading's first word (RLlib, TorchRL, ...) to (language, code)."""
     found: dict[str, tuple[str, str]] = {}
     for block in _BLOCK.finditer(text):
         fence = _FENCE.search(block["body"])
@@ -68,11 +68,11 @@ def test_doc_has_the_four_snippets() -> None:
     assert SNIPPETS["CleanRL-style"][0] == "bash"
 
 
-def test_readme_section_matches_the_doc() -> None:
+def test_readme_links_the_tutorial() -> None:
+    """The README keeps no copy of the snippets: it links the page that has them."""
     text = README.read_text()
-    assert f"## {SECTION}" in text, f"README.md has no '## {SECTION}' section"
-    section = text.split(f"## {SECTION}", 1)[1].split("\n## ", 1)[0]
-    assert snippets(section) == SNIPPETS
+    assert "tutorials/use_with_your_learner" in text
+    assert "PPOConfig" not in text and "PettingZooWrapper" not in text
 
 
 # ----------------------------------------------------------------------------- RLlib
