@@ -13,7 +13,7 @@ CITATION = re.compile(r'docs/design\.md\)?,? \(?"([^"]+)"')
 
 
 def _sources() -> list[Path]:
-    files = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    files = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
     for folder in ("herd_marl", "policies", "benchmarks", "examples", "tests"):
         files += sorted((ROOT / folder).rglob("*.py"))
     return [f for f in files if f != Path(__file__).resolve()]  # this file shows the forms

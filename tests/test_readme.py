@@ -1,56 +1,107 @@
-"""The README's environment specification is the env module's docstring, word for word."""
+"""The README is short, its commands are the ones CI runs, its code runs, and every number of
+its headline results is in the committed docs/ file each result links."""
 
+from __future__ import annotations
+
+import re
 from pathlib import Path
 
-import herd_marl.envs.herding_v0 as herding_v0
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+QUICKSTART = (
+    'python3 -m venv .venv && . .venv/bin/activate && pip install -e ".[paper]" && '
+    "python -m benchmarks.single_herder",
+    'python3 -m venv .venv && . .venv/bin/activate && pip install -e ".[test,dev,paper]" && '
+    "python -m pytest -q",
+)
 
 
-def test_readme_holds_the_herding_specification():
-    assert herding_v0.__doc__.strip() in README
+def _section(title: str) -> str:
+    """The text of the README's ``## title`` section."""
+    assert f"\n## {title}\n" in README, f"README has no '## {title}' section"
+    return README.split(f"\n## {title}\n", 1)[1].split("\n## ", 1)[0]
 
 
-LEARNER_SECTION = "## Use with your learner"
+def test_readme_is_short():
+    assert len(README.splitlines()) <= 200
 
 
-def _python_blocks() -> list[str]:
-    """The README's Python blocks, except the learner-library snippets: those need optional
-    extras and are run by tests/test_learners_smoke.py."""
-    head, _, rest = README.partition(LEARNER_SECTION)
-    text = head + ("\n## " + rest.split("\n## ", 1)[1] if "\n## " in rest else "")
-    blocks = []
-    for part in text.split("```python\n")[1:]:
-        blocks.append(part.split("```", 1)[0])
-    return blocks
+def test_quickstart_commands_are_kept_and_ci_runs_the_test_command():
+    quickstart = _section("Quickstart")
+    for command in QUICKSTART:
+        assert command in quickstart
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert 'pip install -e ".[test,dev,paper]"\n' in ci and "\npython -m pytest -q\n" in ci
 
 
 def test_readme_python_examples_run(tmp_path, monkeypatch):
-    """Every Python block of the README runs as printed (training loops shortened)."""
+    """Every Python block of the README runs as printed."""
     monkeypatch.chdir(tmp_path)
-    blocks = _python_blocks()
-    assert len(blocks) >= 2
+    blocks = [part.split("```", 1)[0] for part in README.split("```python\n")[1:]]
+    assert blocks
     for code in blocks:
-        exec(compile(code.replace("range(2000)", "range(3)"), "README.md", "exec"), {})
-    assert (tmp_path / "aa.npz").exists()
+        exec(compile(code, "README.md", "exec"), {})
 
 
-def test_readme_shows_the_committed_benchmark_tables():
-    """The README's tables are the files the benchmarks wrote, not hand copies."""
-    docs = Path(__file__).resolve().parents[1] / "docs"
-    for name in (
-        "multi_herder.md",
-        "throughput.md",
-        "single_herder/summary.md",
-        "single_herder_variants/summary.md",
-    ):
-        assert (docs / name).read_text().strip() in README
-    tasks = (docs / "tasks.md").read_text().strip().replace("### ", "#### ")
-    assert tasks in README
+def test_readme_picture_is_a_committed_small_gif():
+    pictures = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", README)
+    assert pictures == ["docs/envs/herding_v0.gif"]
+    assert (ROOT / pictures[0]).stat().st_size < 1_000_000
 
 
-def test_readme_prints_the_smallest_working_tree_and_links_the_search():
-    docs = Path(__file__).resolve().parents[1] / "docs"
-    assert (docs / "single_herder" / "smallest_tree.md").read_text().strip() in README
-    assert "docs/single_herder/validation_sweep.md" in README
-    assert (docs / "single_herder" / "validation_sweep.md").exists()
+def test_every_relative_link_of_the_readme_exists():
+    links = [t for t in re.findall(r"\]\(([^)#]+)", README) if "://" not in t]
+    assert len(links) >= 15
+    missing = [t for t in links if not (ROOT / t).exists()]
+    assert not missing, missing
+
+
+_NUMBER = re.compile(r"\d+(?:[.,]\d+)*x?")
+
+
+def _numbers(text: str) -> list[str]:
+    """The numbers a text states, leaving out link targets and inline code (commands, names)."""
+    text = re.sub(r"\]\([^)]*\)", "]", text)
+    text = re.sub(r"`[^`]*`", "", text)
+    return _NUMBER.findall(text)
+
+
+def test_headline_numbers_come_from_the_linked_docs_files():
+    bullets = re.split(r"\n- ", _section("Headline results"))[1:]
+    assert len(bullets) >= 4
+    for bullet in bullets:
+        sources = sorted(set(re.findall(r"\]\((docs/[^)]+\.md)\)", bullet)))
+        assert sources, f"result without a docs/ source: {bullet!r}"
+        text = " ".join((ROOT / s).read_text() for s in sources)
+        numbers = _numbers(bullet)
+        assert numbers, bullet
+        absent = [n for n in numbers if n not in text]
+        assert not absent, f"{absent} of {bullet!r} are not in {sources}"
+        assert "python -m " in bullet or "command.txt" in bullet, f"no command: {bullet!r}"
+
+
+def test_number_check_fails_on_a_number_the_file_lacks():
+    assert _numbers("AA gets 0.81 ([docs/x.md](docs/x.md), `python -m a 4`) and 16.7x") == [
+        "0.81",
+        "16.7x",
+    ]
+
+
+def test_vectorised_herding_section_links_its_site_page():
+    section = _section("Vectorised herding")
+    assert "docs/site/vector.md" in section
+    page = (ROOT / "docs" / "site" / "vector.md").read_text()
+    assert page.startswith("# Vectorised herding\n") and "herding_v0.vector_env" in page
+
+
+def test_readme_keeps_no_copy_of_generated_text():
+    """Tables and the env specification live in their files; the README links them."""
+    assert "### Observation Space" not in README and "| index | observation" not in README
+    for name in ("multi_herder.md", "throughput.md", "tasks.md", "single_herder/summary.md"):
+        table_row = next(
+            line
+            for line in (ROOT / "docs" / name).read_text().splitlines()
+            if line.startswith("|") and "---" not in line
+        )
+        assert table_row not in README, name
