@@ -15,7 +15,7 @@ per update, written as each run ends, so an interrupted benchmark resumes where 
 ``final.csv`` (one row per policy, M and seed), ``summary.json`` (settings, versions, table) and
 the figure and table ``multi_herder.png`` and ``multi_herder.md``. A run writes nothing outside
 ``--out``; ``--docs DIR`` (no default) also copies the figure and table into DIR, which is how
-the README's copies in ``docs/`` are published (``--docs docs``).
+the site's copies in ``docs/`` are published (``--docs docs``).
 
 Usage::
 
@@ -251,7 +251,7 @@ def render_markdown(
     train_seconds: Mapping[tuple[int, int], float],
     resumed: int = 0,
 ) -> str:
-    """The table for the README, with the settings that produced it."""
+    """The table for the docs site, with the settings that produced it."""
     lines = [
         "| M herders | policy | success rate | time-to-goal (s) | IPPO env steps to 0.9 "
         "(per seed) |",
@@ -419,7 +419,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         type=Path,
         default=None,
         metavar="DIR",
-        help="also copy multi_herder.md and multi_herder.png into DIR (the README's copies are "
+        help="also copy multi_herder.md and multi_herder.png into DIR (the site's copies are "
         "in docs/: --docs docs); without it a run writes only into --out",
     )
     options = parser.parse_args(argv)

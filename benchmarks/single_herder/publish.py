@@ -1,13 +1,13 @@
-"""Copy a finished run's figures and summary into ``docs/`` for the README.
+"""Copy a finished run's figures and summary into ``docs/`` for the documentation site.
 
 Usage::
 
     python -m benchmarks.single_herder.publish results/single_herder/RUN [--docs DIR]
 
-Re-renders nothing: it copies ``fig3``-``fig7``, ``summary.md`` and the tree policies as text
-(``trees/``; fig7 and trees only when the run has a tree method; the README shows these), so
-the committed files always come from a run anyone can repeat with the command in the run's
-``config.json``.
+Re-renders nothing: it copies ``fig3``-``fig7``, ``summary.md``, the episode GIFs and the tree
+policies as text (``trees/``; fig7 and trees only when the run has a tree method; the site's
+benchmark page shows these), so the committed files always come from a run anyone can repeat
+with the command in the run's ``config.json``.
 """
 
 from __future__ import annotations
