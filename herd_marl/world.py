@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,14 +45,13 @@ import pymunk.batch as pb
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit
+from herd_marl._pymunk_access import BodyIO, release
 from herd_marl.config import WorldParams
 
 __all__ = ["BodyGroup", "World"]
 
 FloatArray = NDArray[np.float64]
 
-# resolved once: attribute access on an enum Flag costs ~0.5 us in the hot loop
-_FORCE = pb.BodyFields.FORCE
 _FLOAT64 = np.dtype(np.float64)
 
 _NO_BODIES: FloatArray = np.zeros((0, 2))
@@ -88,89 +87,6 @@ class _ContactRecorder:
         if owner_a[0] != group_a:
             owner_a, owner_b = owner_b, owner_a
         self.contacts[(group_a, group_b)].add((owner_a[1], owner_b[1]))
-
-
-def _release(space: pymunk.Space) -> None:
-    """Cut the link from ``space``'s collision handlers back to it (a pymunk
-    ``CollisionHandler`` keeps its space, and the space keeps its handlers), so that reference
-    counting frees the space and its C memory as soon as the world drops it. The space must
-    not be stepped again (its callbacks would get no space)."""
-    handlers = getattr(space, "_handlers", None)
-    if isinstance(handlers, dict):
-        for handler in handlers.values():
-            if hasattr(handler, "_space"):
-                handler._space = None
-
-
-class _BatchCall:
-    """One prepared ``pymunk.batch`` get or set over all bodies of a space.
-
-    ``pymunk.batch.get_space_bodies`` / ``set_space_bodies`` allocate a C struct and resolve an
-    enum on every call (~1.5 us each, three calls per control step). This builds the struct once
-    per space and calls Chipmunk's iterator directly, exactly as those functions do; where
-    pymunk's internals are not as expected it falls back to the public functions
-    (:attr:`prepared` is then None).
-    """
-
-    def __init__(self, space: pymunk.Space, fields: pb.BodyFields, buffer: pb.Buffer, kind: str):
-        self.space = space
-        self.fields = fields
-        self.buffer = buffer
-        self.kind = kind
-        self._fast = None
-        try:
-            from pymunk._chipmunk import ffi, lib
-
-            iterator = (
-                "pmSpaceBodySetIteratorFuncBatched"
-                if kind == "set"
-                else ("pmSpaceBodyGetIteratorFuncBatched")
-            )
-            data = ffi.new("pmBatchedData *")
-            data.fields = fields.value
-            data.floatArray = buffer._float_arr
-            data.intArray = buffer._int_arr
-            self._fast = (lib.cpSpaceEachBody, space._space, ffi.addressof(lib, iterator), data)
-        except (ImportError, AttributeError, TypeError):  # pragma: no cover - other pymunk
-            self._fast = None
-
-    @property
-    def prepared(self) -> tuple[object, ...] | None:
-        """``(cpSpaceEachBody, space handle, iterator, data)`` of the direct call, or None when
-        the call falls back to pymunk's public functions."""
-        return self._fast
-
-    def __call__(self) -> None:
-        fast = self._fast
-        if fast is None:  # other pymunk versions (and a test)
-            if self.kind == "set":
-                pb.set_space_bodies(self.space, self.fields, self.buffer)
-            else:
-                self.buffer.clear()
-                pb.get_space_bodies(self.space, self.fields, self.buffer)
-            return
-        each, space, iterator, data = fast
-        # as pymunk.batch: a set pops the records from the beginning (and leaves num at the
-        # record count again); a get pushes them onto emptied arrays
-        self.buffer._float_arr.num = 0
-        if self.kind == "get":
-            self.buffer._int_arr.num = 0
-        each(space, iterator, data)
-
-
-def _direct_step() -> Callable[..., None] | None:
-    """Chipmunk's ``cpSpaceStep(space, dt)``, or None if pymunk's internals differ.
-
-    ``pymunk.Space.step`` wraps it in ~0.7 us of Python that only matters when bodies were
-    added, removed or scheduled from inside a step (post-step callbacks, deferred adds), which
-    the world never does; the world uses this only while it has no collision handlers.
-    """
-    try:
-        from pymunk._chipmunk import lib
-
-        return lib.cpSpaceStep
-    except (ImportError, AttributeError):  # pragma: no cover - other pymunk
-        return None
 
 
 @njit
@@ -357,7 +273,7 @@ class World:
         old = self._wall_body.space
         if old is not None:
             old.remove(self._wall_body, *self._wall)
-        _release(self.space)
+        release(self.space)
         recorder = self._recorder
         recorder.owner = {}
         types = {name: k + 1 for k, name in enumerate(self.groups)}
@@ -442,29 +358,17 @@ class World:
                 name: (self._gain[part], self._force_records[part])
                 for name, part in self._slices.items()
             }
-        self._set_buffer.set_float_buf(self._force_records)
         self._force_bytes = memoryview(self._force_records).cast("B")  # what a step logs
-        self._set_forces = _BatchCall(self.space, _FORCE, self._set_buffer, "set")
-        self._get_state = _BatchCall(self.space, self._get_fields, self._get_buffer, "get")
-        # one read sizes the get buffer; later reads of as many bodies refill the same memory
-        # (pymunk grows it only when a read needs more room), so a numpy view made now stays
-        # valid for as long as the record count is unchanged, which _read_back checks
-        self._direct_read: tuple[object, ...] | None = None
-        self._get_state()
-        self._get_count = self._get_buffer._float_arr.num
-        view = np.frombuffer(self._get_buffer.float_buf(), dtype=np.float64)
-        self._get_view = view.reshape(-1, self._stride)
-        self._get_rows = self._get_view[: len(ordered)] if in_order else None
-        # the leanest step: Chipmunk's iterator and step called directly, no pymunk wrappers;
-        # only without collision handlers (their Python callbacks expect Space.step's locking)
-        cp_step = _direct_step()
-        set_call, get_call = self._set_forces.prepared, self._get_state.prepared
-        self._direct: tuple[object, ...] | None = None
-        if set_call is not None and cp_step is not None and not self._contact_pairs:
-            self._direct = (*set_call, self._set_buffer._float_arr, cp_step)
-        if get_call is not None:
-            # the read asks for no body ids, so only the float array is refilled
-            self._direct_read = (*get_call, self._get_buffer._float_arr)
+        self._io = BodyIO(
+            self.space,
+            self._set_buffer,
+            self._get_buffer,
+            self._force_records,
+            self._get_fields,
+            self._stride,
+            direct_step=not self._contact_pairs,
+        )
+        self._in_order = in_order
 
     # ------------------------------------------------------------------ stepping
     def step(self, velocities: Mapping[str, FloatArray]) -> int:
@@ -511,20 +415,7 @@ class World:
             contacts.clear()
         self._log += self._force_bytes
         self._steps += 1
-        dt = self._substep_dt
-        direct = self._direct
-        if direct is not None:
-            each, raw, iterator, data, array, cp_step = direct
-            for _ in range(self.params.substeps):
-                array.num = 0  # the set pops the force records from the beginning
-                each(raw, iterator, data)
-                cp_step(raw, dt)
-        else:
-            space = self.space
-            set_forces = self._set_forces
-            for _ in range(self.params.substeps):
-                set_forces()
-                space.step(dt)
+        self._io.step(self.params.substeps, self._substep_dt)
         self.time += self.params.dt
         self._read_back()
         escaped = self._contain()
@@ -532,23 +423,15 @@ class World:
         return escaped
 
     def _read_back(self) -> None:
-        read = self._direct_read
-        if read is not None:  # _BatchCall's fast path, without its method call
-            each, raw, iterator, data, floats = read
-            floats.num = 0
-            each(raw, iterator, data)
-        else:
-            self._get_state()
-            floats = self._get_buffer._float_arr
-        if floats.num != self._get_count:
+        view = self._io.read()
+        if view.shape[0] != self._n_records:
             raise RuntimeError(
                 "the pymunk space holds other bodies than the world indexed; add and remove "
                 "bodies through World.reset and World.remove, not world.space"
             )
         # a copy (slice + copy, or fancy indexing) so that containment may correct the arrays
         # in place and arrays handed out earlier keep their values
-        rows = self._get_rows
-        records = rows.copy() if rows is not None else self._get_view[self._perm]
+        records = view[: len(self._perm)].copy() if self._in_order else view[self._perm]
         self._records = records
         # per-group views made once per step: tasks read them several times per step
         pos, vel = self._pos_cols, self._vel_cols

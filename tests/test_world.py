@@ -3,13 +3,17 @@
 import copy
 import gc
 import math
+import os
 import pickle
+import subprocess
+import sys
 import weakref
 
 import numpy as np
 import pymunk
 import pytest
 
+from herd_marl import _pymunk_access
 from herd_marl.config import WorldParams
 from herd_marl.envs import herding_v0
 from herd_marl.world import BodyGroup, World
@@ -92,7 +96,8 @@ def test_escaped_body_is_projected_back_and_counted():
 
 def test_a_replaced_space_is_freed_at_once():
     """No reference cycle keeps an old space (and its C memory) for the garbage collector,
-    also with a collision handler recording contacts."""
+    also with a collision handler recording contacts. With pymunk's public API only
+    (HERD_MARL_PYMUNK_PUBLIC) the handler's link stays and the collector frees the space."""
     world = World(PARAMS, GROUPS)
     world.record_contacts("herder", "sheep")
     positions = {"herder": np.zeros((1, 2)), "sheep": np.array([[1.0, 0.0], [2.0, 0.0]])}
@@ -103,6 +108,9 @@ def test_a_replaced_space_is_freed_at_once():
     gc.disable()
     try:
         world.reset(positions)
+        if _pymunk_access.PUBLIC:
+            assert old() is not None
+            gc.collect()
         assert old() is None
     finally:
         gc.enable()
@@ -170,19 +178,22 @@ def test_no_escapes_with_herders_driven_into_the_wall():
         assert np.all(radius <= PARAMS.arena_radius)
 
 
-def test_prepared_batch_calls_match_the_public_batch_api():
-    """The world's direct batch calls and pymunk.batch's public functions give one trajectory."""
+def test_prepared_batch_calls_match_the_public_batch_api(monkeypatch):
+    """The world's direct Chipmunk calls and pymunk's public API give one trajectory."""
     rng = np.random.default_rng(5)
     herders, sheep = rng.uniform(-1, 1, (2, 2)), rng.uniform(-2, 2, (6, 2))
-    fast, public = _world(herders, sheep), _world(herders, sheep)
-    public._set_forces._fast = None
-    public._get_state._fast = None
-    public._direct = None  # the direct Chipmunk step and read are built on the prepared calls
-    public._direct_read = None
-    for _ in range(50):
+    monkeypatch.setattr(_pymunk_access, "PUBLIC", False)  # also under the environment switch
+    fast = _world(herders, sheep)
+    monkeypatch.setattr(_pymunk_access, "PUBLIC", True)
+    public = _world(herders, sheep)
+    assert fast._io.fast and not public._io.fast
+    for step in range(50):
+        if step == 25:  # scattered records after a removal
+            fast.remove("sheep", [2])
+            public.remove("sheep", [2])
         velocities = {
             "herder": rng.uniform(-1.5, 1.5, (2, 2)),
-            "sheep": rng.uniform(-0.5, 0.5, (6, 2)),
+            "sheep": rng.uniform(-0.5, 0.5, (fast.count("sheep"), 2)),
         }
         fast.step(velocities)
         public.step(velocities)
@@ -203,16 +214,39 @@ def test_batch_buffers_live_as_long_as_the_world():
     assert all(a is b for a, b in zip(buffers, now, strict=True))
 
 
-def test_fast_paths_are_taken_after_a_reset():
+def test_fast_paths_are_taken_after_a_reset(monkeypatch):
     """Right after a reset Chipmunk's records are in our order, so forces are written per
     block and the direct step and read are used; collision handlers switch the direct step
     off (their callbacks need pymunk's Space.step), and a removal scatters the records."""
+    monkeypatch.setattr(_pymunk_access, "PUBLIC", False)  # also under the environment switch
     world = _world([[0.0, 0.0], [1.0, 0.0]], [[2.0, 0.0], [0.0, 2.0], [-2.0, 0.0]])
     assert world._force_blocks is not None
-    assert world._direct is not None and world._direct_read is not None
+    assert world._io.fast
     world.remove("sheep", [0])
     assert world._force_blocks is None  # Chipmunk moved its last body into the gap
     recording = World(PARAMS, GROUPS)
     recording.record_contacts("herder", "sheep")
     recording.reset({"herder": np.zeros((1, 2)), "sheep": np.ones((1, 2))})
-    assert recording._direct is None and recording._force_blocks is not None
+    assert not recording._io.fast and recording._force_blocks is not None
+
+
+def test_the_environment_switch_forces_the_public_api():
+    """HERD_MARL_PYMUNK_PUBLIC=1 makes every world use pymunk's public API (CI runs the world
+    and every-env tests so); the trajectory is the same, bit for bit."""
+    code = (
+        "import numpy as np; from herd_marl import _pymunk_access as a; "
+        "from herd_marl.envs import herding_v0; "
+        "env = herding_v0.parallel_env(); env.reset(seed=3); "
+        "[env.step({'herder_0': 3}) for _ in range(50)]; "
+        "print(a.PUBLIC, env.unwrapped.world._io.fast, "
+        "env.unwrapped.world.sheep_positions.tobytes().hex())"
+    )
+    runs = {}
+    for value in ("1", "0"):
+        environ = {**os.environ, "HERD_MARL_PYMUNK_PUBLIC": value}
+        out = subprocess.run(
+            [sys.executable, "-c", code], env=environ, capture_output=True, text=True, check=True
+        )
+        runs[value] = out.stdout.split()
+    assert runs["1"][:2] == ["True", "False"] and runs["0"][:2] == ["False", "True"]
+    assert runs["1"][2] == runs["0"][2]
