@@ -1,6 +1,8 @@
 """TorchRL IPPO on herding_v0: herders grouped in one tensordict, one shared policy and critic.
 
-TorchRL's ``PettingZooWrapper`` takes the PettingZoo ``ParallelEnv`` as it is. All herders go
+TorchRL's ``PettingZooWrapper`` takes the PettingZoo ``ParallelEnv`` as it is; with
+``--num-envs B`` the env is instead ``herding_v0.torchrl_env(num_envs=B, ...)``, B herding envs
+batched on the vector backend (batch size [B], the same keys). All herders go
 into one group, ``"herder"``, so their observations, actions, rewards and done flags are stacked
 along an agent dimension and pass through one network with shared parameters
 (``MultiAgentMLP(share_params=True, centralised=False)``: independent PPO). No mask is needed
@@ -13,6 +15,7 @@ minibatches. ``check_env_specs`` runs on the transformed env before training.
 Usage::
 
     python examples/torchrl_ippo.py --iterations 20
+    python examples/torchrl_ippo.py --iterations 20 --num-envs 16   # the vector env
 
 Install: ``pip install -e '.[torchrl]'``.
 """
@@ -38,7 +41,7 @@ try:
     from torchrl.data import TensorDictReplayBuffer
     from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
     from torchrl.data.replay_buffers.storages import LazyTensorStorage
-    from torchrl.envs import Compose, ObservationNorm, RewardSum, TransformedEnv
+    from torchrl.envs import Compose, EnvBase, ObservationNorm, RewardSum, TransformedEnv
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
     from torchrl.envs.utils import check_env_specs
     from torchrl.modules import MultiAgentMLP, ProbabilisticActor, TanhNormal, ValueOperator
@@ -52,26 +55,44 @@ GROUP = "herder"
 
 
 def make_env(
-    num_herders: int = 3, num_sheep: int = 10, max_cycles: int = 400, seed: int = 0
+    num_herders: int = 3,
+    num_sheep: int = 10,
+    max_cycles: int = 400,
+    seed: int = 0,
+    num_envs: int | None = None,
 ) -> TransformedEnv:
     """herding_v0 in TorchRL: all herders in group ``"herder"``, observations scaled to [-1, 1].
 
-    The observation is multiplied by 1 / (the space's upper bounds); the episode's summed reward
-    is kept under ``("herder", "episode_reward")``.
+    ``num_envs=None`` wraps one PettingZoo env with ``PettingZooWrapper``; an integer B builds
+    ``herding_v0.torchrl_env(num_envs=B, ...)`` (batch size [B], same keys). The observation is
+    multiplied by 1 / (the space's upper bounds); the episode's summed reward is kept under
+    ``("herder", "episode_reward")``.
     """
-    base = herding_v0.parallel_env(
-        num_herders=num_herders,
-        num_sheep=num_sheep,
-        action_type="continuous",
-        max_cycles=max_cycles,
-    )
-    high = base.observation_space(base.possible_agents[0]).high
-    env = PettingZooWrapper(
-        env=base,
-        group_map={GROUP: list(base.possible_agents)},
-        use_mask=False,
-        seed=seed,
-    )
+    env: EnvBase
+    if num_envs is None:
+        base = herding_v0.parallel_env(
+            num_herders=num_herders,
+            num_sheep=num_sheep,
+            action_type="continuous",
+            max_cycles=max_cycles,
+        )
+        high = base.observation_space(base.possible_agents[0]).high
+        env = PettingZooWrapper(
+            env=base,
+            group_map={GROUP: list(base.possible_agents)},
+            use_mask=False,
+            seed=seed,
+        )
+    else:
+        env = herding_v0.torchrl_env(
+            num_envs=num_envs,
+            num_herders=num_herders,
+            num_sheep=num_sheep,
+            action_type="continuous",
+            max_cycles=max_cycles,
+            seed=seed,
+        )
+        high = env.vector_env.single_observation_space.high
     return TransformedEnv(
         env,
         Compose(
@@ -181,11 +202,20 @@ def train(
     max_cycles: int = 400,
     lr: float = 3e-4,
     seed: int = 0,
+    num_envs: int | None = None,
 ) -> list[IterationSummary]:
-    """Run IPPO for ``iterations`` collector batches; print and return one summary per batch."""
+    """Run IPPO for ``iterations`` collector batches; print and return one summary per batch.
+
+    ``num_envs`` (None: one PettingZoo env) batches that many envs on the vector backend; a
+    batch then holds ``frames_per_batch / num_envs`` steps of each, so it must divide evenly.
+    """
+    if num_envs is not None and (num_envs < 1 or frames_per_batch % num_envs):
+        raise ValueError(
+            f"frames_per_batch={frames_per_batch} must be a multiple of num_envs={num_envs}"
+        )
     torch.manual_seed(seed)
     np.random.seed(seed)  # noqa: NPY002 - legacy global state some libraries still draw from
-    env = make_env(num_herders, num_sheep, max_cycles, seed)
+    env = make_env(num_herders, num_sheep, max_cycles, seed, num_envs)
     check_env_specs(env)
     policy, critic = make_actor_critic(env)
     collector = Collector(
@@ -282,6 +312,12 @@ def main(argv: Sequence[str] | None = None) -> list[IterationSummary]:
     parser.add_argument("--max-cycles", type=int, default=400, help="episode limit (steps)")
     parser.add_argument("--lr", type=float, default=3e-4, help="Adam step size")
     parser.add_argument("--seed", type=int, default=0, help="torch and env seed")
+    parser.add_argument(
+        "--num-envs",
+        type=int,
+        default=None,
+        help="batch this many envs on the vector backend (default: one PettingZoo env)",
+    )
     a = parser.parse_args(argv)
     return train(
         iterations=a.iterations,
@@ -293,6 +329,7 @@ def main(argv: Sequence[str] | None = None) -> list[IterationSummary]:
         max_cycles=a.max_cycles,
         lr=a.lr,
         seed=a.seed,
+        num_envs=a.num_envs,
     )
 
 

@@ -12,5 +12,6 @@ import gymnasium as _gymnasium
 _gymnasium.register(
     id="herd_marl/SingleHerding-v0",
     entry_point="herd_marl.wrappers.single_agent:SingleHerdingEnv",
+    vector_entry_point="herd_marl.wrappers.vector:SingleHerdingVectorEnv",
     max_episode_steps=400,
 )

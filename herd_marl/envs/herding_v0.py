@@ -118,3 +118,19 @@ def parallel_env(
 
 
 raw_env, env = aec_factories(parallel_env, __doc__)
+
+
+def torchrl_env(num_envs: int, device: str = "cpu", **vector_env_kwargs: Any) -> Any:
+    """The vector env as a TorchRL ``EnvBase``: batch size [num_envs], agent group "herder".
+
+    ``vector_env_kwargs`` go to :func:`vector_env` (``num_herders``, ``num_sheep``,
+    ``action_type``, ``backend``, ``seed``, ...); the layout of the tensordicts is documented in
+    :mod:`herd_marl.wrappers.torchrl_vector`. Needs the ``torchrl`` extra (imported here, so
+    the core install stays torch-free).
+    """
+    from herd_marl.wrappers.torchrl_vector import HerdingTorchRLEnv
+
+    return HerdingTorchRLEnv(vector_env(num_envs, **vector_env_kwargs), device=device)
+
+
+__all__ += ["torchrl_env"]

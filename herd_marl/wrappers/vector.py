@@ -1,0 +1,185 @@
+"""The single-herder herding env as a Gymnasium ``VectorEnv`` on the batched backend.
+
+``gymnasium.make_vec("herd_marl/SingleHerding-v0", num_envs=B,
+vectorization_mode="vector_entry_point")`` builds :class:`SingleHerdingVectorEnv`: one
+:class:`herd_marl.vector_env.HerdingVectorEnv` with one herder and ``B`` sub-envs, stepped by
+one compiled call (``backend="numba"`` unless a ``backend`` keyword says otherwise), instead of
+``B`` copies of :class:`herd_marl.wrappers.SingleHerdingEnv` stepped in a Python loop by
+Gymnasium's ``SyncVectorEnv``.
+
+It keeps the single-env registration's conventions so that code written for
+``make_vec(..., vectorization_mode="sync")`` runs unchanged:
+
+- the spaces are ``SingleHerdingEnv``'s, batched with ``gymnasium.vector.utils.batch_space``;
+- rewards are float64 (``SyncVectorEnv``'s dtype), terminations and truncations bool;
+- sub-envs that end are reset in the same step (``metadata["autoreset_mode"]`` is
+  ``AutoresetMode.SAME_STEP`` on Gymnasium >= 1.1, which has the enum): the returned observation
+  is the new episode's first one, the last one is in ``infos["final_obs"]`` and the ended envs
+  are marked in ``infos["_final_obs"]`` (also ``infos["_final"]``); ``infos["final_info"]``
+  holds the ended step's ``d1``, ``d2``, ``theta``, ``success`` and ``escapes``;
+- the episode limit is the registration's ``max_episode_steps`` (400), or the smaller of
+  ``max_episode_steps`` and ``max_cycles`` when given, as ``gymnasium.make`` with both would do.
+
+Unlike ``SyncVectorEnv``, ``infos["final_obs"]`` is one float32 array of shape (B, D), not an
+object array: rows of envs that did not end hold their current observation, so
+``np.where(infos["_final_obs"][:, None], infos["final_obs"], obs)`` is the batch of next
+observations for bootstrapping. Every other info key (``d1``, ``d2``, ``theta``, ``success``,
+``escapes``) describes the step just taken (before any reset), with the ``_key`` mask
+Gymnasium's vector infos carry (all True: every sub-env reports them).
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any, ClassVar
+
+import gymnasium
+import numpy as np
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from herd_marl.envs import herding_v0
+
+__all__ = ["AUTORESET_MODE", "SingleHerdingVectorEnv"]
+
+_AUTORESET = getattr(gymnasium.vector, "AutoresetMode", None)
+AUTORESET_MODE: Any = _AUTORESET.SAME_STEP if _AUTORESET is not None else None
+"""``gymnasium.vector.AutoresetMode.SAME_STEP`` where Gymnasium has it (>= 1.1), else None."""
+
+_STEP_INFO_KEYS = ("d1", "d2", "theta", "success", "escapes")
+"""Keys of the vector env's step infos that describe the step (the final_info of ended envs)."""
+
+
+def _limit(max_episode_steps: int | None, max_cycles: int | None) -> int | None:
+    """The episode limit when both the registration's and the env's limit may be given."""
+    limits = [v for v in (max_episode_steps, max_cycles) if v is not None]
+    return min(limits) if limits else None
+
+
+class SingleHerdingVectorEnv(gymnasium.vector.VectorEnv):
+    """``num_envs`` one-herder herding_v0 envs batched on :class:`HerdingVectorEnv`.
+
+    Args:
+        num_envs: B, the number of sub-envs.
+        max_episode_steps: the time limit (``make_vec`` passes the registration's 400).
+        render_mode: must be None: the batched backend does not render; render one env with
+            ``gymnasium.make("herd_marl/SingleHerding-v0", render_mode=...)``.
+        **kwargs: passed to ``herding_v0.vector_env`` (``num_sheep``, ``action_type``,
+            ``backend``, ``seed``, ``start``, ``max_cycles``, any parameter override);
+            ``num_herders`` is fixed to 1.
+
+    Attributes:
+        vector: the underlying :class:`herd_marl.vector_env.HerdingVectorEnv` (its
+            ``sheep_positions``, ``herder_positions`` and ``state()``).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []} | (
+        {"autoreset_mode": AUTORESET_MODE} if AUTORESET_MODE is not None else {}
+    )
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if "num_herders" in kwargs:
+            raise TypeError(
+                "SingleHerdingVectorEnv has exactly one herder; do not pass num_herders"
+            )
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode={render_mode!r}: the batched backend does not render; use "
+                "gymnasium.make('herd_marl/SingleHerding-v0', render_mode=...) for one env"
+            )
+        kwargs.setdefault("backend", "numba")
+        kwargs["max_cycles"] = _limit(max_episode_steps, kwargs.get("max_cycles"))
+        self.vector = herding_v0.vector_env(num_envs, num_herders=1, **kwargs)
+        self.num_envs = int(self.vector.num_envs)
+        self.render_mode = None
+        self.single_observation_space = self.vector.single_observation_space
+        self.single_action_space = self.vector.single_action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._continuous = isinstance(self.single_action_space, gymnasium.spaces.Box)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Reset every sub-env (or those of ``options["mask"]``); see ``HerdingVectorEnv``.
+
+        ``seed`` is one integer: sub-env i of seed s starts as it would in any batch size.
+        ``options`` are the vector env's (``mask`` (B,), ``herder_positions`` (B, 1, 2),
+        ``sheep_positions`` (B, N, 2)).
+        """
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral)):
+            raise ValueError(
+                f"seed={seed!r}: SingleHerdingVectorEnv takes one integer seed for the batch "
+                "(sub-env i of seed s is reproducible on its own), not one seed per sub-env"
+            )
+        super().reset(seed=seed)
+        obs, infos = self.vector.reset(seed=seed, options=options)
+        mask = None if options is None else options.get("mask")
+        reported = np.ones(self.num_envs, dtype=bool) if mask is None else np.asarray(mask, bool)
+        return obs[:, 0].copy(), self._with_masks(self._squeeze(infos), reported)
+
+    def step(
+        self, actions: Any
+    ) -> tuple[
+        NDArray[np.float32],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+        NDArray[np.bool_],
+        dict[str, Any],
+    ]:
+        """Step every sub-env: ``actions`` (B,) integers, or (B, 2) floats if continuous."""
+        batch = np.asarray(actions)
+        expected = (self.num_envs, 2) if self._continuous else (self.num_envs,)
+        if batch.shape != expected:
+            raise ValueError(
+                f"actions have shape {batch.shape}; expected {expected} (one action per "
+                f"sub-env of {self.single_action_space})"
+            )
+        obs, rewards, terminations, truncations, infos = self.vector.step(batch[:, None])
+        observations = obs[:, 0].copy()
+        final = np.asarray(infos["_final"], dtype=bool).copy()
+        out = self._with_masks(
+            self._squeeze({k: v for k, v in infos.items() if k not in ("final_obs", "_final")}),
+            np.ones(self.num_envs, dtype=bool),
+        )
+        out["final_obs"] = np.where(final[:, None], infos["final_obs"][:, 0], observations)
+        out["_final_obs"] = final
+        out["_final"] = final.copy()
+        out["final_info"] = {k: out[k].copy() for k in _STEP_INFO_KEYS if k in out}
+        out["_final_info"] = final.copy()
+        return (
+            observations,
+            rewards[:, 0].astype(np.float64),
+            terminations[:, 0].copy(),
+            truncations[:, 0].copy(),
+            out,
+        )
+
+    @staticmethod
+    def _squeeze(infos: dict[str, Any]) -> dict[str, Any]:
+        """Per-herder (B, 1) info arrays as (B,); per-env ones as they are."""
+        return {
+            k: v[:, 0].copy()
+            if isinstance(v, np.ndarray) and v.ndim == 2 and v.shape[1] == 1
+            else v
+            for k, v in infos.items()
+        }
+
+    @staticmethod
+    def _with_masks(infos: dict[str, Any], reported: NDArray[np.bool_]) -> dict[str, Any]:
+        """Gymnasium's vector-info layout: each key ``k`` beside a bool mask ``_k``."""
+        out = dict(infos)
+        for key in infos:
+            if not key.startswith("_"):
+                out[f"_{key}"] = reported.copy()
+        return out
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Close the underlying vector env."""
+        self.vector.close()
