@@ -56,6 +56,8 @@ __all__ = [
     "Evaluation",
     "TrainResult",
     "agent_policy",
+    "args_from",
+    "build_parser",
     "evaluate",
     "field_docs",
     "main",
@@ -94,14 +96,10 @@ def _parse_optional_float(text: str) -> float | None:
     return None if text.lower() == "none" else float(text)
 
 
-def parse_args(argv: Sequence[str] | None = None) -> Args:
-    """Build :class:`Args` from the command line: one ``--flag`` per field, help from docstrings.
-
-    A value :class:`Args` rejects (``--num-envs 0``, ``--total-timesteps 0``, ...) ends the
-    script with argparse's usage error naming the flag, before anything is trained.
-    """
+def build_parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The parser of :class:`Args`: one ``--flag`` per field, help from the field docstrings."""
     parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0],
+        description=description or __doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     docs = field_docs(Args)
@@ -121,11 +119,27 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
             help=docs.get(f.name, ""),
             metavar=hints[f.name].split(" ")[0].upper(),
         )
-    values = vars(parser.parse_args(argv))
+    return parser
+
+
+def args_from(values: argparse.Namespace, parser: argparse.ArgumentParser) -> Args:
+    """:class:`Args` from the parsed flags (other flags of ``parser`` are ignored); a value
+    :class:`Args` rejects ends the script with ``parser``'s usage error naming the flag."""
+    fields = {f.name for f in dataclasses.fields(Args)}
     try:
-        return Args(**values)
+        return Args(**{k: v for k, v in vars(values).items() if k in fields})
     except ArgsError as error:
         parser.error(f"--{error.field.replace('_', '-')}: {error}")
+
+
+def parse_args(argv: Sequence[str] | None = None) -> Args:
+    """Build :class:`Args` from the command line: one ``--flag`` per field, help from docstrings.
+
+    A value :class:`Args` rejects (``--num-envs 0``, ``--total-timesteps 0``, ...) ends the
+    script with argparse's usage error naming the flag, before anything is trained.
+    """
+    parser = build_parser()
+    return args_from(parser.parse_args(argv), parser)
 
 
 def main(argv: Sequence[str] | None = None) -> Path:

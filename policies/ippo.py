@@ -22,7 +22,9 @@ Details that matter here:
 
 This module is the trainer (:class:`Args`, :func:`train`, :func:`evaluate` and the outputs); it
 lives in the installed ``policies`` package so that ``benchmarks.multi_herder`` imports it as a
-module. Its command line is ``examples/cleanrl_ippo.py`` (one flag per field of :class:`Args`)::
+module. :mod:`policies.ippo_vector` runs the same algorithm (:func:`gae`, :func:`ppo_update`) on
+the batched vector env instead of a loop of PettingZoo envs. Its command line is
+``examples/cleanrl_ippo.py`` (one flag per field of :class:`Args`)::
 
     python examples/cleanrl_ippo.py --num-herders 3 --total-timesteps 150000
 
@@ -485,102 +487,175 @@ def train(args: Args, on_update: Callable[[dict[str, float]], None] | None = Non
                 episode_steps[i] = 0
                 next_obs[i] = stack_obs(env.reset()[0], agents)
 
-        # generalised advantage estimation, per herder, with the shared reward
         with torch.no_grad():
             next_value = agent.get_value(torch.as_tensor(next_obs).reshape(e * m, obs_dim)).reshape(
                 e, m
             )
-            advantages = torch.zeros((t_len, e, m))
-            last_gae = torch.zeros((e, m))
-            for t in reversed(range(t_len)):
-                following = next_value if t == t_len - 1 else val_buf[t + 1]
-                not_done = (1.0 - done_buf[t]).unsqueeze(-1)
-                delta = rew_buf[t] + args.gamma * following * not_done - val_buf[t]
-                last_gae = delta + args.gamma * args.gae_lambda * not_done * last_gae
-                advantages[t] = last_gae
-            returns = advantages + val_buf
-
-        b_obs = obs_buf.reshape(-1, obs_dim)
-        b_act = act_buf.reshape(-1, act_dim)
-        b_logp = logp_buf.reshape(-1)
-        b_adv = advantages.reshape(-1)
-        b_ret = returns.reshape(-1)
-        b_val = val_buf.reshape(-1)
-        n_samples = b_obs.shape[0]
-        minibatch = max(1, n_samples // args.num_minibatches)
-        clipfracs: list[float] = []
-        pg_loss = v_loss = entropy_loss = approx_kl = torch.tensor(0.0)
-        for _epoch in range(args.update_epochs):
-            order = torch.randperm(n_samples)
-            for lo in range(0, n_samples, minibatch):
-                idx = order[lo : lo + minibatch]
-                _, new_logp, entropy, new_value = agent.get_action_and_value(b_obs[idx], b_act[idx])
-                log_ratio = new_logp - b_logp[idx]
-                ratio = log_ratio.exp()
-                with torch.no_grad():
-                    approx_kl = ((ratio - 1.0) - log_ratio).mean()
-                    clipfracs.append(float(((ratio - 1.0).abs() > args.clip_coef).float().mean()))
-                mb_adv = b_adv[idx]
-                if args.norm_adv and mb_adv.numel() > 1:
-                    mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
-                pg_loss = torch.max(
-                    -mb_adv * ratio,
-                    -mb_adv * torch.clamp(ratio, 1.0 - args.clip_coef, 1.0 + args.clip_coef),
-                ).mean()
-                if args.clip_vloss:
-                    v_unclipped = (new_value - b_ret[idx]) ** 2
-                    v_clipped = b_val[idx] + torch.clamp(
-                        new_value - b_val[idx], -args.clip_coef, args.clip_coef
-                    )
-                    v_loss = 0.5 * torch.max(v_unclipped, (v_clipped - b_ret[idx]) ** 2).mean()
-                else:
-                    v_loss = 0.5 * ((new_value - b_ret[idx]) ** 2).mean()
-                entropy_loss = entropy.mean()
-                loss = pg_loss - args.ent_coef * entropy_loss + args.vf_coef * v_loss
-                optimizer.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
-                optimizer.step()
-            if args.target_kl is not None and float(approx_kl) > args.target_kl:
-                break
-
-        variance = float(b_ret.var())
-        explained = math.nan if variance == 0 else 1.0 - float((b_ret - b_val).var()) / variance
-        row: dict[str, float] = {
-            "update": float(update),
-            "env_steps": float(global_step),
-            "episodes": float(len(ended_success)),
-            "train_success_rate": _mean_or_nan([float(s) for s in ended_success]),
-            "train_return": _mean_or_nan(ended_return),
-            "train_time_to_goal_s": _mean_or_nan(ended_duration),
-            "policy_loss": float(pg_loss.detach()),
-            "value_loss": float(v_loss.detach()),
-            "entropy": float(entropy_loss.detach()),
-            "approx_kl": float(approx_kl),
-            "clipfrac": _mean_or_nan(clipfracs),
-            "explained_variance": explained,
-            "learning_rate": float(optimizer.param_groups[0]["lr"]),
-            "seconds": time.time() - start,
-        }
-        row.update(dict.fromkeys(EVAL_COLUMNS, math.nan))
-        due = (
-            update % args.eval_every == 0 or update == args.num_updates
-            if args.eval_every
-            else False
+        advantages, returns = gae(rew_buf, val_buf, done_buf, next_value, args)
+        stats = ppo_update(
+            agent, optimizer, args, obs_buf, act_buf, logp_buf, val_buf, advantages, returns
         )
-        if due and args.eval_episodes > 0:
-            result = evaluate(agent_policy(agent), args, args.eval_episodes, args.eval_seed)
-            row.update(
-                eval_success_rate=result.success_rate,
-                eval_time_to_goal_s=result.time_to_goal_s,
-                eval_return=result.mean_return,
-            )
+        row = update_row(
+            update,
+            global_step,
+            ended_success,
+            ended_return,
+            ended_duration,
+            stats,
+            float(optimizer.param_groups[0]["lr"]),
+            time.time() - start,
+        )
+        evaluate_if_due(row, agent, args, update)
         history.append(row)
         if on_update is not None:
             on_update(row)
     for env in envs:
         env.close()
     return TrainResult(agent=agent, history=history, seconds=time.time() - start)
+
+
+def gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    dones: torch.Tensor,
+    next_value: torch.Tensor,
+    args: Args,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimation per herder, with the shared reward.
+
+    Args:
+        rewards: (T, E, M) rewards (truncated steps already include gamma * V(final obs)).
+        values: (T, E, M) value estimates of the observations the actions were taken in.
+        dones: (T, E) 1 where the env's episode ended at that step (success or time limit).
+        next_value: (E, M) value of the observations after the last step.
+        args: ``gamma`` and ``gae_lambda``.
+
+    Returns:
+        (advantages, returns), both (T, E, M); returns = advantages + values.
+    """
+    t_len, e, m = rewards.shape
+    with torch.no_grad():
+        advantages = torch.zeros((t_len, e, m))
+        last_gae = torch.zeros((e, m))
+        for t in reversed(range(t_len)):
+            following = next_value if t == t_len - 1 else values[t + 1]
+            not_done = (1.0 - dones[t]).unsqueeze(-1)
+            delta = rewards[t] + args.gamma * following * not_done - values[t]
+            last_gae = delta + args.gamma * args.gae_lambda * not_done * last_gae
+            advantages[t] = last_gae
+        returns = advantages + values
+    return advantages, returns
+
+
+def ppo_update(
+    agent: Agent,
+    optimizer: torch.optim.Optimizer,
+    args: Args,
+    obs: torch.Tensor,
+    actions: torch.Tensor,
+    log_probs: torch.Tensor,
+    values: torch.Tensor,
+    advantages: torch.Tensor,
+    returns: torch.Tensor,
+) -> dict[str, float]:
+    """The clipped PPO update on one batch: ``update_epochs`` passes of shuffled minibatches.
+
+    Every herder's sample (a row of the flattened (T, E, M) batch) is one sample of the shared
+    network. Returns the last minibatch's losses, the mean clip fraction and the explained
+    variance of the value estimates (the history columns of an update).
+    """
+    obs_dim, act_dim = obs.shape[-1], actions.shape[-1]
+    b_obs = obs.reshape(-1, obs_dim)
+    b_act = actions.reshape(-1, act_dim)
+    b_logp = log_probs.reshape(-1)
+    b_adv = advantages.reshape(-1)
+    b_ret = returns.reshape(-1)
+    b_val = values.reshape(-1)
+    n_samples = b_obs.shape[0]
+    minibatch = max(1, n_samples // args.num_minibatches)
+    clipfracs: list[float] = []
+    pg_loss = v_loss = entropy_loss = approx_kl = torch.tensor(0.0)
+    for _epoch in range(args.update_epochs):
+        order = torch.randperm(n_samples)
+        for lo in range(0, n_samples, minibatch):
+            idx = order[lo : lo + minibatch]
+            _, new_logp, entropy, new_value = agent.get_action_and_value(b_obs[idx], b_act[idx])
+            log_ratio = new_logp - b_logp[idx]
+            ratio = log_ratio.exp()
+            with torch.no_grad():
+                approx_kl = ((ratio - 1.0) - log_ratio).mean()
+                clipfracs.append(float(((ratio - 1.0).abs() > args.clip_coef).float().mean()))
+            mb_adv = b_adv[idx]
+            if args.norm_adv and mb_adv.numel() > 1:
+                mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+            pg_loss = torch.max(
+                -mb_adv * ratio,
+                -mb_adv * torch.clamp(ratio, 1.0 - args.clip_coef, 1.0 + args.clip_coef),
+            ).mean()
+            if args.clip_vloss:
+                v_unclipped = (new_value - b_ret[idx]) ** 2
+                v_clipped = b_val[idx] + torch.clamp(
+                    new_value - b_val[idx], -args.clip_coef, args.clip_coef
+                )
+                v_loss = 0.5 * torch.max(v_unclipped, (v_clipped - b_ret[idx]) ** 2).mean()
+            else:
+                v_loss = 0.5 * ((new_value - b_ret[idx]) ** 2).mean()
+            entropy_loss = entropy.mean()
+            loss = pg_loss - args.ent_coef * entropy_loss + args.vf_coef * v_loss
+            optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+            optimizer.step()
+        if args.target_kl is not None and float(approx_kl) > args.target_kl:
+            break
+    variance = float(b_ret.var())
+    explained = math.nan if variance == 0 else 1.0 - float((b_ret - b_val).var()) / variance
+    return {
+        "policy_loss": float(pg_loss.detach()),
+        "value_loss": float(v_loss.detach()),
+        "entropy": float(entropy_loss.detach()),
+        "approx_kl": float(approx_kl),
+        "clipfrac": _mean_or_nan(clipfracs),
+        "explained_variance": explained,
+    }
+
+
+def update_row(
+    update: int,
+    env_steps: int,
+    ended_success: Sequence[bool],
+    ended_return: Sequence[float],
+    ended_duration: Sequence[float],
+    stats: Mapping[str, float],
+    learning_rate: float,
+    seconds: float,
+) -> dict[str, float]:
+    """One update's history row (the CSV's columns), evaluation columns NaN until filled."""
+    row: dict[str, float] = {
+        "update": float(update),
+        "env_steps": float(env_steps),
+        "episodes": float(len(ended_success)),
+        "train_success_rate": _mean_or_nan([float(s) for s in ended_success]),
+        "train_return": _mean_or_nan(ended_return),
+        "train_time_to_goal_s": _mean_or_nan(ended_duration),
+        **stats,
+        "learning_rate": learning_rate,
+        "seconds": seconds,
+    }
+    row.update(dict.fromkeys(EVAL_COLUMNS, math.nan))
+    return row
+
+
+def evaluate_if_due(row: dict[str, float], agent: Agent, args: Args, update: int) -> None:
+    """Fill ``row``'s evaluation columns when ``update`` is an evaluation update."""
+    due = update % args.eval_every == 0 or update == args.num_updates if args.eval_every else False
+    if due and args.eval_episodes > 0:
+        result = evaluate(agent_policy(agent), args, args.eval_episodes, args.eval_seed)
+        row.update(
+            eval_success_rate=result.success_rate,
+            eval_time_to_goal_s=result.time_to_goal_s,
+            eval_return=result.mean_return,
+        )
 
 
 EVAL_COLUMNS = ("eval_success_rate", "eval_time_to_goal_s", "eval_return")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from _examples import ROOT, load_example, run_without
@@ -15,6 +16,7 @@ from policies import TreeRepresentation, load
 
 EXTRAS = [
     ("examples/cleanrl_ippo.py", ["torch"], "torch"),
+    ("examples/cleanrl_ippo_vector.py", ["torch"], "torch"),
     ("examples/torchrl_ippo.py", ["torch", "torchrl", "tensordict"], "torchrl"),
     ("examples/rllib_ppo.py", ["ray"], "rllib"),
     ("examples/sb3_supersuit.py", ["supersuit", "stable_baselines3"], "sb3"),
@@ -117,3 +119,92 @@ def test_cleanrl_args_validate_in_code_too():
         Args(total_timesteps=100)
     assert info.value.field == "total_timesteps"
     assert Args(num_envs=2, num_steps=8, total_timesteps=16).num_updates == 1
+
+
+# ----------------------------------------------------------------------------- IPPO, vector env
+VECTOR_FLAGS = [
+    "--num-herders", "2",
+    "--num-sheep", "5",
+    "--num-envs", "4",
+    "--num-steps", "32",
+    "--total-timesteps", "256",
+    "--max-cycles", "16",
+    "--update-epochs", "1",
+    "--eval-every", "1",
+    "--eval-episodes", "1",
+]  # fmt: skip
+
+
+def test_cleanrl_vector_runs_and_writes_its_outputs(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("torch", reason="extra 'torch' not installed: pip install -e '.[torch]'")
+    import csv
+    import json
+    import math
+
+    monkeypatch.chdir(tmp_path)
+    example = load_example("cleanrl_ippo_vector")
+    out = example.main(VECTOR_FLAGS)
+    assert out.parent == Path("results/cleanrl_ippo_vector")
+    rows = list(csv.DictReader((out / "progress.csv").open()))
+    assert [int(r["env_steps"]) for r in rows] == [128, 256]  # 4 envs x 32 steps per update
+    # episodes of 16 steps: each of the 4 envs ends two per update (none succeeds so soon)
+    assert [int(r["episodes"]) for r in rows] == [8, 8]
+    assert all(math.isfinite(float(r["policy_loss"])) for r in rows)
+    assert all(math.isfinite(float(r["eval_success_rate"])) for r in rows)
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["backend"] == "numba" and meta["args"]["num_envs"] == 4
+    assert meta["seconds"] > 0 and meta["env_steps_per_second"] > 0
+    assert (out / "learning_curve.png").stat().st_size > 0
+    assert "256 env steps" in capsys.readouterr().out
+
+
+def test_cleanrl_vector_writes_each_update_as_it_ends(tmp_path, monkeypatch):
+    """An interrupted run keeps run.json and the rows of the updates it finished."""
+    pytest.importorskip("torch", reason="extra 'torch' not installed: pip install -e '.[torch]'")
+    monkeypatch.chdir(tmp_path)
+    example = load_example("cleanrl_ippo_vector")
+    real_train = example.train
+
+    def interrupted(args, on_update, backend):
+        def stop_after_first(row):
+            on_update(row)
+            raise KeyboardInterrupt
+
+        return real_train(args, on_update=stop_after_first, backend=backend)
+
+    monkeypatch.setattr(example, "train", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        example.main(VECTOR_FLAGS)
+    (run,) = (tmp_path / "results" / "cleanrl_ippo_vector").iterdir()
+    assert (run / "run.json").exists()
+    lines = (run / "progress.csv").read_text().splitlines()
+    assert len(lines) == 2 and lines[0].startswith("update,env_steps")  # header and one row
+
+
+def test_cleanrl_vector_same_seed_same_run():
+    pytest.importorskip("torch", reason="extra 'torch' not installed: pip install -e '.[torch]'")
+    example = load_example("cleanrl_ippo_vector")
+    parsed = example.parse_args([*VECTOR_FLAGS, "--save", "false", "--eval-episodes", "0"])
+    first, _ = example.run(parsed.args, parsed.backend, progress=False)
+    second, _ = example.run(parsed.args, parsed.backend, progress=False)
+    keys = ("policy_loss", "value_loss", "train_return", "episodes")
+    assert [[r[k] for k in keys] for r in first.history] == [
+        [r[k] for k in keys] for r in second.history
+    ]
+
+
+def test_cleanrl_vector_flags_are_the_pettingzoo_examples_with_vector_defaults(capsys):
+    pytest.importorskip("torch", reason="extra 'torch' not installed: pip install -e '.[torch]'")
+    example = load_example("cleanrl_ippo_vector")
+    parsed = example.parse_args([])
+    assert parsed.backend == "numba"
+    assert (parsed.args.num_envs, parsed.args.num_steps) == (64, 32)
+    assert parsed.args.output_dir == "results/cleanrl_ippo_vector"
+    pettingzoo = load_example("cleanrl_ippo").parse_args([])
+    assert parsed.args.num_updates == pettingzoo.num_updates
+    assert example.parse_args(["--backend", "pymunk", "--num-herders", "2"]).backend == "pymunk"
+    for flags in (["--backend", "jax"], ["--num-envs", "0"]):
+        with pytest.raises(SystemExit) as exit_info:
+            example.parse_args(flags)
+        assert exit_info.value.code == 2
+    assert "--num-envs: " in capsys.readouterr().err
