@@ -22,6 +22,12 @@ Usage::
     python -m benchmarks.multi_herder                     # default budget, ~12 min on 2 cores
     python -m benchmarks.multi_herder --docs docs         # the same, and publish to docs/
     python -m benchmarks.multi_herder --seeds 1 2 --total-timesteps 50000   # a quick look
+    python -m benchmarks.multi_herder --backend vector    # train on the batched vector env
+
+``--backend vector`` trains with :mod:`policies.ippo_vector`: the same algorithm, arguments and
+batches (``num_envs`` envs x ``num_steps`` steps per update), with the ``num_envs`` envs stepped
+by one ``herding_v0.vector_env`` (numba backend) instead of a loop of PettingZoo envs; the
+curves and the held-out table still evaluate on the PettingZoo env, on the same starts.
 
 Needs the ``torch`` extra: ``pip install -e '.[torch]'``.
 """
@@ -50,16 +56,27 @@ from policies.heuristic import DriveFromBehind
 CURVE_COLUMNS = ("env_steps", "eval_success_rate", "eval_time_to_goal_s", "eval_return")
 
 
-def load_trainer() -> ModuleType:
-    """The IPPO trainer, :mod:`policies.ippo` (imported here, not at the top, so that
-    ``--help`` and the pure helpers work without torch; without it, exit naming the extra)."""
+BACKENDS = ("pettingzoo", "vector")
+"""Where IPPO trains: a loop of PettingZoo envs (:mod:`policies.ippo`) or the vector env
+(:mod:`policies.ippo_vector`)."""
+
+
+def load_trainer(backend: str = "pettingzoo") -> ModuleType:
+    """The IPPO trainer of ``backend``, :mod:`policies.ippo` or :mod:`policies.ippo_vector`
+    (imported here, not at the top, so that ``--help`` and the pure helpers work without torch;
+    without it, exit naming the extra)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend={backend!r} is not one of {BACKENDS}")
     try:
-        from policies import ippo
+        if backend == "vector":
+            from policies import ippo_vector as trainer
+        else:
+            from policies import ippo as trainer
     except ModuleNotFoundError as error:
         raise SystemExit(
             missing_extra(error, "torch", "python -m benchmarks.multi_herder")
         ) from error
-    return ippo
+    return trainer
 
 
 def heuristic_policy() -> Callable[[Any, Mapping[str, Any]], dict[str, Any]]:
@@ -98,7 +115,7 @@ def _evaluation_row(policy: str, m: int, seed: int | None, result: Any) -> dict[
 
 def run_benchmark(options: argparse.Namespace) -> dict[str, Any]:
     """Train and evaluate everything ``options`` ask for; write the outputs; return the summary."""
-    ippo = load_trainer()
+    ippo = load_trainer(options.backend)
     out = Path(options.out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
 
@@ -135,11 +152,11 @@ def run_benchmark(options: argparse.Namespace) -> dict[str, Any]:
                 args = args_for(m, seed)
                 csv_path = out / "runs" / f"ippo_M{m}_seed{seed}.csv"
                 meta_path = csv_path.with_suffix(".json")
-                meta = {"args": dataclasses.asdict(args)}
+                meta = {"args": dataclasses.asdict(args), "backend": options.backend}
                 if (
                     csv_path.exists()
                     and meta_path.exists()
-                    and json.loads(meta_path.read_text())["args"] == meta["args"]
+                    and _same_run(json.loads(meta_path.read_text()), meta)
                 ):
                     saved = json.loads(meta_path.read_text())
                     curves[(m, seed)] = _read_rows(csv_path)
@@ -187,6 +204,12 @@ def run_benchmark(options: argparse.Namespace) -> dict[str, Any]:
         (docs / "multi_herder.png").write_bytes(figure.read_bytes())
         (docs / "multi_herder.md").write_text(markdown.read_text())
     return summary
+
+
+def _same_run(saved: Mapping[str, Any], meta: Mapping[str, Any]) -> bool:
+    """Whether a saved run's metadata is the run ``meta`` asks for (runs saved before the
+    backend option trained on PettingZoo envs)."""
+    return saved["args"] == meta["args"] and saved.get("backend", "pettingzoo") == meta["backend"]
 
 
 def _write_final_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
@@ -292,6 +315,10 @@ def render_markdown(
         if per_run
         else ""
     )
+    if options.backend == "vector":
+        timing = (
+            "IPPO trained on the vector env (numba backend, evaluated on PettingZoo). " + timing
+        )
     timing += f"this invocation took {wall_seconds / 60:.1f} min on a 2-core CPU machine" + (
         f" ({resumed} of {len(per_run)} runs loaded from an earlier invocation)."
         if resumed
@@ -316,7 +343,8 @@ def render_markdown(
 
 
 def _command_flags(options: argparse.Namespace) -> str:
-    return (
+    backend = "" if options.backend == "pettingzoo" else f"--backend {options.backend} "
+    return backend + (
         f"--herders {' '.join(map(str, options.herders))} --sheep {options.sheep} "
         f"--seeds {' '.join(map(str, options.seeds))} "
         f"--total-timesteps {options.total_timesteps} --eval-every {options.eval_every} "
@@ -412,6 +440,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--final-seed", type=int, default=20_000, help="first reset seed of final evaluations"
+    )
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="pettingzoo",
+        help="train IPPO on a loop of PettingZoo envs or on the batched vector env (numba)",
     )
     parser.add_argument("--out", default="results/multi_herder", help="output folder")
     parser.add_argument(

@@ -72,3 +72,28 @@ def test_steps_to_reach_reads_the_first_evaluation_at_the_level() -> None:
     ]
     assert multi_herder.steps_to_reach(rows, 0.9) == 30.0
     assert math.isnan(multi_herder.steps_to_reach(rows, 0.99))
+
+
+def test_tiny_benchmark_trains_on_the_vector_env(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    options = multi_herder.parse_args([*FLAGS, "--backend", "vector", "--out", str(out)])
+    summary = multi_herder.run_benchmark(options)
+    history = list(csv.DictReader((out / "runs" / "ippo_M2_seed4.csv").open()))
+    assert [int(r["env_steps"]) for r in history] == [1024, 2048]  # the same batches: 8 x 128
+    assert all(math.isfinite(float(r["policy_loss"])) for r in history)
+    assert json.loads((out / "runs" / "ippo_M2_seed4.json").read_text())["backend"] == "vector"
+    assert summary["settings"]["backend"] == "vector"
+    table = (out / "multi_herder.md").read_text()
+    assert "IPPO trained on the vector env" in table
+    assert "`python -m benchmarks.multi_herder --backend vector --herders 2" in table
+    heuristic = next(r for r in summary["table"] if r["policy"] == "heuristic")
+    assert heuristic["success_mean"] == 1.0  # baselines still run on the PettingZoo env
+
+
+def test_a_saved_run_is_reused_only_for_its_backend() -> None:
+    meta = {"args": {"seed": 1}, "backend": "vector"}
+    assert multi_herder._same_run({"args": {"seed": 1}, "backend": "vector"}, meta)
+    assert not multi_herder._same_run({"args": {"seed": 1}}, meta)  # saved before the option
+    assert multi_herder._same_run({"args": {"seed": 1}}, {**meta, "backend": "pettingzoo"})
+    assert not multi_herder._same_run({"args": {"seed": 2}, "backend": "vector"}, meta)
+    assert multi_herder.load_trainer("vector").__name__ == "policies.ippo_vector"
