@@ -9,6 +9,16 @@ one action per live agent from its space, step, reset when the episode is over; 
 MPE2's included, runs episodes of at most :data:`EPISODE_STEPS` steps, so resets weigh the same
 in both sides of the ratio.
 
+The vector rows time ``herding_v0.vector_env`` (numba backend, abstract actions from a seeded
+Generator, same-step autoreset included) for B in :data:`VECTOR_BATCHES` sub-envs, N in
+:data:`VECTOR_SHEEP` and M in :data:`VECTOR_HERDERS`, one env step per sub-env per call, and
+VMAS's ``navigation`` scenario on the CPU (the ``bench`` extra; random continuous actions, done
+sub-envs reset) at the same B in the same run. Two ratios are measured in alternating rounds
+(medians, like the MPE2 one): the vector env at B = 1,024, N = 10, M = 1 over VMAS at
+B = 1,024, and over the single PettingZoo herding_v0 (its 10-sheep, 1-herder row).
+``--no-vector`` skips these rows; ``--quick`` measures B in {1, 64}, N = 10, M = 1 only (the
+ratios then at B = 64).
+
 It also times the first reset of herding_v0 with many sheep (``FORMATION_SHEEP``), which is
 nearly all the computation of the settled flock formation (``herd_marl.starts``), and measures
 the growth of peak memory per episode of every env (``MEMORY_ENVS``: resets,
@@ -18,9 +28,11 @@ Usage::
 
     python -m benchmarks.throughput [--seconds 3] [--rounds 3] [--out results/throughput.json]
     python -m benchmarks.throughput --seconds 4 --docs docs   # the README's table
+    python -m benchmarks.throughput --quick --seconds 1      # a quick look at the vector rows
 
-Writes the JSON file, a Markdown table (``.md``) and a plot (``.png``) next to it and prints
-the table; with ``--docs`` also ``throughput.md`` and ``throughput.png`` in that folder.
+Writes the JSON file, a Markdown table (``.md``) and the plots (``.png`` against the number of
+sheep, ``_vector.png`` against B) next to it and prints the table; with ``--docs`` also
+``throughput.md``, ``throughput.png`` and ``throughput_vector.png`` in that folder.
 """
 
 from __future__ import annotations
@@ -60,6 +72,126 @@ EPISODE_STEPS = 400
 MPE2_ENVS = ("simple_tag_v4", "simple_tag_v3")
 """MPE2's predator-prey env (1 prey, 3 adversaries, 2 obstacles), newest name first."""
 MPE2_WORKLOAD = "1 prey, 3 adversaries, 2 obstacles, discrete actions"
+
+VECTOR_BATCHES = (1, 64, 1024, 4096)
+VECTOR_SHEEP = (10, 100)
+VECTOR_HERDERS = (1, 3)
+QUICK_BATCHES = (1, 64)
+"""``--quick``: these B only, with N = 10 and M = 1."""
+VECTOR_REFERENCE = (1024, 10, 1)
+"""(B, sheep, herders) of the vector row compared with VMAS and with the PettingZoo env."""
+VECTOR_TARGETS = {"vmas": 20.0, "pettingzoo": 25.0}
+"""Targets of the two ratios of the vector reference row (issue 12)."""
+VMAS_SCENARIO = "navigation"
+VMAS_WORKLOAD = "4 agents with LIDAR, continuous actions, CPU"
+
+BatchedStep = Callable[[], None]
+"""One call: one env step of every sub-env (random actions, done sub-envs reset)."""
+BatchedFactory = Callable[[int], BatchedStep]
+"""Builds B sub-envs (reset, seeded) and returns their :data:`BatchedStep`."""
+
+
+def batched_steps_per_second(make: BatchedFactory, batch: int, seconds: float) -> float:
+    """Env steps per second (B per call) of ``make(batch)`` over ``seconds`` of wall time.
+
+    One warm-up call runs first, so compilation and first-touch allocations are not timed.
+    """
+    step = make(batch)
+    step()
+    calls = 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        for _ in range(10):
+            step()
+        calls += 10
+        now = time.perf_counter()
+        if now >= deadline:
+            return calls * batch / (now - start)
+
+
+def herding_vector_factory(num_sheep: int, num_herders: int, seed: int = 0) -> BatchedFactory:
+    """``herding_v0.vector_env`` (numba, abstract actions, episodes of :data:`EPISODE_STEPS`)
+    stepped with uniform random actions from one seeded Generator; ends autoreset."""
+
+    def build(batch: int) -> Any:
+        return herding_v0.vector_env(
+            batch,
+            num_herders=num_herders,
+            num_sheep=num_sheep,
+            backend="numba",
+            seed=seed,
+            max_cycles=EPISODE_STEPS,
+        )
+
+    def make(batch: int) -> BatchedStep:
+        # a whole episode of a 2-env batch first: it compiles the kernels of the step and of
+        # the autoreset, so that no compilation falls into the timed window
+        warm = build(2)
+        warm.reset(seed=seed)
+        for _ in range(EPISODE_STEPS + 1):
+            warm.step(np.zeros((2, num_herders), dtype=np.int64))
+        warm.close()
+        env = build(batch)
+        env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        actions = int(env.single_action_space.n)
+        shape = (batch, num_herders)
+        return lambda: env.step(rng.integers(0, actions, size=shape))
+
+    return make
+
+
+def _vmas_factory() -> BatchedFactory | None:
+    """VMAS's :data:`VMAS_SCENARIO` on the CPU as a :data:`BatchedFactory`; None without vmas.
+
+    Random actions come from one seeded torch Generator, uniform in each agent's action box;
+    episodes last at most :data:`EPISODE_STEPS` steps (``max_steps``) and sub-envs that are done
+    are reset (all at once with ``reset()`` when all are, else one by one with ``reset_at``),
+    since VMAS does not reset them itself.
+    """
+    if importlib.util.find_spec("vmas") is None:
+        return None
+    import torch
+    import vmas
+
+    def make(batch: int) -> BatchedStep:
+        env = vmas.make_env(
+            VMAS_SCENARIO,
+            num_envs=batch,
+            device="cpu",
+            continuous_actions=True,
+            seed=0,
+            max_steps=EPISODE_STEPS,
+        )
+        env.reset()
+        generator = torch.Generator().manual_seed(0)
+        boxes = [
+            (torch.as_tensor(space.low), torch.as_tensor(space.high)) for space in env.action_space
+        ]
+
+        def step() -> None:
+            actions = [
+                low + (high - low) * torch.rand((batch, *low.shape), generator=generator)
+                for low, high in boxes
+            ]
+            _, _, dones, _ = env.step(actions)
+            if dones.all():
+                env.reset()
+            elif dones.any():
+                for index in torch.nonzero(dones).flatten().tolist():
+                    env.reset_at(index)
+
+        return step
+
+    return make
+
+
+def _vector_configs(quick: bool) -> list[tuple[int, int, int]]:
+    """(B, sheep, herders) of every vector row."""
+    if quick:
+        return [(b, 10, 1) for b in QUICK_BATCHES]
+    return [(b, n, m) for n in VECTOR_SHEEP for m in VECTOR_HERDERS for b in VECTOR_BATCHES]
 
 
 def steps_per_second(make_env: Callable[[], Any], seconds: float, seed: int = 0) -> float:
@@ -238,21 +370,39 @@ def _configs() -> list[tuple[str, int, int, Callable[[], Any]]]:
     return configs
 
 
-def run(seconds: float, rounds: int = 3) -> dict[str, Any]:
-    """Measure every configuration; return the rows and the ratio to MPE2.
+def run(
+    seconds: float, rounds: int = 3, vector: bool = True, quick: bool = False
+) -> dict[str, Any]:
+    """Measure every configuration; return the rows and the ratios to MPE2 (and VMAS).
 
     The ratio's two envs (herding_v0 with 10 sheep, 1 herder, abstract actions, and MPE2's
     predator-prey env) are measured in ``rounds`` alternating rounds and compared by their
     medians, so a slow spell of a shared machine hits both; each round's ratio is kept too.
+    With ``vector``, the vector reference row and VMAS at its B join the same rounds, and the
+    other vector and VMAS rows are measured once (``quick``: :func:`_vector_configs`).
     """
     configs = _configs()
     found = _mpe2_factory()
     mpe2_name, mpe2 = found if found is not None else (None, None)
     reference = next(c for c in configs if c[:3] == REFERENCE)
-    jobs = len(configs) - 1 + rounds * (2 if mpe2 else 1)
+    vector_configs = _vector_configs(quick) if vector else []
+    vmas = _vmas_factory() if vector else None
+    vector_reference = (
+        (VECTOR_REFERENCE if VECTOR_REFERENCE in vector_configs else max(vector_configs))
+        if vector_configs
+        else None
+    )
+    batches = sorted({b for b, _, _ in vector_configs})
+    per_round = (2 if mpe2 else 1) + (1 if vector_reference else 0) + (1 if vmas else 0)
+    jobs = len(configs) - 1 + rounds * per_round
+    jobs += max(len(vector_configs) - 1, 0) + (max(len(batches) - 1, 0) if vmas else 0)
     reference_rates: list[float] = []
     mpe2_rates: list[float] = []
+    vector_rates: list[float] = []
+    vmas_reference_rates: list[float] = []
     rates: dict[tuple[str, int, int], float] = {}
+    vector_row_rates: dict[tuple[int, int, int], float] = {}
+    vmas_row_rates: dict[int, float] = {}
     with tqdm(total=jobs, desc="throughput", unit="run") as bar:
         for _ in range(rounds):
             if mpe2 is not None:
@@ -260,11 +410,34 @@ def run(seconds: float, rounds: int = 3) -> dict[str, Any]:
                 bar.update()
             reference_rates.append(steps_per_second(reference[3], seconds))
             bar.update()
+            if vector_reference is not None:
+                b, n, m = vector_reference
+                vector_rates.append(
+                    batched_steps_per_second(herding_vector_factory(n, m), b, seconds)
+                )
+                bar.update()
+                if vmas is not None:
+                    vmas_reference_rates.append(batched_steps_per_second(vmas, b, seconds))
+                    bar.update()
         rates[REFERENCE] = statistics.median(reference_rates)
         for action_type, n, m, make in configs:
             if (action_type, n, m) != REFERENCE:
                 rates[(action_type, n, m)] = steps_per_second(make, seconds)
                 bar.update()
+        if vector_reference is not None:
+            vector_row_rates[vector_reference] = statistics.median(vector_rates)
+            if vmas is not None:
+                vmas_row_rates[vector_reference[0]] = statistics.median(vmas_reference_rates)
+        for b, n, m in vector_configs:
+            if (b, n, m) != vector_reference:
+                factory = herding_vector_factory(n, m)
+                vector_row_rates[(b, n, m)] = batched_steps_per_second(factory, b, seconds)
+                bar.update()
+        if vmas is not None:
+            for b in batches:
+                if b not in vmas_row_rates:
+                    vmas_row_rates[b] = batched_steps_per_second(vmas, b, seconds)
+                    bar.update()
     rows = [
         {
             "env": "herding_v0",
@@ -276,7 +449,46 @@ def run(seconds: float, rounds: int = 3) -> dict[str, Any]:
         for action_type, n, m, _ in configs
     ]
     mpe2_rate = statistics.median(mpe2_rates) if mpe2_rates else None
-    return {
+    vector_rows = [
+        {
+            "env": "herding_v0 vector (numba)",
+            "action_type": "abstract",
+            "num_envs": b,
+            "num_sheep": n,
+            "num_herders": m,
+            "steps_per_s": vector_row_rates[(b, n, m)],
+        }
+        for b, n, m in vector_configs
+    ]
+    vmas_rows = [
+        {"env": f"VMAS {VMAS_SCENARIO}", "num_envs": b, "steps_per_s": vmas_row_rates[b]}
+        for b in batches
+        if b in vmas_row_rates
+    ]
+    vector_rate = statistics.median(vector_rates) if vector_rates else None
+    vmas_rate = statistics.median(vmas_reference_rates) if vmas_reference_rates else None
+    vector_result = {
+        "vector_rows": vector_rows,
+        "vmas_rows": vmas_rows,
+        "vmas_scenario": VMAS_SCENARIO if vmas is not None else None,
+        "vector_reference": (
+            dict(zip(("num_envs", "num_sheep", "num_herders"), vector_reference, strict=True))
+            if vector_reference
+            else None
+        ),
+        "vector_steps_per_s_by_round": vector_rates,
+        "vmas_steps_per_s_by_round": vmas_reference_rates,
+        "vector_ratio_vs_vmas": vector_rate / vmas_rate if vector_rate and vmas_rate else None,
+        "vector_ratio_vs_vmas_by_round": [
+            v / w for v, w in zip(vector_rates, vmas_reference_rates, strict=False)
+        ],
+        "vector_ratio_vs_pettingzoo": (vector_rate / rates[REFERENCE] if vector_rate else None),
+        "vector_ratio_vs_pettingzoo_by_round": [
+            v / p for v, p in zip(vector_rates, reference_rates, strict=False)
+        ],
+        "vector_targets": VECTOR_TARGETS,
+    }
+    result = {
         "seconds_per_config": seconds,
         "rounds": rounds,
         "machine": {"python": platform.python_version(), "processor": platform.processor()},
@@ -297,6 +509,7 @@ def run(seconds: float, rounds: int = 3) -> dict[str, Any]:
         ),
         "target_ratio": TARGET_RATIO,
     }
+    return result | vector_result
 
 
 def to_markdown(result: dict[str, Any]) -> str:
@@ -327,6 +540,7 @@ def to_markdown(result: dict[str, Any]) -> str:
     else:
         lines.append("")
         lines.append("MPE2 not installed (`pip install -e .[bench]`): no comparison.")
+    lines += vector_markdown(result)
     growth = result.get("peak_memory_growth_bytes_per_episode") or {}
     if any(value is not None for value in growth.values()):
         episodes = result["memory_episodes"]
@@ -356,6 +570,107 @@ def to_markdown(result: dict[str, Any]) -> str:
     ]
     lines += [f"| {n} | {t:.2f} |" for n, t in result["first_reset_s"].items()]
     return "\n".join(lines) + "\n"
+
+
+def vector_markdown(result: dict[str, Any]) -> list[str]:
+    """The vector rows, the VMAS rows and the two ratios of the vector reference row (no
+    lines when the run skipped them)."""
+    rows = result.get("vector_rows") or []
+    if not rows:
+        return []
+    vmas = {r["num_envs"]: r["steps_per_s"] for r in result.get("vmas_rows") or []}
+    lines = [
+        "",
+        "Vector env (`herding_v0.vector_env`, numba backend, abstract actions; env steps per "
+        "second count every sub-env's step):",
+        "",
+        "| env | sub-envs B | sheep | herders | env steps/s |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for r in sorted(rows, key=lambda r: (r["num_sheep"], r["num_herders"], r["num_envs"])):
+        lines.append(
+            f"| {r['env']} | {r['num_envs']:,} | {r['num_sheep']} | {r['num_herders']} | "
+            f"{r['steps_per_s']:,.0f} |"
+        )
+    for b, rate in sorted(vmas.items()):
+        lines.append(
+            f"| VMAS {result['vmas_scenario']} (CPU) | {b:,} | - | 4 agents | {rate:,.0f} |"
+        )
+    ref = result["vector_reference"]
+    label = (
+        f"herding_v0 vector (B = {ref['num_envs']:,}, {ref['num_sheep']} sheep, "
+        f"{ref['num_herders']} herder, abstract actions)"
+    )
+    targets = result["vector_targets"]
+    common = (
+        f"random actions, episodes of at most {result['episode_steps']} steps, resets "
+        f"included: medians of {result['rounds']} alternating rounds of "
+        f"{result['seconds_per_config']:g} s each in the same run"
+    )
+    lines.append("")
+    ratio = result["vector_ratio_vs_pettingzoo"]
+    by_round = ", ".join(f"{r:.1f}x" for r in result["vector_ratio_vs_pettingzoo_by_round"])
+    lines.append(
+        f"{label} / herding_v0 (PettingZoo, 10 sheep, 1 herder, abstract actions) = "
+        f"**{ratio:.1f}x** (target {targets['pettingzoo']:.0f}x), {common} (rounds: {by_round})."
+    )
+    if result["vector_ratio_vs_vmas"] is not None:
+        ratio = result["vector_ratio_vs_vmas"]
+        by_round = ", ".join(f"{r:.1f}x" for r in result["vector_ratio_vs_vmas_by_round"])
+        lines += [
+            "",
+            f"{label} / VMAS {result['vmas_scenario']} (B = {ref['num_envs']:,}, "
+            f"{VMAS_WORKLOAD}) = **{ratio:.1f}x** (target {targets['vmas']:.0f}x), {common} "
+            f"(rounds: {by_round}).",
+        ]
+    else:
+        lines += ["", "VMAS not installed (`pip install -e .[bench]`): no VMAS comparison."]
+    return lines
+
+
+def plot_vector(result: dict[str, Any], path: Path) -> None:
+    """Env steps per second against the number of sub-envs B (log-log): one line per
+    (sheep, herders) of the vector env, VMAS's scenario, and the single PettingZoo env's
+    10-sheep, 1-herder rate as a horizontal reference."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    rows = result["vector_rows"]
+    series = sorted({(r["num_sheep"], r["num_herders"]) for r in rows})
+    for k, (n, m) in enumerate(series):
+        mine = sorted(
+            (r["num_envs"], r["steps_per_s"])
+            for r in rows
+            if (r["num_sheep"], r["num_herders"]) == (n, m)
+        )
+        xs, ys = zip(*mine, strict=True)
+        ax.plot(xs, ys, "o-", color=f"C{k}", label=f"herding_v0 vector, N = {n}, M = {m}")
+    vmas = sorted((r["num_envs"], r["steps_per_s"]) for r in result.get("vmas_rows") or [])
+    if vmas:
+        xs, ys = zip(*vmas, strict=True)
+        ax.plot(xs, ys, "s--", color="black", label=f"VMAS {result['vmas_scenario']} (CPU)")
+    single = next(
+        r["steps_per_s"]
+        for r in result["rows"]
+        if (r["action_type"], r["num_sheep"], r["num_herders"]) == REFERENCE
+    )
+    ax.axhline(single, color="grey", lw=1, ls=":", label="herding_v0 PettingZoo, N = 10, M = 1")
+    batches = sorted({r["num_envs"] for r in rows})
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xticks(batches, [f"{b:,}" for b in batches])
+    ax.set_xlabel("sub-envs B")
+    ax.set_ylabel("env steps per second")
+    ax.set_title("random actions, resets included; one process", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def plot(result: dict[str, Any], path: Path) -> None:
@@ -403,6 +718,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--rounds", type=int, default=3, help="alternating rounds of the MPE2 comparison"
     )
+    parser.add_argument(
+        "--no-vector",
+        action="store_true",
+        help="skip the vector env and VMAS rows (and their ratios and plot)",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"vector rows at B in {list(QUICK_BATCHES)}, 10 sheep, 1 herder only",
+    )
     parser.add_argument("--out", type=Path, default=Path("results/throughput.json"))
     parser.add_argument(
         "--docs",
@@ -419,7 +744,7 @@ def main(argv: list[str] | None = None) -> None:
     for flag, problem in problems.items():
         if problem is not None:
             parser.error(f"{flag} {getattr(args, flag[2:])} is not usable: {problem}")
-    result = run(args.seconds, args.rounds)
+    result = run(args.seconds, args.rounds, vector=not args.no_vector, quick=args.quick)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))
     table = to_markdown(result)
@@ -428,6 +753,8 @@ def main(argv: list[str] | None = None) -> None:
         stem.parent.mkdir(parents=True, exist_ok=True)
         stem.with_suffix(".md").write_text(table)
         plot(result, stem.with_suffix(".png"))
+        if result["vector_rows"]:
+            plot_vector(result, stem.with_name(stem.name + "_vector.png"))
     print(table)
 
 

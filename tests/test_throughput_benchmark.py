@@ -1,6 +1,7 @@
 """benchmarks/throughput.py: the rows, the alternating MPE2 rounds and the ratio of medians."""
 
 import importlib.machinery
+import json
 import statistics
 import sys
 import types
@@ -25,6 +26,14 @@ def stand_in_for_mpe2(monkeypatch):
     monkeypatch.setattr(throughput, "first_reset_seconds", lambda n: n / 1000.0)
     monkeypatch.setattr(
         throughput, "reset_memory_growth", lambda: dict.fromkeys(throughput.MEMORY_ENVS, 0.0)
+    )
+    # small vector rows, and a 3-sheep vector herding env standing in for VMAS (an extra too)
+    monkeypatch.setattr(throughput, "VECTOR_BATCHES", (1, 8))
+    monkeypatch.setattr(throughput, "VECTOR_SHEEP", (5,))
+    monkeypatch.setattr(throughput, "VECTOR_HERDERS", (1, 2))
+    monkeypatch.setattr(throughput, "VECTOR_REFERENCE", (8, 5, 1))
+    monkeypatch.setattr(
+        throughput, "_vmas_factory", lambda: throughput.herding_vector_factory(3, 1)
     )
 
 
@@ -107,7 +116,12 @@ def test_cli_writes_only_its_out_without_docs(stand_in_for_mpe2, tmp_path, monke
     monkeypatch.chdir(tmp_path)
     throughput.main(["--seconds", "0.02", "--rounds", "1", "--out", "run/throughput.json"])
     written = {p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_file()}
-    assert written == {"run/throughput.json", "run/throughput.md", "run/throughput.png"}
+    assert written == {
+        "run/throughput.json",
+        "run/throughput.md",
+        "run/throughput.png",
+        "run/throughput_vector.png",
+    }
 
 
 @pytest.mark.parametrize(("flag", "value"), [("--seconds", "0"), ("--rounds", "0")])
@@ -115,3 +129,50 @@ def test_cli_rejects_bad_arguments(flag, value, capsys):
     with pytest.raises(SystemExit):
         throughput.main([flag, value])
     assert flag in capsys.readouterr().err
+
+
+def test_vector_rows_and_their_ratios_of_medians(stand_in_for_mpe2):
+    result = throughput.run(seconds=0.05, rounds=3)
+    keys = {(r["num_envs"], r["num_sheep"], r["num_herders"]) for r in result["vector_rows"]}
+    assert keys == {(1, 5, 1), (8, 5, 1), (1, 5, 2), (8, 5, 2)}
+    assert all(r["steps_per_s"] > 0 for r in result["vector_rows"])
+    assert [r["num_envs"] for r in result["vmas_rows"]] == [1, 8]
+    assert result["vector_reference"] == {"num_envs": 8, "num_sheep": 5, "num_herders": 1}
+    vector = statistics.median(result["vector_steps_per_s_by_round"])
+    vmas = statistics.median(result["vmas_steps_per_s_by_round"])
+    single = statistics.median(result["reference_steps_per_s_by_round"])
+    assert len(result["vector_ratio_vs_vmas_by_round"]) == 3
+    assert result["vector_ratio_vs_vmas"] == pytest.approx(vector / vmas)
+    assert result["vector_ratio_vs_pettingzoo"] == pytest.approx(vector / single)
+    row = next(r for r in result["vector_rows"] if r["num_envs"] == 8 and r["num_herders"] == 1)
+    assert row["steps_per_s"] == vector
+    table = throughput.to_markdown(result)
+    assert "| herding_v0 vector (numba) | 8 | 5 | 1 |" in table
+    assert "| VMAS navigation (CPU) | 8 | - | 4 agents |" in table
+    assert f"**{result['vector_ratio_vs_vmas']:.1f}x** (target 20x)" in table
+    assert f"**{result['vector_ratio_vs_pettingzoo']:.1f}x** (target 25x)" in table
+
+
+def test_vector_rows_without_vmas_say_so(stand_in_for_mpe2, monkeypatch):
+    monkeypatch.setattr(throughput, "_vmas_factory", lambda: None)
+    result = throughput.run(seconds=0.02, rounds=1)
+    assert result["vmas_rows"] == [] and result["vector_ratio_vs_vmas"] is None
+    assert result["vector_ratio_vs_pettingzoo"] > 0
+    assert "VMAS not installed" in throughput.to_markdown(result)
+
+
+def test_cli_no_vector_and_quick(stand_in_for_mpe2, tmp_path):
+    out = tmp_path / "a" / "throughput.json"
+    throughput.main(["--seconds", "0.02", "--rounds", "1", "--no-vector", "--out", str(out)])
+    result = json.loads(out.read_text())
+    assert result["vector_rows"] == [] and result["vmas_rows"] == []
+    assert not out.with_name("throughput_vector.png").exists()
+    assert "Vector env" not in out.with_suffix(".md").read_text()
+    quick = tmp_path / "b" / "throughput.json"
+    throughput.main(["--seconds", "0.02", "--rounds", "1", "--quick", "--out", str(quick)])
+    result = json.loads(quick.read_text())
+    keys = [(r["num_envs"], r["num_sheep"], r["num_herders"]) for r in result["vector_rows"]]
+    assert keys == [(b, 10, 1) for b in throughput.QUICK_BATCHES]
+    assert result["vector_reference"]["num_envs"] == max(throughput.QUICK_BATCHES)
+    png = quick.with_name("throughput_vector.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
