@@ -208,3 +208,18 @@ def test_cleanrl_vector_flags_are_the_pettingzoo_examples_with_vector_defaults(c
             example.parse_args(flags)
         assert exit_info.value.code == 2
     assert "--num-envs: " in capsys.readouterr().err
+
+
+def test_torchrl_env_without_its_extra_names_it(tmp_path):
+    code = (
+        "import sys\n"
+        "sys.modules.update(dict.fromkeys(['torch', 'torchrl', 'tensordict']))\n"
+        "from herd_marl.envs import herding_v0\n"
+        "herding_v0.torchrl_env(num_envs=2)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 1
+    assert "herding_v0.torchrl_env needs the 'torchrl' extra" in done.stderr
+    assert "pip install -e '.[torchrl]'" in done.stderr

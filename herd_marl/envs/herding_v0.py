@@ -159,8 +159,14 @@ def torchrl_env(num_envs: int, device: str = "cpu", **vector_env_kwargs: Any) ->
     :mod:`herd_marl.wrappers.torchrl_vector`. Needs the ``torchrl`` extra (imported here, so
     the core install stays torch-free).
     """
-    from herd_marl.wrappers.torchrl_vector import HerdingTorchRLEnv
+    try:
+        from herd_marl.wrappers.torchrl_vector import HerdingTorchRLEnv
+    except ModuleNotFoundError as error:
+        from herd_marl.extras import missing_extra
 
+        raise ModuleNotFoundError(
+            missing_extra(error, "torchrl", "herding_v0.torchrl_env"), name=error.name
+        ) from error
     return HerdingTorchRLEnv(vector_env(num_envs, **vector_env_kwargs), device=device)
 
 
