@@ -1,0 +1,49 @@
+"""The numba backend of the vector env against the pymunk world (benchmarks.vector_fidelity):
+the issue's fidelity targets, at full size where marked ``fidelity`` (CI runs those once)."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks import vector_fidelity as vf
+
+
+def test_without_contacts_the_backends_agree_to_1e9_m_over_100_steps():
+    result = vf.no_contact_gap(starts=10, steps=100, seed=0)
+    assert result["touched"] < result["starts"]  # the comparison covers some runs
+    assert result["max_gap_m"] <= 1e-9
+
+
+def test_flock_spacing_at_rest_agrees_within_a_centimetre():
+    result = vf.spacing_at_rest(flocks=30, num_sheep=30, steps=300, seed=2)
+    # the clusters started overlapping: contacts pushed them apart to the field's spacing
+    assert result["pymunk"] > 0.2 and result["numba"] > 0.2
+    assert result["difference_m"] <= 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.fidelity
+def test_drive_from_behind_over_1000_starts_agrees():
+    result = vf.policy_outcomes("drive-from-behind", starts=1000, seed=1, start="unconstrained")
+    a, b = result["numba"], result["pymunk"]
+    assert abs(a["success"] - b["success"]) <= 0.03
+    assert abs(a["time_to_goal"] - b["time_to_goal"]) <= 0.05 * b["time_to_goal"]
+
+
+@pytest.mark.slow
+@pytest.mark.fidelity
+def test_a_2000_trial_aa_training_curve_agrees_within_its_ci():
+    result = vf.aa_curves(trials=2000, seeds=(0, 1, 2), block=500, progress=False)
+    assert all(result["blocks_agree"]), result
+    # and learning happened on both backends: the last block beats the first
+    for backend in vf.BACKENDS:
+        curve = result[backend]["block_success"]
+        assert curve[-1] > curve[0]
+
+
+def test_block_agreement_rejects_curves_far_apart():
+    """The agreement rule is not vacuous: wilson/mean_ci give finite, ordered intervals and a
+    0.5 vs 0.9 split over many trials lies outside them."""
+    lo, hi = vf.wilson(450, 500)
+    assert 0.86 < lo < 0.9 < hi < 0.93
+    assert not lo <= 0.5 <= hi
