@@ -16,8 +16,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
+from herd_marl.config import ActionParams, FlockParams, WorldParams
 from herd_marl.envs import herding_v0
+from herd_marl.tasks.herding import HerdingParams
 from policies import GridRepresentation, QLearner, TreeRepresentation
 
 from .cases import EVAL_SETS

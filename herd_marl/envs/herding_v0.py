@@ -81,11 +81,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams, split_params
+from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
-from herd_marl.tasks.herding import HerdingTask
+from herd_marl.tasks.herding import HerdingParams, HerdingTask
 from herd_marl.vector_env import HerdingVectorEnv
 
 __all__ = ["env", "make_task", "parallel_env", "raw_env", "vector_env"]

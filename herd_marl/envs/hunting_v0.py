@@ -99,11 +99,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from herd_marl.config import ActionParams, FlockParams, HuntingParams, WorldParams, split_params
+from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
-from herd_marl.tasks.hunting import HuntingTask
+from herd_marl.tasks.hunting import HuntingParams, HuntingTask
 
 __all__ = ["env", "parallel_env", "raw_env"]
 

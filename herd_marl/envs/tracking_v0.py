@@ -99,11 +99,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from herd_marl.config import ActionParams, FlockParams, TrackingParams, WorldParams, split_params
+from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
-from herd_marl.tasks.tracking import TrackingTask
+from herd_marl.tasks.tracking import TrackingParams, TrackingTask
 
 __all__ = ["env", "parallel_env", "raw_env"]
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,16 @@ from herd_marl.actions import (
     decode_continuous,
     decode_discrete,
 )
-from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
+from herd_marl.config import (
+    ActionParams,
+    FlockParams,
+    WorldParams,
+    check_reward,
+    check_types,
+    non_negative,
+    positive,
+    require,
+)
 from herd_marl.features import com_rows, com_xy, signed_angle
 from herd_marl.flock import PotentialField, SheepBehaviour, field_into
 from herd_marl.starts import (
@@ -45,7 +55,7 @@ from herd_marl.tasks._kernels import (
 from herd_marl.tasks.base import Drive, Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["START_DISTRIBUTIONS", "HerdingTask"]
+__all__ = ["START_DISTRIBUTIONS", "HerdingParams", "HerdingTask"]
 
 FloatArray = NDArray[np.float64]
 _FLOAT32 = np.dtype(np.float32)
@@ -59,6 +69,69 @@ _NO_MOVES = np.zeros((1, 0, 2))
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
 ``"unconstrained"``: the same without the cone behind the flock (generalisation)."""
+
+
+@dataclass(frozen=True)
+class HerdingParams:
+    """The herding task: goal, reward, start distribution, observation size.
+
+    Attributes:
+        goal_x, goal_y: the goal P_G (m).
+        goal_radius: d_G; success when the flock COM is within it of the goal (m).
+        step_penalty: reward subtracted every step.
+        progress_weight: reward per metre the COM moved toward the goal, w (d2_prev - d2).
+        success_bonus: reward on the step that reaches the goal.
+        start_com_radius: the start COM is uniform in a disc of this radius (m).
+        start_min_goal_distance: minimal start distance from the COM to the goal (m).
+        start_herder_radius: the start herder position is uniform in a disc of this radius (m).
+        start_min_herder_com_distance: minimal start distance from herder to COM (m).
+        start_cone_half_angle: constrained starts put the herder within this angle of the
+            goal-to-COM direction, behind the flock (rad).
+        observed_sheep: how many nearest sheep each herder observes (capped at num_sheep).
+    """
+
+    goal_x: float = 0.0
+    goal_y: float = -2.8
+    goal_radius: float = 0.25
+    step_penalty: float = 0.01
+    progress_weight: float = 10.0
+    success_bonus: float = 10.0
+    start_com_radius: float = 2.5
+    start_min_goal_distance: float = 1.0
+    start_herder_radius: float = 3.4
+    start_min_herder_com_distance: float = 1.0
+    start_cone_half_angle: float = math.pi / 4
+    observed_sheep: int = 5
+
+    def __post_init__(self) -> None:
+        check_types(self)
+        positive("goal_radius", self.goal_radius)
+        for name in ("goal_x", "goal_y"):
+            value = getattr(self, name)
+            require(math.isfinite(value), name, value, "a finite number")
+        for name in ("step_penalty", "progress_weight", "success_bonus"):
+            check_reward(name, getattr(self, name))
+        for name in ("start_com_radius", "start_herder_radius"):
+            positive(name, getattr(self, name))
+        for name in ("start_min_goal_distance", "start_min_herder_com_distance"):
+            non_negative(name, getattr(self, name))
+        require(
+            math.isfinite(self.start_cone_half_angle) and 0 < self.start_cone_half_angle <= math.pi,
+            "start_cone_half_angle",
+            self.start_cone_half_angle,
+            "an angle in (0, pi] radians",
+        )
+        require(
+            isinstance(self.observed_sheep, int) and self.observed_sheep >= 1,
+            "observed_sheep",
+            self.observed_sheep,
+            "an integer >= 1",
+        )
+
+    @property
+    def goal(self) -> tuple[float, float]:
+        """The goal P_G as (x, y) in metres."""
+        return (self.goal_x, self.goal_y)
 
 
 class HerdingTask(Task):

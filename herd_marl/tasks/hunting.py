@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,15 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit
-from herd_marl.config import ActionParams, FlockParams, HuntingParams, WorldParams
+from herd_marl.config import (
+    ActionParams,
+    FlockParams,
+    WorldParams,
+    check_reward,
+    check_types,
+    non_negative,
+    positive,
+)
 from herd_marl.flock import PotentialField, SheepBehaviour
 from herd_marl.starts import (
     PlacementLog,
@@ -36,7 +45,7 @@ from herd_marl.tasks._kernels import clip_row, fill_others_minus_own, fill_own_s
 from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["HuntingTask"]
+__all__ = ["HuntingParams", "HuntingTask"]
 
 FloatArray = NDArray[np.float64]
 
@@ -46,6 +55,35 @@ PREY_HUNTER_SLOT = 4
 """Entries per hunter in a prey's observation: dx, dy, vx, vy."""
 PREY_PREY_SLOT = 3
 """Entries per other prey in a prey's observation: dx, dy, present."""
+
+
+@dataclass(frozen=True)
+class HuntingParams:
+    """The hunting task: the capture reward and the start distribution.
+
+    Prey move with the flock's own parameters (:class:`FlockParams`, speed cap ``v_m``), so
+    they are not repeated here.
+
+    Attributes:
+        capture_reward: reward to every hunter per prey captured on a step; a learnable prey
+            receives minus this on the step it is captured.
+        start_prey_radius: the start flock COM of the prey is uniform in a disc of this
+            radius (m).
+        start_hunter_radius: start hunter positions are uniform in a disc of this radius (m).
+        start_min_distance: minimal start distance from every hunter to every prey (m).
+    """
+
+    capture_reward: float = 1.0
+    start_prey_radius: float = 2.0
+    start_hunter_radius: float = 3.4
+    start_min_distance: float = 1.5
+
+    def __post_init__(self) -> None:
+        check_types(self)
+        check_reward("capture_reward", self.capture_reward)
+        for name in ("start_prey_radius", "start_hunter_radius"):
+            positive(name, getattr(self, name))
+        non_negative("start_min_distance", self.start_min_distance)
 
 
 class HuntingTask(Task):

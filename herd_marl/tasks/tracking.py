@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -33,7 +34,20 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit
-from herd_marl.config import ActionParams, FlockParams, TrackingParams, WorldParams
+from herd_marl.config import (
+    MAX_GAIN,
+    MAX_SPEED,
+    SPEED_WHY,
+    ActionParams,
+    FlockParams,
+    WorldParams,
+    at_most,
+    check_reward,
+    check_types,
+    non_negative,
+    positive,
+    require,
+)
 from herd_marl.flock import EPS, PotentialField, SheepBehaviour
 from herd_marl.starts import (
     PlacementLog,
@@ -53,7 +67,7 @@ from herd_marl.tasks._kernels import (
 from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["TrackingTask"]
+__all__ = ["TrackingParams", "TrackingTask"]
 
 FloatArray = NDArray[np.float64]
 
@@ -61,6 +75,79 @@ SLIDE_SOFTNESS = 0.25
 """Tangential speed (m/s) over which a cornered target commits to one way along the wall."""
 _SHEEP_TARGET_GAP = 0.5
 """Minimal start distance between the target and any distractor sheep (m)."""
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    """The tracking task: the scripted target, the reward and the start distribution.
+
+    The target flees the trackers with the repulsion of eq. 3 (gain ``flee_gain``), is pushed
+    off the wall by eq. 4 (the flock's K4), and wanders along a heading that turns at an
+    Ornstein-Uhlenbeck angular rate; the sum is capped at ``target_max_speed``.
+
+    Attributes:
+        tracking_radius: the target is tracked while a tracker's centre is within this
+            distance of the target's centre (m).
+        target_max_speed: speed cap of the target (m/s).
+        flee_gain: K3 of the target's eq. 3 repulsion from every tracker (m^3/s).
+        wander_speed: speed of the random wander term (m/s).
+        wander_tau: time constant of the Ornstein-Uhlenbeck turn rate (s).
+        wander_turn_std: stationary standard deviation of the turn rate (rad/s).
+        slide_distance: within this gap between the target's surface and the wall, the
+            outward part of its desired velocity is turned along the wall at the same speed (m).
+        tracked_reward: shared reward of a step on which the target is tracked.
+        distance_penalty: shaping, subtracted per metre that the nearest tracker is beyond
+            the tracking radius, every step.
+        start_target_radius: the start target position is uniform in a disc of this radius (m).
+        start_tracker_radius: start tracker positions are uniform in a disc of this radius (m).
+        start_min_distance: minimal start distance from every tracker to the target (m).
+        observed_sheep: how many nearest distractor sheep each tracker observes (capped at
+            num_sheep).
+    """
+
+    tracking_radius: float = 1.0
+    target_max_speed: float = 2.5
+    flee_gain: float = 3.5
+    wander_speed: float = 0.5
+    wander_tau: float = 1.0
+    wander_turn_std: float = 1.5
+    slide_distance: float = 0.25
+    tracked_reward: float = 1.0
+    distance_penalty: float = 0.01
+    start_target_radius: float = 2.5
+    start_tracker_radius: float = 3.4
+    start_min_distance: float = 1.5
+    observed_sheep: int = 5
+
+    def __post_init__(self) -> None:
+        check_types(self)
+        for name in (
+            "tracking_radius",
+            "target_max_speed",
+            "wander_tau",
+            "start_target_radius",
+            "start_tracker_radius",
+        ):
+            positive(name, getattr(self, name))
+        for name in (
+            "flee_gain",
+            "wander_speed",
+            "wander_turn_std",
+            "slide_distance",
+            "start_min_distance",
+        ):
+            non_negative(name, getattr(self, name))
+        for name in ("target_max_speed", "wander_speed"):
+            at_most(name, getattr(self, name), MAX_SPEED, SPEED_WHY)
+        at_most("flee_gain", self.flee_gain, MAX_GAIN, "the target's flight would overflow")
+        for name in ("tracked_reward", "distance_penalty"):
+            check_reward(name, getattr(self, name))
+        require(
+            isinstance(self.observed_sheep, int) and self.observed_sheep >= 1,
+            "observed_sheep",
+            self.observed_sheep,
+            "an integer >= 1",
+        )
 
 
 class TrackingTask(Task):
