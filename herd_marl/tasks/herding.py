@@ -46,6 +46,7 @@ from herd_marl.starts import (
     sample_settled_flock,
 )
 from herd_marl.tasks._checks import check_count, herder_and_sheep_options
+from herd_marl.tasks._geometry import rotate, unit
 from herd_marl.tasks._kernels import (
     clip_row,
     fill_nearest_minus_own,
@@ -55,7 +56,7 @@ from herd_marl.tasks._kernels import (
 from herd_marl.tasks.base import Drive, Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["START_DISTRIBUTIONS", "HerdingParams", "HerdingTask"]
+__all__ = ["START_DISTRIBUTIONS", "DriveFromBehind", "HerdingParams", "HerdingTask"]
 
 FloatArray = NDArray[np.float64]
 _FLOAT32 = np.dtype(np.float32)
@@ -628,3 +629,77 @@ def _check_start(start: Any, name: str = "start") -> None:
         raise ValueError(
             f"{name}={start!r} is invalid: expected one of {list(START_DISTRIBUTIONS)}"
         )
+
+
+# --------------------------------------------------------------------------- heuristic
+# The scripted baseline that shows the task is solvable (policies.heuristic re-exports it).
+# A pure ``actions_for`` over positions plus ``__call__(env)`` for the continuous action type.
+
+
+@dataclass(frozen=True)
+class DriveFromBehind:
+    """Drive-from-behind herding for M >= 1 herders (continuous actions).
+
+    Attributes:
+        standoff: distance kept between the driving point and the flock's edge (m); the sheep
+            feel the herder strongly (eq. 3 reaches v_m) within about 1.4 m.
+        fan_angle: angular spacing of the herders' driving points about the COM (rad).
+        around_margin: extra radius beyond the driving radius used when going around (m).
+        wrong_side_angle: a herder whose bearing from the COM is more than this far from its
+            driving bearing goes around the flock first (rad).
+        gain: proportional gain from distance-to-driving-point (m) to speed (fraction of max).
+    """
+
+    standoff: float = 0.6
+    fan_angle: float = math.pi / 6
+    around_margin: float = 0.5
+    wrong_side_angle: float = math.pi / 2
+    gain: float = 2.0
+
+    def actions_for(self, herders: FloatArray, sheep: FloatArray, goal: FloatArray) -> FloatArray:
+        """Continuous actions (M, 2) in [-1, 1] for herders (M, 2), sheep (N, 2), goal (2,)."""
+        herders = np.asarray(herders, dtype=np.float64)
+        sheep = np.asarray(sheep, dtype=np.float64)
+        centre = sheep.mean(axis=0)
+        extent = float(np.max(np.hypot(*(sheep - centre).T)))
+        drive_radius = extent + self.standoff
+        behind = unit(centre - np.asarray(goal, dtype=np.float64))
+        if not behind.any():
+            behind = np.array([0.0, 1.0])
+        m = herders.shape[0]
+        out = np.zeros((m, 2))
+        for i in range(m):
+            offset = (i - (m - 1) / 2.0) * self.fan_angle
+            direction = rotate(behind, offset)
+            target = centre + drive_radius * direction
+            radial = herders[i] - centre
+            distance = float(np.hypot(*radial))
+            bearing = unit(radial)
+            off_angle = math.atan2(
+                direction[0] * bearing[1] - direction[1] * bearing[0],
+                direction[0] * bearing[0] + direction[1] * bearing[1],
+            )
+            if abs(off_angle) > self.wrong_side_angle:
+                # go around: move toward the driving bearing the short way, at a safe radius
+                side = -1.0 if off_angle > 0 else 1.0
+                tangent = side * np.array([-bearing[1], bearing[0]])
+                safe = drive_radius + self.around_margin
+                heading = tangent + 2.0 * (safe - distance) / safe * bearing
+                out[i] = unit(heading)
+            else:
+                error = target - herders[i]
+                out[i] = error * self.gain
+                speed = float(np.hypot(*out[i]))
+                if speed > 1.0:
+                    out[i] /= speed
+        return np.clip(out, -1.0, 1.0)
+
+    def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
+        """The action dict for the live herders of a herding env (continuous action type)."""
+        base = env.unwrapped
+        world = base.world
+        actions = self.actions_for(world.herder_positions, world.sheep_positions, base.task.goal)
+        return {
+            agent: actions[base.task.agent_body(agent)[1]].astype(np.float32)
+            for agent in base.agents
+        }

@@ -41,11 +41,12 @@ from herd_marl.starts import (
     sample_settled_flock,
 )
 from herd_marl.tasks._checks import check_count, herder_and_sheep_options
+from herd_marl.tasks._geometry import unit
 from herd_marl.tasks._kernels import clip_row, fill_others_minus_own, fill_own_state
 from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["HuntingParams", "HuntingTask"]
+__all__ = ["CutOffAgainstWall", "HuntingParams", "HuntingTask"]
 
 FloatArray = NDArray[np.float64]
 
@@ -561,3 +562,118 @@ def _prey_observation(
                 row[c + 2] = 0.0
             c += PREY_PREY_SLOT
         clip_row(row, low, high)
+
+
+# --------------------------------------------------------------------------- heuristic
+# The scripted baseline of hunting_v0 (policies.heuristic re-exports it).
+# A pure ``actions_for`` over positions plus ``__call__(env)`` for the continuous action type.
+
+
+@dataclass(frozen=True)
+class CutOffAgainstWall:
+    """Hunting for M >= 1 hunters (continuous actions): pick distinct prey and cut them off
+    against the wall.
+
+    Hunters and live prey are paired greedily, closest pair first, so no two hunters chase the
+    same prey while another is free (hunters left over once every prey is taken join their
+    nearest prey). Each hunter heads for an interception point: where its prey will be after the
+    time the hunter needs to get there at ``intercept_speed`` (its velocity held, the point kept
+    inside the wall), moved toward the arena centre by ``cut_fraction`` of the hunter's distance
+    (at most ``cut_distance``). The hunter therefore closes in from the centre side: the prey's
+    flight from it (eq. 3) runs into the wall, where the contact that captures it cannot be
+    avoided, and a prey running along the wall is met ahead rather than chased.
+
+    The shift toward the centre pays off against fast prey: with prey at 1.3 m/s (12 episodes,
+    5 prey) one hunter caught all of them in 11.9 s on average, against 15.8 s without the shift
+    and 17.4 s by plain pursuit of the prey's present position. Against the default prey
+    (v_m = 0.5 m/s, a third of a hunter's speed) plain pursuit is about 5% faster.
+
+    Attributes:
+        intercept_speed: closing speed assumed for the interception time (m/s); the default
+            hunters' top speed.
+        max_lead: longest interception time used (s).
+        cut_fraction: fraction of the hunter-prey distance by which the aim point is moved
+            toward the centre.
+        cut_distance: the largest such shift (m).
+        inner_radius: prey closer than this to the centre are met without a shift, since "the
+            wall side" is then undefined (m).
+    """
+
+    intercept_speed: float = 1.5
+    max_lead: float = 1.0
+    cut_fraction: float = 0.5
+    cut_distance: float = 0.8
+    inner_radius: float = 0.5
+
+    def assign(self, hunters: FloatArray, prey: FloatArray) -> NDArray[np.intp]:
+        """Index of the prey (into ``prey`` (n, 2)) that each hunter (M, 2) chases."""
+        hunters = np.asarray(hunters, dtype=np.float64).reshape(-1, 2)
+        prey = np.asarray(prey, dtype=np.float64).reshape(-1, 2)
+        distance = np.hypot(*(hunters[:, None, :] - prey[None, :, :]).transpose(2, 0, 1))
+        choice = np.full(hunters.shape[0], -1, dtype=np.intp)
+        free = distance.copy()
+        for _ in range(min(hunters.shape[0], prey.shape[0])):
+            i, k = np.unravel_index(int(np.argmin(free)), free.shape)
+            choice[i] = k
+            free[i, :] = np.inf
+            free[:, k] = np.inf
+        left = choice < 0
+        choice[left] = np.argmin(distance[left], axis=1)
+        return choice
+
+    def actions_for(
+        self,
+        hunters: FloatArray,
+        prey: FloatArray,
+        prey_velocities: FloatArray,
+        arena_radius: float = 3.5,
+    ) -> FloatArray:
+        """Continuous actions (M, 2) in [-1, 1]; zero when no prey is left.
+
+        Args:
+            hunters: hunter positions (M, 2), metres.
+            prey: live prey positions (n, 2), metres.
+            prey_velocities: their velocities (n, 2), m/s.
+            arena_radius: radius of the circular wall about the origin (m).
+        """
+        hunters = np.asarray(hunters, dtype=np.float64).reshape(-1, 2)
+        prey = np.asarray(prey, dtype=np.float64).reshape(-1, 2)
+        prey_velocities = np.asarray(prey_velocities, dtype=np.float64).reshape(-1, 2)
+        out = np.zeros((hunters.shape[0], 2))
+        if prey.shape[0] == 0:
+            return out
+        for i, k in enumerate(self.assign(hunters, prey).tolist()):
+            out[i] = self._heading(hunters[i], prey[k], prey_velocities[k], arena_radius)
+        return np.clip(out, -1.0, 1.0)
+
+    def _heading(
+        self, hunter: FloatArray, prey: FloatArray, velocity: FloatArray, arena_radius: float
+    ) -> FloatArray:
+        """Unit heading of one hunter toward the cut-off point of its prey."""
+        distance = float(np.hypot(*(prey - hunter)))
+        lead = min(self.max_lead, distance / self.intercept_speed)
+        aim = prey + lead * velocity
+        radius = float(np.hypot(*aim))
+        if radius > arena_radius:
+            aim *= arena_radius / radius
+            radius = arena_radius
+        if radius > self.inner_radius:
+            aim -= min(self.cut_distance, self.cut_fraction * distance) * aim / radius
+        return unit(aim - hunter)
+
+    def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
+        """The action dict for the live hunters of a hunting env (continuous action type);
+        learnable prey, if any, are not driven by this policy."""
+        base = env.unwrapped
+        world = base.world
+        actions = self.actions_for(
+            world.herder_positions,
+            world.sheep_positions,
+            world.sheep_velocities,
+            world.arena_radius,
+        )
+        return {
+            agent: actions[base.task.agent_body(agent)[1]].astype(np.float32)
+            for agent in base.agents
+            if agent.startswith("hunter_")
+        }

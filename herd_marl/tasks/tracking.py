@@ -48,6 +48,7 @@ from herd_marl.config import (
     positive,
     require,
 )
+from herd_marl.features import wrap_angle
 from herd_marl.flock import EPS, PotentialField, SheepBehaviour
 from herd_marl.starts import (
     PlacementLog,
@@ -58,6 +59,7 @@ from herd_marl.starts import (
     sample_settled_flock,
 )
 from herd_marl.tasks._checks import check_count, check_point, option_positions
+from herd_marl.tasks._geometry import cap, heading
 from herd_marl.tasks._kernels import (
     clip_row,
     fill_nearest_minus_own,
@@ -67,7 +69,7 @@ from herd_marl.tasks._kernels import (
 from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["TrackingParams", "TrackingTask"]
+__all__ = ["PursueAndSpread", "TrackingParams", "TrackingTask"]
 
 FloatArray = NDArray[np.float64]
 
@@ -523,3 +525,142 @@ def _tracking_observation(
         c = fill_others_minus_own(row, 11, trackers, i, hx, hy)
         fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist, taken)
         clip_row(row, low, high)
+
+
+# --------------------------------------------------------------------------- heuristic
+# The scripted baseline of tracking_v0 (policies.heuristic re-exports it).
+# A pure ``actions_for`` over positions plus ``__call__(env)`` for the continuous action type.
+
+
+_LEAD_STEP = 0.1
+"""Spacing of the look-ahead times a tracker tries when intercepting (s)."""
+
+
+@dataclass(frozen=True)
+class PursueAndSpread:
+    """Tracking for M >= 1 trackers (continuous actions): pursue the target's predicted
+    position and spread around it.
+
+    The target's position ``horizon`` seconds ahead (linear in its current velocity) is the
+    centre of a ring of slots at ``standoff`` metres. Slot bearings are centred on the
+    direction from the target toward the arena centre (one tracker alone sits on the inside,
+    driving the target to the wall) and spaced 2 pi / M apart; near the wall they close into the
+    arc of bearings whose slots stay ``margin`` metres inside it, so the trackers box the target
+    against the wall from both sides instead of leaving it a free way along it. Trackers keep
+    their angular order around the target (the one furthest clockwise of the inward bearing
+    takes the most clockwise slot), so they spread without crossing. Each tracker moves with the
+    target's velocity plus ``gain`` times its error to its slot.
+
+    A target running along the wall faster than a tracker cannot be caught from behind. So
+    while the target is within ``wall_band`` of the wall and moves along it faster than
+    ``intercept_speed``, a tracker more than ``far`` metres from its slot intercepts instead:
+    it predicts the target around its circle at its current angular speed and heads at top
+    speed for the earliest point (every 0.1 s up to ``max_lead`` s ahead) where its slot will be
+    when it can get there, cutting across the arena to meet the target.
+
+    Attributes:
+        horizon: prediction time of the target's position (s).
+        standoff: radius of the ring of slots about the predicted target (m); below the default
+            tracking radius of 1 m.
+        margin: slots are kept at least this far inside the wall (m).
+        gain: proportional gain from slot error (m) to speed (m/s per m).
+        far: distance from its slot beyond which a tracker intercepts (m).
+        wall_band: the target is "along the wall" within this distance of it (m).
+        intercept_speed: tangential target speed above which trackers intercept (m/s).
+        max_lead: furthest look-ahead of an interception (s).
+    """
+
+    horizon: float = 0.3
+    standoff: float = 0.7
+    margin: float = 0.3
+    gain: float = 3.0
+    far: float = 1.5
+    wall_band: float = 0.5
+    intercept_speed: float = 1.0
+    max_lead: float = 4.0
+
+    def actions_for(
+        self,
+        trackers: FloatArray,
+        target: FloatArray,
+        target_velocity: FloatArray,
+        max_speed: float = 1.5,
+        arena_radius: float = 3.5,
+    ) -> FloatArray:
+        """Continuous actions (M, 2) in [-1, 1].
+
+        Args:
+            trackers: tracker positions (M, 2), metres.
+            target: the target's position (2,), metres.
+            target_velocity: the target's velocity (2,), m/s.
+            max_speed: the trackers' top speed, which an action of norm 1 means (m/s).
+            arena_radius: radius of the circular wall about the origin (m).
+        """
+        trackers = np.asarray(trackers, dtype=np.float64).reshape(-1, 2)
+        target = np.asarray(target, dtype=np.float64).reshape(2)
+        velocity = np.asarray(target_velocity, dtype=np.float64).reshape(2)
+        predicted = self._inside(target + self.horizon * velocity, arena_radius)
+        radius = float(np.hypot(*predicted))
+        inward = math.atan2(-predicted[1], -predicted[0]) if radius > 0.0 else 0.0
+        offsets = self._slot_offsets(trackers, predicted, inward, arena_radius)
+        slots = self._inside(predicted + self.standoff * heading(inward + offsets), arena_radius)
+        desired = cap(velocity + self.gain * (slots - trackers), max_speed)
+        along = float(target[0] * velocity[1] - target[1] * velocity[0])
+        target_radius = float(np.hypot(*target))
+        if (
+            target_radius > arena_radius - self.wall_band
+            and abs(along) / target_radius > self.intercept_speed
+        ):
+            omega = along / target_radius**2  # the target's angular speed about the centre (rad/s)
+            leads = np.arange(1, round(self.max_lead / _LEAD_STEP) + 1) * _LEAD_STEP
+            angle = math.atan2(target[1], target[0]) + omega * leads
+            ahead = target_radius * heading(angle)
+            for i in np.flatnonzero(np.hypot(*(slots - trackers).T) > self.far).tolist():
+                # the slot keeps its bearing from the inward direction (angle + pi)
+                meet = self._inside(
+                    ahead + self.standoff * heading(angle + math.pi + offsets[i]), arena_radius
+                )
+                reachable = np.flatnonzero(np.hypot(*(meet - trackers[i]).T) <= max_speed * leads)
+                if reachable.size:
+                    way = meet[reachable[0]] - trackers[i]
+                    desired[i] = way / max(float(np.hypot(*way)), 1e-12) * max_speed
+        return np.clip(desired / max_speed, -1.0, 1.0)
+
+    def _slot_offsets(
+        self, trackers: FloatArray, predicted: FloatArray, inward: float, arena_radius: float
+    ) -> FloatArray:
+        """Each tracker's slot bearing relative to ``inward`` (rad), in their angular order."""
+        m = trackers.shape[0]
+        # a slot at bearing psi from "inward" lies at about radius - standoff cos(psi) from the
+        # centre; keeping that inside the wall's margin bounds |psi|
+        inner = arena_radius - self.margin
+        cos_limit = (float(np.hypot(*predicted)) - inner) / self.standoff
+        half_arc = math.acos(min(1.0, max(-1.0, cos_limit)))
+        spacing = 0.0 if m == 1 else min(2.0 * math.pi / m, 2.0 * half_arc / (m - 1))
+        relative = trackers - predicted
+        bearings = wrap_angle(np.arctan2(relative[:, 1], relative[:, 0]) - inward)
+        offsets = np.empty(m)
+        offsets[np.argsort(bearings, kind="stable")] = (np.arange(m) - (m - 1) / 2.0) * spacing
+        return offsets
+
+    def _inside(self, points: FloatArray, arena_radius: float) -> FloatArray:
+        """``points`` (..., 2) pulled in to at most ``margin`` inside the wall."""
+        inner = arena_radius - self.margin
+        radius = np.hypot(points[..., 0], points[..., 1])
+        return points * np.minimum(1.0, inner / np.maximum(radius, 1e-12))[..., None]
+
+    def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
+        """The action dict for the live trackers of a tracking env (continuous action type)."""
+        base = env.unwrapped
+        world = base.world
+        actions = self.actions_for(
+            world.herder_positions,
+            world.positions("target")[0],
+            world.velocities("target")[0],
+            base.task.world_params.herder_max_speed,
+            world.arena_radius,
+        )
+        return {
+            agent: actions[base.task.agent_body(agent)[1]].astype(np.float32)
+            for agent in base.agents
+        }
