@@ -85,10 +85,11 @@ from herd_marl.config import ActionParams, FlockParams, WorldParams, split_param
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
-from herd_marl.tasks.herding import HerdingParams, HerdingTask
+from herd_marl.registry import EnvEntry
+from herd_marl.tasks.herding import DriveFromBehind, HerdingParams, HerdingTask
 from herd_marl.vector_env import HerdingVectorEnv
 
-__all__ = ["env", "make_task", "parallel_env", "raw_env", "vector_env"]
+__all__ = ["ENTRY", "env", "make_task", "parallel_env", "raw_env", "vector_env"]
 
 NAME = "herding_v0"
 
@@ -149,3 +150,20 @@ def vector_env(
 
 
 raw_env, env = aec_factories(parallel_env, __doc__)
+
+ENTRY = EnvEntry(
+    task=HerdingTask,
+    params=HerdingParams,
+    team_argument="num_herders",
+    heuristic=DriveFromBehind,
+    variants=(
+        {"num_herders": 3, "num_sheep": 10},
+        {"num_sheep": 30},
+        {"num_herders": 3, "num_sheep": 100},
+    ),
+    memory={"": {"num_herders": 1, "num_sheep": 10}},
+    order=0,
+)
+"""The paper's task, first wherever envs are listed; the variants are the throughput
+benchmark's flock sizes and several herders. No ``TaskBenchmark``: herding has benchmarks of its
+own (``benchmarks.single_herder``, ``benchmarks.multi_herder``)."""

@@ -97,15 +97,17 @@ n <= K shrinking as prey are captured).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
-from herd_marl.tasks.hunting import HuntingParams, HuntingTask
+from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
+from herd_marl.tasks.hunting import CutOffAgainstWall, HuntingParams, HuntingTask
 
-__all__ = ["env", "parallel_env", "raw_env"]
+__all__ = ["ENTRY", "env", "parallel_env", "raw_env"]
 
 NAME = "hunting_v0"
 
@@ -136,3 +138,55 @@ def parallel_env(
 
 
 raw_env, env = aec_factories(parallel_env, __doc__)
+
+_BENCHMARK_PREY = 5
+"""Scripted prey of every ``benchmarks.tasks`` episode."""
+
+
+def _time_to_last_capture(info: Mapping[str, Any], env: HerdMarlEnv) -> float | None:
+    """Seconds from reset to the latest capture, None if nothing was captured."""
+    last = info["last_capture_step"]
+    return None if last is None else last * env.unwrapped.task.world_params.dt
+
+
+ENTRY = EnvEntry(
+    task=HuntingTask,
+    params=HuntingParams,
+    team_argument="num_hunters",
+    heuristic=CutOffAgainstWall,
+    variants=({"learnable_prey": True, "num_hunters": 2, "num_prey": 3},),
+    memory={
+        "": {"num_hunters": 2, "num_prey": 3},
+        "learnable_prey": {"num_hunters": 2, "num_prey": 3, "learnable_prey": True},
+    },
+    benchmark=TaskBenchmark(
+        title=f"{_BENCHMARK_PREY} scripted prey",
+        metrics=(
+            Metric(
+                "captures",
+                lambda info, env: info["captured"],
+                column="captures per episode",
+                panel=f"prey captured (of {_BENCHMARK_PREY})",
+            ),
+            Metric(
+                "all_caught",
+                lambda info, env: info["remaining"] == 0,
+                column="all caught",
+                summary="share",
+            ),
+            Metric(
+                "time_to_last_capture_s",
+                _time_to_last_capture,
+                column="time to last capture (s)",
+                panel="time to last capture (s)",
+            ),
+        ),
+        arguments={"num_prey": _BENCHMARK_PREY},
+        ends_early="every prey is caught",
+        note="Time to last capture is over the episodes with at least one capture ('-': none "
+        "had one).",
+    ),
+    order=2,
+)
+"""The second follow-up task; its variant adds learnable prey (a second role) and a second
+hunter, and the memory runs capture and remove prey with and without them."""

@@ -103,9 +103,10 @@ from herd_marl.config import ActionParams, FlockParams, WorldParams, split_param
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
-from herd_marl.tasks.tracking import TrackingParams, TrackingTask
+from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
+from herd_marl.tasks.tracking import PursueAndSpread, TrackingParams, TrackingTask
 
-__all__ = ["env", "parallel_env", "raw_env"]
+__all__ = ["ENTRY", "env", "parallel_env", "raw_env"]
 
 NAME = "tracking_v0"
 
@@ -134,3 +135,28 @@ def parallel_env(
 
 
 raw_env, env = aec_factories(parallel_env, __doc__)
+
+ENTRY = EnvEntry(
+    task=TrackingTask,
+    params=TrackingParams,
+    team_argument="num_trackers",
+    heuristic=PursueAndSpread,
+    variants=({"num_trackers": 2, "num_sheep": 3},),
+    memory={"": {"num_trackers": 2, "num_sheep": 3}},
+    benchmark=TaskBenchmark(
+        title="fraction of steps tracked",
+        metrics=(
+            Metric(
+                "tracked_fraction",
+                lambda info, env: info["tracked_fraction"],
+                column="fraction of steps tracked",
+                panel="fraction of steps tracked",
+                bounded=True,
+            ),
+        ),
+    ),
+    order=1,
+)
+"""The first follow-up task; its variant and memory run add distractor sheep and a second
+tracker, which the defaults leave out. The benchmark's metric is the task's own,
+``tracked_fraction``."""
