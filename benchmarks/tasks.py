@@ -1,6 +1,9 @@
 """Follow-up tasks benchmark: random vs heuristic on tracking_v0 and hunting_v0, M in {1, 2, 3}.
 
-Every configuration runs the same episode seeds (``--episodes`` of them, 0, 1, ...; an episode's
+The tasks are the env modules whose ``ENTRY`` declares a ``benchmark``
+(:class:`herd_marl.registry.TaskBenchmark`), found by :func:`herd_marl.registry.discover`: a new
+task is benchmarked, tabled and plotted from its declaration, with no edit here. Every
+configuration runs the same episode seeds (``--episodes`` of them, 0, 1, ...; an episode's
 seed fixes its start and, for the random policies, their actions) with the envs' default
 parameters (full-length episodes of 400 steps = 20 s unless all prey are caught):
 
@@ -9,14 +12,14 @@ parameters (full-length episodes of 400 steps = 20 s unless all prey are caught)
 - ``random abstract``: a uniformly random sheepdog command of ``Discrete(6)`` per agent and step
   (abstract actions; the reference point is the target or the nearest prey), so random agents
   still head for what matters one step in six;
-- ``heuristic``: :class:`policies.heuristic.PursueAndSpread` (tracking) and
-  :class:`policies.heuristic.CutOffAgainstWall` (hunting), continuous actions.
+- ``heuristic``: the task's declared heuristic, :class:`policies.heuristic.PursueAndSpread`
+  (tracking) and :class:`policies.heuristic.CutOffAgainstWall` (hunting), continuous actions.
 
-Metrics per episode: tracking, the fraction of steps on which a tracker was within the tracking
-radius of the target (the env's ``tracked_fraction``); hunting (5 scripted prey), the number of
-prey captured, whether all were, and the time of the last capture (s; undefined without a
-capture). The table gives means with 95% confidence intervals (normal approximation over
-episodes) and the range over episodes.
+Metrics per episode are the declared :class:`~herd_marl.registry.Metric` s: tracking, the
+fraction of steps on which a tracker was within the tracking radius of the target (the env's
+``tracked_fraction``); hunting (5 scripted prey), the number of prey captured, whether all were,
+and the time of the last capture (s; undefined without a capture). The table gives means with
+95% confidence intervals (normal approximation over episodes) and the range over episodes.
 
 Outputs: ``<out>/episodes.json`` (one record per episode), ``<out>/summary.json`` (settings,
 versions, table rows) and the table and figure, ``<out>/tasks.md`` and ``<out>/tasks.png``. A run
@@ -44,29 +47,47 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_folder
+from herd_marl.config import WorldParams
 from herd_marl.env import HerdMarlEnv
-from herd_marl.envs import hunting_v0, tracking_v0
-from policies.heuristic import CutOffAgainstWall, PursueAndSpread
+from herd_marl.registry import Metric, RegisteredEnv, TaskBenchmark, discover
 
 TEAM_SIZES = (1, 2, 3)
 POLICIES = ("random", "random abstract", "heuristic")
-TASKS = ("tracking_v0", "hunting_v0")
-NUM_PREY = 5
+MAX_CYCLES = 400
+"""Steps of an episode that does not end earlier (every env's default ``max_cycles``)."""
 
 Policy = Callable[[HerdMarlEnv], dict[str, Any]]
 
 
+def benchmarked() -> dict[str, RegisteredEnv]:
+    """The envs that declare a benchmark, by name, in their declared order."""
+    return {name: env for name, env in discover().items() if env.entry.benchmark is not None}
+
+
+def _benchmark(task: str) -> TaskBenchmark:
+    declared = benchmarked()[task].entry.benchmark
+    assert declared is not None  # benchmarked() keeps only these
+    return declared
+
+
 def make_env(task: str, m: int, action_type: str) -> HerdMarlEnv:
-    """The env of ``task`` with ``m`` learnable agents and default parameters."""
-    if task == "tracking_v0":
-        return tracking_v0.parallel_env(num_trackers=m, action_type=action_type)
-    return hunting_v0.parallel_env(num_hunters=m, num_prey=NUM_PREY, action_type=action_type)
+    """The env of ``task`` with ``m`` learnable agents (its declared team argument) and its
+    declared benchmark arguments, else default parameters."""
+    env = benchmarked()[task]
+    return env.parallel_env(
+        **{env.entry.team_argument: m},
+        **_benchmark(task).arguments,
+        action_type=action_type,
+        max_cycles=MAX_CYCLES,
+    )
 
 
 def make_policy(task: str, name: str, seed: int) -> Policy:
     """Policy ``name`` for ``task``; random ones draw from a Generator seeded by ``seed``."""
     if name == "heuristic":
-        return PursueAndSpread() if task == "tracking_v0" else CutOffAgainstWall()
+        heuristic = benchmarked()[task].entry.heuristic
+        assert heuristic is not None  # an EnvEntry with a benchmark has one
+        return heuristic()
     rng = np.random.default_rng(seed)
     if name == "random abstract":
 
@@ -86,28 +107,23 @@ def run_episode(task: str, m: int, policy_name: str, seed: int) -> dict[str, Any
     env = make_env(task, m, "abstract" if policy_name == "random abstract" else "continuous")
     policy = make_policy(task, policy_name, seed)
     env.reset(seed=seed)
-    infos: dict[str, dict[str, Any]] = {}
+    last: dict[str, dict[str, Any]] = {}  # each agent's infos after its last step
     steps = 0
     while env.agents:
         *_, infos = env.step(policy(env))
+        last.update(infos)
         steps += 1
-    info = infos[env.possible_agents[0]]
+    info = last[env.possible_agents[0]]
     record: dict[str, Any] = {
         "task": task,
         "policy": policy_name,
         "m": m,
         "seed": seed,
         "steps": steps,
-        "escapes": info["escapes"],
+        "escapes": env.unwrapped.world.escapes,
     }
-    if task == "tracking_v0":
-        record["tracked_fraction"] = info["tracked_fraction"]
-    else:
-        dt = env.unwrapped.task.world_params.dt
-        last = info["last_capture_step"]
-        record["captures"] = info["captured"]
-        record["all_caught"] = info["remaining"] == 0
-        record["time_to_last_capture_s"] = None if last is None else last * dt
+    for metric in _benchmark(task).metrics:
+        record[metric.key] = metric.read(info, env)
     env.close()
     return record
 
@@ -127,26 +143,25 @@ def _stats(values: list[float]) -> dict[str, float | int | None]:
     }
 
 
+def _summary(metric: Metric, records: list[dict[str, Any]]) -> Any:
+    """``metric`` over ``records``: the share of true values, or :func:`_stats` of the defined
+    ones."""
+    values = [r[metric.key] for r in records]
+    if metric.summary == "share":
+        return float(np.mean(values))
+    return _stats([v for v in values if v is not None])
+
+
 def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One table row per (task, policy, M)."""
     rows = []
-    for task in TASKS:
+    for task in benchmarked():
         for name in POLICIES:
             for m in TEAM_SIZES:
                 mine = [r for r in records if (r["task"], r["policy"], r["m"]) == (task, name, m)]
                 row: dict[str, Any] = {"task": task, "policy": name, "m": m}
-                if task == "tracking_v0":
-                    row["tracked_fraction"] = _stats([r["tracked_fraction"] for r in mine])
-                else:
-                    row["captures"] = _stats([r["captures"] for r in mine])
-                    row["all_caught"] = float(np.mean([r["all_caught"] for r in mine]))
-                    row["time_to_last_capture_s"] = _stats(
-                        [
-                            r["time_to_last_capture_s"]
-                            for r in mine
-                            if r["time_to_last_capture_s"] is not None
-                        ]
-                    )
+                for metric in _benchmark(task).metrics:
+                    row[metric.key] = _summary(metric, mine)
                 rows.append(row)
     return rows
 
@@ -160,59 +175,73 @@ def _cell(stats: dict[str, Any], digits: int) -> str:
     )
 
 
-def to_markdown(rows: list[dict[str, Any]], episodes: int) -> str:
-    """The benchmark's two tables (tracking, hunting) with a caption."""
-    lines = [
-        "### tracking_v0: fraction of steps tracked",
-        "",
-        "| policy | M = 1 | M = 2 | M = 3 |",
-        "|---|---|---|---|",
-    ]
-    for name in POLICIES:
-        cells = [
-            _cell(r["tracked_fraction"], 2)
-            for r in rows
-            if (r["task"], r["policy"]) == ("tracking_v0", name)
+def _value(metric: Metric, summary: Any) -> str:
+    """A table cell: a share as a fraction, else mean ± CI (range)."""
+    return f"{summary:.2f}" if metric.summary == "share" else _cell(summary, 2)
+
+
+def _table(task: str, rows: list[dict[str, Any]]) -> list[str]:
+    """The lines of ``task``'s table: policies by team size for one metric, else a row per
+    (policy, M) with a column per metric (shares right-aligned, as numbers)."""
+    declared = _benchmark(task)
+    mine = [r for r in rows if r["task"] == task]
+    lines = [f"### {task}: {declared.title}", ""]
+    if len(declared.metrics) == 1:
+        (metric,) = declared.metrics
+        lines += [
+            "| policy | " + " | ".join(f"M = {m}" for m in TEAM_SIZES) + " |",
+            "|---|" + "---|" * len(TEAM_SIZES),
         ]
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        for name in POLICIES:
+            cells = [_value(metric, r[metric.key]) for r in mine if r["policy"] == name]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        return lines
     lines += [
-        "",
-        f"### hunting_v0: {NUM_PREY} scripted prey",
-        "",
-        "| policy | M | captures per episode | all caught | time to last capture (s) |",
-        "|---|---:|---|---:|---|",
+        "| policy | M | " + " | ".join(metric.column for metric in declared.metrics) + " |",
+        "|---|---:|"
+        + "".join("---:|" if metric.summary == "share" else "---|" for metric in declared.metrics),
     ]
-    for r in rows:
-        if r["task"] != "hunting_v0":
-            continue
-        lines.append(
-            f"| {r['policy']} | {r['m']} | {_cell(r['captures'], 2)} | {r['all_caught']:.2f} | "
-            f"{_cell(r['time_to_last_capture_s'], 2)} |"
-        )
-    lines += [
-        "",
+    for r in mine:
+        cells = [_value(metric, r[metric.key]) for metric in declared.metrics]
+        lines.append(f"| {r['policy']} | {r['m']} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def to_markdown(rows: list[dict[str, Any]], episodes: int) -> str:
+    """One table per benchmarked task (tracking, hunting), then a caption."""
+    lines: list[str] = []
+    for task in benchmarked():
+        lines += [*_table(task, rows), ""]
+    declared = [_benchmark(task) for task in benchmarked()]
+    ends = " or ".join(b.ends_early for b in declared if b.ends_early)
+    notes = "".join(f" {b.note}" for b in declared if b.note)
+    seconds = MAX_CYCLES * WorldParams().dt
+    lines.append(
         f"Mean ± 95% confidence interval (range) over {episodes} episodes (seeds 0-"
-        f"{episodes - 1}) per cell; default parameters; episodes of 400 steps "
-        "(20 s) unless every prey is caught. Time to last capture is over the episodes with at "
-        "least one capture ('-': none had one). From `python -m benchmarks.tasks`.",
-    ]
+        f"{episodes - 1}) per cell; default parameters; episodes of {MAX_CYCLES} steps "
+        f"({seconds:g} s)" + (f" unless {ends}" if ends else "") + f".{notes} From "
+        "`python -m benchmarks.tasks`."
+    )
     return "\n".join(lines) + "\n"
 
 
 def plot(rows: list[dict[str, Any]], path: Path) -> None:
-    """Three panels against M: tracked fraction, captures per episode, time to last capture."""
+    """A panel against M per drawn metric (:attr:`Metric.panel`) of every benchmarked task:
+    tracked fraction, captures per episode, time to last capture."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     panels = [
-        ("tracking_v0", "tracked_fraction", "tracking_v0: fraction of steps tracked"),
-        ("hunting_v0", "captures", f"hunting_v0: prey captured (of {NUM_PREY})"),
-        ("hunting_v0", "time_to_last_capture_s", "hunting_v0: time to last capture (s)"),
+        (task, metric, f"{task}: {metric.panel}")
+        for task in benchmarked()
+        for metric in _benchmark(task).metrics
+        if metric.panel is not None
     ]
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
-    for ax, (task, key, title) in zip(axes, panels, strict=True):
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
+    for ax, (task, metric, title) in zip(axes[0], panels, strict=True):
+        key = metric.key
         for k, name in enumerate(POLICIES):
             mine = [r for r in rows if (r["task"], r["policy"]) == (task, name)]
             xs = [r["m"] + (k - 1) * 0.12 for r in mine if r[key]["n"]]
@@ -227,8 +256,9 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
         ax.set_xlabel("M (agents)")
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
-    axes[0].set_ylim(-0.02, 1.02)
-    axes[0].legend(loc="center right", fontsize=8)
+        if metric.bounded:
+            ax.set_ylim(-0.02, 1.02)
+    axes[0][0].legend(loc="center right", fontsize=8)
     fig.text(
         0.5,
         0.005,
@@ -246,7 +276,7 @@ def run(episodes: int) -> list[dict[str, Any]]:
     """Every (task, policy, M, seed) episode, with a progress bar."""
     jobs = [
         (task, m, name, seed)
-        for task in TASKS
+        for task in benchmarked()
         for name in POLICIES
         for m in TEAM_SIZES
         for seed in range(episodes)
@@ -298,16 +328,14 @@ def main(argv: list[str] | None = None) -> None:
     summary = {
         "episodes_per_cell": args.episodes,
         "team_sizes": list(TEAM_SIZES),
-        "num_prey": NUM_PREY,
+        "max_cycles": MAX_CYCLES,
+        "env_arguments": {task: dict(_benchmark(task).arguments) for task in benchmarked()},
         "action_types": {
             "random": "continuous",
             "random abstract": "abstract",
             "heuristic": "continuous",
         },
-        "heuristics": {
-            "tracking_v0": repr(PursueAndSpread()),
-            "hunting_v0": repr(CutOffAgainstWall()),
-        },
+        "heuristics": {task: repr(make_policy(task, "heuristic", 0)) for task in benchmarked()},
         "versions": _versions(),
         "rows": rows,
     }

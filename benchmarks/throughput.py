@@ -11,8 +11,9 @@ in both sides of the ratio.
 
 It also times the first reset of herding_v0 with many sheep (``FORMATION_SHEEP``), which is
 nearly all the computation of the settled flock formation (``herd_marl.starts``), and measures
-the growth of peak memory per episode of every env (``MEMORY_ENVS``: resets,
-contacts, captures and removed bodies), each in a fresh process.
+the growth of peak memory per episode of every env (:func:`memory_envs`, the configurations each
+env module declares in its ``ENTRY.memory``: resets, contacts, captures and removed bodies), each
+in a fresh process.
 
 Usage::
 
@@ -44,8 +45,9 @@ from tqdm import tqdm
 
 from benchmarks.outputs import unusable_file, unusable_folder
 from herd_marl.config import FlockParams
-from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
+from herd_marl.envs import herding_v0
 from herd_marl.flock import potential_field, potential_field_single
+from herd_marl.registry import discover
 from herd_marl.starts import EULER_MAX_SHEEP, forget_formations, settled_formation
 
 SHEEP = (5, 10, 30, 100)
@@ -117,15 +119,17 @@ def first_reset_seconds(num_sheep: int) -> float:
     return time.perf_counter() - start
 
 
-MEMORY_ENVS: dict[str, Callable[[], Any]] = {
-    "herding_v0": lambda: herding_v0.parallel_env(num_herders=1, num_sheep=10),
-    "tracking_v0": lambda: tracking_v0.parallel_env(num_trackers=2, num_sheep=3),
-    "hunting_v0": lambda: hunting_v0.parallel_env(num_hunters=2, num_prey=3),
-    "hunting_v0 learnable_prey": lambda: hunting_v0.parallel_env(
-        num_hunters=2, num_prey=3, learnable_prey=True
-    ),
-}
-"""The envs of the memory-growth figure, by the name its table shows."""
+def memory_envs() -> dict[str, Callable[[], Any]]:
+    """The envs of the memory-growth figure, by the name its table shows: every discovered env
+    module's ``ENTRY.memory`` configurations, in the envs' declared order (``"hunting_v0
+    learnable_prey"`` for a labelled one)."""
+    return {
+        f"{name} {label}".strip(): functools.partial(env.module.parallel_env, **kwargs)
+        for name, env in discover().items()
+        for label, kwargs in env.entry.memory.items()
+    }
+
+
 MEMORY_EPISODES = 2_000
 MEMORY_STEPS = 40
 """Episodes measured (after as many warm-up ones) and steps per episode of the figure."""
@@ -133,7 +137,7 @@ MEMORY_STEPS = 40
 
 def episode_memory_growth(name: str, episodes: int, warm_up: int, steps: int) -> float | None:
     """Growth of this process's peak resident memory (bytes) per episode of
-    ``MEMORY_ENVS[name]`` over ``episodes`` episodes after ``warm_up`` ones, or None where
+    ``memory_envs()[name]`` over ``episodes`` episodes after ``warm_up`` ones, or None where
     ``resource`` is missing.
 
     An episode is a reset and up to ``steps`` steps in which every agent takes action 0 (head
@@ -145,7 +149,7 @@ def episode_memory_growth(name: str, episodes: int, warm_up: int, steps: int) ->
         import resource
     except ImportError:  # pragma: no cover - Windows
         return None
-    env = MEMORY_ENVS[name]()
+    env = memory_envs()[name]()
     env.reset(seed=0)
 
     def run(count: int) -> None:
@@ -166,7 +170,7 @@ def episode_memory_growth(name: str, episodes: int, warm_up: int, steps: int) ->
 def reset_memory_growth(
     episodes: int = MEMORY_EPISODES, warm_up: int | None = None, steps: int = MEMORY_STEPS
 ) -> dict[str, float | None]:
-    """:func:`episode_memory_growth` of every env of :data:`MEMORY_ENVS` (``warm_up``
+    """:func:`episode_memory_growth` of every env of :func:`memory_envs` (``warm_up``
     defaults to ``episodes``), each in a fresh process: the peak of one env cannot then hide
     the growth of the next, and what an earlier env left behind does not count for it.
 
@@ -176,7 +180,7 @@ def reset_memory_growth(
     warm_up = episodes if warm_up is None else warm_up
     context = multiprocessing.get_context("spawn")
     growth: dict[str, float | None] = {}
-    for name in MEMORY_ENVS:
+    for name in memory_envs():
         with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
             growth[name] = pool.submit(
                 episode_memory_growth, name, episodes, warm_up, steps

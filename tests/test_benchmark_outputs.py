@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 
 from benchmarks import multi_herder, tasks, throughput
-from herd_marl.envs import hunting_v0, tracking_v0
 
 
 def _files(root: Path) -> set[str]:
@@ -23,15 +22,7 @@ def _files(root: Path) -> set[str]:
 def tiny_tasks(monkeypatch):
     """The tasks benchmark with one team size and 20-step episodes (the files are the same)."""
     monkeypatch.setattr(tasks, "TEAM_SIZES", (1,))
-
-    def short_env(task: str, m: int, action_type: str):
-        if task == "tracking_v0":
-            return tracking_v0.parallel_env(num_trackers=m, action_type=action_type, max_cycles=20)
-        return hunting_v0.parallel_env(
-            num_hunters=m, num_prey=tasks.NUM_PREY, action_type=action_type, max_cycles=20
-        )
-
-    monkeypatch.setattr(tasks, "make_env", short_env)
+    monkeypatch.setattr(tasks, "MAX_CYCLES", 20)
 
 
 def test_tasks_writes_only_its_out(tiny_tasks, tmp_path, monkeypatch):

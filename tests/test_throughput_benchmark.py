@@ -24,7 +24,7 @@ def stand_in_for_mpe2(monkeypatch):
     monkeypatch.setattr(throughput, "kernel_microseconds", lambda n: {"numpy": 2.0, "numba": 1.0})
     monkeypatch.setattr(throughput, "first_reset_seconds", lambda n: n / 1000.0)
     monkeypatch.setattr(
-        throughput, "reset_memory_growth", lambda: dict.fromkeys(throughput.MEMORY_ENVS, 0.0)
+        throughput, "reset_memory_growth", lambda: dict.fromkeys(throughput.memory_envs(), 0.0)
     )
 
 
@@ -53,7 +53,7 @@ def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mp
     assert "| MPE2 simple_tag_v4 | discrete |" in table
     assert "herding_v0 (10 sheep, 1 herder, abstract actions) / MPE2 simple_tag_v4 (1 prey" in table
     assert "episodes of at most 400 steps" in table
-    for name in throughput.MEMORY_ENVS:
+    for name in throughput.memory_envs():
         assert f"| {name} | 0 |" in table
     assert result["first_reset_s"] == {300: 0.3, 1000: 1.0}
     assert "| 1000 | 1.00 |" in table
