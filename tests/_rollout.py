@@ -2,8 +2,9 @@
 
 :func:`rollout_digest` hashes what an env hands to a learner (observations, rewards, the global
 state) over a seeded random-action rollout, so two runs with equal digests are bit-identical.
-:func:`golden_cases` lists, for every module under ``herd_marl.envs`` (found with ``pkgutil``, so
-a new env needs no edit here), one case per action type and per variant of :data:`VARIANTS`;
+:func:`golden_cases` lists, for every module under ``herd_marl.envs`` (found with ``pkgutil`` by
+:func:`herd_marl.registry.discover`, so a new env needs no edit here), one case per action type
+and per variant of :func:`variants` (its defaults and its ``ENTRY.variants``);
 ``tests/golden_digests.json`` holds their digests, written on purpose by
 ``python -m tests.regen_golden`` and checked by ``tests/test_every_env.py``.
 """
@@ -11,28 +12,26 @@ a new env needs no edit here), one case per action type and per variant of :data
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
-import pkgutil
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 
-import herd_marl.envs
+from herd_marl.registry import discover
 
 __all__ = [
     "ACTION_TYPES",
     "GOLDEN_PATH",
     "GOLDEN_SEED",
     "GOLDEN_STEPS",
-    "VARIANTS",
     "env_modules",
     "golden_cases",
     "load_golden",
     "random_actions",
     "rollout_digest",
+    "variants",
 ]
 
 ACTION_TYPES = ("abstract", "concrete", "continuous")
@@ -41,29 +40,20 @@ GOLDEN_SEED = 3
 GOLDEN_STEPS = 450
 """Steps of a golden rollout: past the default ``max_cycles`` of 400, so a reset is included."""
 
-VARIANTS: dict[str, list[dict[str, Any]]] = {
-    "herding_v0": [
-        {},
-        {"num_herders": 3, "num_sheep": 10},
-        {"num_sheep": 30},
-        {"num_herders": 3, "num_sheep": 100},
-    ],
-    "hunting_v0": [{}, {"learnable_prey": True, "num_hunters": 2, "num_prey": 3}],
-    "tracking_v0": [{}, {"num_trackers": 2, "num_sheep": 3}],
-}
-"""Keyword arguments of the golden cases beyond each module's defaults (``{}``): the
-benchmark's flock sizes and the roles and groups that the defaults leave out. A module not
-listed gets its defaults only."""
-
 
 def env_modules() -> dict[str, ModuleType]:
-    """Every public module under ``herd_marl.envs``, by name."""
-    names = [
-        info.name
-        for info in pkgutil.iter_modules(herd_marl.envs.__path__)
-        if not info.name.startswith("_")
-    ]
-    return {name: importlib.import_module(f"herd_marl.envs.{name}") for name in sorted(names)}
+    """Every env module under ``herd_marl.envs``, by name (sorted)."""
+    return {name: env.module for name, env in sorted(discover().items())}
+
+
+def variants() -> dict[str, list[dict[str, Any]]]:
+    """Keyword arguments of every module's cases: its defaults (``{}``), then the variants its
+    ``ENTRY`` declares (the benchmark's flock sizes and the roles and groups that the defaults
+    leave out)."""
+    return {
+        name: [{}, *(dict(variant) for variant in env.entry.variants)]
+        for name, env in sorted(discover().items())
+    }
 
 
 def _case_key(module: str, action_type: str, kwargs: dict[str, Any]) -> str:
@@ -74,9 +64,11 @@ def _case_key(module: str, action_type: str, kwargs: dict[str, Any]) -> str:
 def golden_cases() -> dict[str, tuple[ModuleType, dict[str, Any]]]:
     """``{key: (module, kwargs)}`` of every golden rollout (``kwargs`` include action_type)."""
     cases = {}
-    for name, module in env_modules().items():
+    modules = env_modules()
+    for name, kwargs_list in variants().items():
+        module = modules[name]
         for action_type in ACTION_TYPES:
-            for variant in VARIANTS.get(name, [{}]):
+            for variant in kwargs_list:
                 key = _case_key(name, action_type, variant)
                 cases[key] = (module, {"action_type": action_type, **variant})
     return cases

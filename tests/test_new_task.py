@@ -1,39 +1,87 @@
-"""A new task is a tasks file plus an envs file: nothing in herd_marl changes.
+"""A new task is a task file plus a version module: nothing else in the repository changes.
 
-The test writes both files of a tiny task ("reach": every herder must reach a goal point) into a
-temporary package, imports them like any user module, and runs PettingZoo's own suite on it.
+The test writes both files of a small task ("reach": every herder must come within a radius of
+a goal point) as they would sit in ``herd_marl/tasks/reach.py`` and ``herd_marl/envs/reach_v0.py``,
+into folders added to those two packages' ``__path__`` (where ``pkgutil`` and the import system
+look, exactly as for a file in the repository). The task file holds the rules, the parameter
+dataclass and the heuristic; the version module ``parallel_env`` and its ``ENTRY``. Then, with
+no other edit, the task is found by :func:`herd_marl.registry.discover`, passes PettingZoo's suite
+and every all-env check, gets golden cases, a memory-growth run, and a table and figure panel in
+``benchmarks.tasks``.
 """
+
+from __future__ import annotations
 
 import functools
 import importlib
+import json
 import sys
 import textwrap
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
+from _env_checks import (
+    COPIES,
+    check_copy_continues,
+    check_entry,
+    check_limits,
+    check_same_seed,
+    check_too_many_agents,
+)
+from _rollout import env_modules, golden_cases, load_golden, variants
 from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, parallel_seed_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
+import herd_marl.envs
+import herd_marl.tasks
+from benchmarks import tasks, throughput
+from herd_marl.registry import discover
+
 TASK_FILE = '''
-"""reach: M herders must each come within 0.3 m of a goal point; nothing else in the world."""
+"""reach: M herders must each come within ``reach_radius`` of a goal point; nothing else."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from gymnasium import spaces
 
-from herd_marl.tasks.base import Outcome, Role, Task
-from herd_marl.starts import sample_in_disc
+from herd_marl.config import check_types, positive, require
+from herd_marl.starts import check_room, place_bodies, retry_start
+from herd_marl.tasks.base import Outcome, Role, Task, check_positions
 from herd_marl.world import BodyGroup
 
-GOAL = np.array([1.0, -1.0])
+
+@dataclass(frozen=True)
+class ReachParams:
+    """The goal (m), how close counts as reached (m) and the start disc's radius (m)."""
+
+    goal_x: float = 1.0
+    goal_y: float = -1.0
+    reach_radius: float = 0.3
+    start_radius: float = 3.0
+
+    def __post_init__(self) -> None:
+        check_types(self)
+        positive("reach_radius", self.reach_radius)
+        positive("start_radius", self.start_radius)
+        require(abs(self.goal_x) + abs(self.goal_y) < 3.0, "goal", self.goal_x, "inside")
 
 
 class ReachTask(Task):
     name = "reach"
     option_keys = frozenset({"herder_positions"})
 
-    def __init__(self, num_herders, world_params, flock_params, action_params):
+    def __init__(self, num_herders, world_params, flock_params, action_params, params):
         super().__init__(world_params, flock_params, action_params)
+        self.params = params
+        self.goal = np.array([params.goal_x, params.goal_y])
+        wp = world_params
+        self.limit = min(params.start_radius, wp.arena_radius - wp.herder_radius)
+        check_room(num_herders, wp.herder_radius, self.limit, "num_herders", "the start disc")
         self.role = Role("herder", "herder", num_herders, world_params.herder_max_speed)
         r = world_params.arena_radius
         self.obs_space = spaces.Box(-2 * r, 2 * r, (2,), np.float32)
@@ -53,52 +101,106 @@ class ReachTask(Task):
         return self.state_box
 
     def start_positions(self, rng, options):
-        placed = [sample_in_disc(rng, 3.0) for _ in range(self.role.count)]
-        return {"herder": np.asarray(options.get("herder_positions", placed), dtype=float)}
+        wp = self.world_params
+        if "herder_positions" in options:
+            given = options["herder_positions"]
+            return {
+                "herder": check_positions(
+                    "herder_positions", given, self.role.count, wp.arena_radius, wp.herder_radius
+                )
+            }
+
+        def free(point, placed):
+            if any(np.hypot(*(point - q)) < 2 * wp.herder_radius for q in placed):
+                return "touching another herder"
+            return None
+
+        herders = retry_start(
+            lambda: place_bodies(rng, self.role.count, self.limit, free), "reach", "num_herders"
+        )
+        return {"herder": herders}
 
     def reference_points(self, world, agents):
-        return np.repeat(GOAL[None, :], len(agents), axis=0)
+        return np.repeat(self.goal[None, :], len(agents), axis=0)
 
     def scripted_velocities(self, world, rng):
         return {}
 
     def evaluate(self, world, agents, first):
-        offsets = GOAL - world.herder_positions
+        offsets = self.goal - world.herder_positions
         distance = np.hypot(offsets[:, 0], offsets[:, 1])
+        bound = self.obs_space.high[0]
         obs, rewards, done, infos = {}, {}, {}, {}
         for agent in agents:
             i = int(agent.rpartition("_")[2])
-            obs[agent] = offsets[i].astype(np.float32)
+            obs[agent] = np.clip(offsets[i], -bound, bound).astype(np.float32)
             rewards[agent] = -float(distance[i])
-            done[agent] = bool(distance[i] < 0.3)
-            infos[agent] = {"distance": float(distance[i])}
+            reached = bool(distance[i] < self.params.reach_radius)
+            done[agent] = reached
+            infos[agent] = {"distance": float(distance[i]), "reached": reached}
         return Outcome(obs, rewards, done, infos)
 
     def state(self, world):
-        return world.herder_positions.ravel().astype(np.float32)
+        r = self.world_params.arena_radius
+        return np.clip(world.herder_positions.ravel(), -r, r).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class GoToGoal:
+    """The heuristic: every live herder heads straight for the goal at top speed."""
+
+    def __call__(self, env):
+        base = env.unwrapped
+        offsets = base.task.goal - base.world.herder_positions
+        norms = np.maximum(np.hypot(offsets[:, 0], offsets[:, 1]), 1e-12)[:, None]
+        actions = (offsets / norms).astype(np.float32)
+        return {agent: actions[base.task.agent_body(agent)[1]] for agent in base.agents}
 '''
 
 ENV_FILE = '''
-"""reach_v0: the spec of a user's task lives here, as for herding_v0."""
+"""reach_v0: the spec of a new task lives here, as for herding_v0."""
 
 from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
-from usertasks.tasks.reach import ReachTask
+from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
+from herd_marl.tasks.reach import GoToGoal, ReachParams, ReachTask
 
 
 def parallel_env(num_herders=2, action_type="abstract", max_cycles=100, render_mode=None, **params):
-    routed = split_params(params, WorldParams, FlockParams, ActionParams)
+    routed = split_params(params, WorldParams, FlockParams, ActionParams, ReachParams)
     task = ReachTask(
         num_herders,
         WorldParams(**routed[WorldParams]),
         FlockParams(**routed[FlockParams]),
         ActionParams(**routed[ActionParams]),
+        ReachParams(**routed[ReachParams]),
     )
     return HerdMarlEnv(task, action_type, max_cycles, render_mode, name="reach_v0")
 
 
 raw_env, env = aec_factories(parallel_env, __doc__)
+
+ENTRY = EnvEntry(
+    task=ReachTask,
+    params=ReachParams,
+    team_argument="num_herders",
+    heuristic=GoToGoal,
+    variants=({"num_herders": 3},),
+    benchmark=TaskBenchmark(
+        title="the goal reached",
+        metrics=(
+            Metric("reached", lambda info, env: info["reached"], "reached", summary="share"),
+            Metric(
+                "distance",
+                lambda info, env: info["distance"],
+                "final distance (m)",
+                panel="final distance to the goal (m)",
+            ),
+        ),
+        ends_early="every herder reached the goal",
+    ),
+)
 '''
 
 
@@ -112,17 +214,29 @@ def _quiet_unknown_option_warning():
 
 @pytest.fixture
 def reach_v0(tmp_path, monkeypatch):
-    package = tmp_path / "usertasks"
-    for sub, name, text in (("tasks", "reach", TASK_FILE), ("envs", "reach_v0", ENV_FILE)):
-        (package / sub).mkdir(parents=True, exist_ok=True)
-        (package / sub / "__init__.py").write_text("")
-        (package / sub / f"{name}.py").write_text(textwrap.dedent(text))
-    (package / "__init__.py").write_text("")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    module = importlib.import_module("usertasks.envs.reach_v0")
-    yield module
-    for name in [m for m in sys.modules if m.startswith("usertasks")]:
-        del sys.modules[name]
+    """The two files of the reach task, where the packages look for tasks and envs."""
+    for package, folder, name, text in (
+        (herd_marl.tasks, "tasks", "reach", TASK_FILE),
+        (herd_marl.envs, "envs", "reach_v0", ENV_FILE),
+    ):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / f"{name}.py").write_text(textwrap.dedent(text))
+        monkeypatch.setattr(package, "__path__", [*package.__path__, str(tmp_path / folder)])
+    importlib.invalidate_caches()
+    yield importlib.import_module("herd_marl.envs.reach_v0")
+    for package, name in ((herd_marl.envs, "reach_v0"), (herd_marl.tasks, "reach")):
+        sys.modules.pop(f"{package.__name__}.{name}", None)
+        if hasattr(package, name):
+            delattr(package, name)
+
+
+def test_discovery_finds_the_new_task(reach_v0):
+    found = discover()
+    assert found["reach_v0"].module is reach_v0
+    assert list(found)[:3] == ["herding_v0", "tracking_v0", "hunting_v0"]  # declared order
+    assert list(found)[-1] == "reach_v0"  # no order declared: after them
+    assert herd_marl.envs.reach_v0 is reach_v0
+    assert env_modules()["reach_v0"] is reach_v0
 
 
 def test_a_task_written_as_two_files_passes_pettingzoo_suite(reach_v0):
@@ -131,6 +245,47 @@ def test_a_task_written_as_two_files_passes_pettingzoo_suite(reach_v0):
         parallel_api_test(reach_v0.parallel_env(action_type=action_type), num_cycles=100)
         parallel_seed_test(functools.partial(reach_v0.parallel_env, action_type=action_type))
     max_cycles_test(reach_v0)
+
+
+def test_the_all_env_checks_cover_it_and_pass(reach_v0):
+    cases = {key: case for key, case in golden_cases().items() if key.startswith("reach_v0/")}
+    assert len(cases) == 3 * 2  # three action types, the defaults and the declared variant
+    # the committed-data check names exactly the new cases: `python -m tests.regen_golden`
+    # writes them
+    assert set(golden_cases()) - set(load_golden()) == set(cases)
+    assert variants()["reach_v0"] == [{}, {"num_herders": 3}]
+    check_entry(reach_v0)
+    for module, kwargs in cases.values():
+        check_same_seed(module, kwargs)
+    for variant in variants()["reach_v0"]:
+        for action_type in ("abstract", "continuous"):
+            check_limits(reach_v0, variant, action_type)
+            for how in COPIES:
+                check_copy_continues(reach_v0, variant, action_type, how)
+    check_too_many_agents(reach_v0, "num_herders")
+
+
+def test_the_memory_figure_covers_it(reach_v0):
+    assert "reach_v0" in throughput.memory_envs()
+    growth = throughput.episode_memory_growth("reach_v0", episodes=5, warm_up=2, steps=10)
+    assert growth is None or np.isfinite(growth)
+
+
+def test_the_tasks_benchmark_runs_and_reports_it(reach_v0, tmp_path, monkeypatch):
+    assert list(tasks.benchmarked()) == ["tracking_v0", "hunting_v0", "reach_v0"]
+    monkeypatch.setattr(tasks, "TEAM_SIZES", (1,))
+    monkeypatch.setattr(tasks, "MAX_CYCLES", 20)
+    tasks.main(["--episodes", "2", "--out", str(tmp_path / "run")])
+    table = (tmp_path / "run" / "tasks.md").read_text()
+    assert "### reach_v0: the goal reached" in table
+    assert "| policy | M | reached | final distance (m) |\n|---|---:|---:|---|\n" in table
+    assert "unless every prey is caught or every herder reached the goal." in table
+    records = json.loads((tmp_path / "run" / "episodes.json").read_text())
+    mine = [r for r in records if r["task"] == "reach_v0"]
+    assert len(mine) == 3 * 2 and all({"reached", "distance"} <= set(r) for r in mine)
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["heuristics"]["reach_v0"] == "GoToGoal()"
+    assert Path(tmp_path / "run" / "tasks.png").stat().st_size > 0
 
 
 def test_the_generic_env_runs_its_rules(reach_v0):
