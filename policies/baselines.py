@@ -10,16 +10,15 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from policies.heuristic import CutOffAgainstWall, DriveFromBehind, PursueAndSpread
+from herd_marl.registry import discover
 
 __all__ = ["BASELINES", "baseline_for"]
 
 BASELINES: dict[str, Callable[[], Callable[[Any], Mapping[str, Any]]]] = {
-    "herding_v0": DriveFromBehind,
-    "tracking_v0": PursueAndSpread,
-    "hunting_v0": CutOffAgainstWall,
+    name: env.entry.heuristic for name, env in discover().items() if env.entry.heuristic is not None
 }
-"""Env module name -> the baseline's class (called with no arguments: its defaults)."""
+"""Env module name -> the baseline's class (called with no arguments: its defaults): the
+``heuristic`` each env module declares in its ``ENTRY``, so a new env brings its own."""
 
 
 def baseline_for(env_name: str) -> Callable[[Any], Mapping[str, Any]]:
