@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,16 @@ from herd_marl.actions import (
     decode_continuous,
     decode_discrete,
 )
-from herd_marl.config import ActionParams, FlockParams, HerdingParams, WorldParams
+from herd_marl.config import (
+    ActionParams,
+    FlockParams,
+    WorldParams,
+    check_reward,
+    check_types,
+    non_negative,
+    positive,
+    require,
+)
 from herd_marl.features import com_rows, com_xy, signed_angle
 from herd_marl.flock import PotentialField, SheepBehaviour, field_into
 from herd_marl.starts import (
@@ -36,6 +46,7 @@ from herd_marl.starts import (
     sample_settled_flock,
 )
 from herd_marl.tasks._checks import check_count, herder_and_sheep_options
+from herd_marl.tasks._geometry import rotate, unit
 from herd_marl.tasks._kernels import (
     clip_row,
     fill_nearest_minus_own,
@@ -45,7 +56,7 @@ from herd_marl.tasks._kernels import (
 from herd_marl.tasks.base import Drive, Outcome, Role, Task
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["START_DISTRIBUTIONS", "HerdingTask"]
+__all__ = ["START_DISTRIBUTIONS", "DriveFromBehind", "HerdingParams", "HerdingTask"]
 
 FloatArray = NDArray[np.float64]
 _FLOAT32 = np.dtype(np.float32)
@@ -59,6 +70,69 @@ _NO_MOVES = np.zeros((1, 0, 2))
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
 ``"unconstrained"``: the same without the cone behind the flock (generalisation)."""
+
+
+@dataclass(frozen=True)
+class HerdingParams:
+    """The herding task: goal, reward, start distribution, observation size.
+
+    Attributes:
+        goal_x, goal_y: the goal P_G (m).
+        goal_radius: d_G; success when the flock COM is within it of the goal (m).
+        step_penalty: reward subtracted every step.
+        progress_weight: reward per metre the COM moved toward the goal, w (d2_prev - d2).
+        success_bonus: reward on the step that reaches the goal.
+        start_com_radius: the start COM is uniform in a disc of this radius (m).
+        start_min_goal_distance: minimal start distance from the COM to the goal (m).
+        start_herder_radius: the start herder position is uniform in a disc of this radius (m).
+        start_min_herder_com_distance: minimal start distance from herder to COM (m).
+        start_cone_half_angle: constrained starts put the herder within this angle of the
+            goal-to-COM direction, behind the flock (rad).
+        observed_sheep: how many nearest sheep each herder observes (capped at num_sheep).
+    """
+
+    goal_x: float = 0.0
+    goal_y: float = -2.8
+    goal_radius: float = 0.25
+    step_penalty: float = 0.01
+    progress_weight: float = 10.0
+    success_bonus: float = 10.0
+    start_com_radius: float = 2.5
+    start_min_goal_distance: float = 1.0
+    start_herder_radius: float = 3.4
+    start_min_herder_com_distance: float = 1.0
+    start_cone_half_angle: float = math.pi / 4
+    observed_sheep: int = 5
+
+    def __post_init__(self) -> None:
+        check_types(self)
+        positive("goal_radius", self.goal_radius)
+        for name in ("goal_x", "goal_y"):
+            value = getattr(self, name)
+            require(math.isfinite(value), name, value, "a finite number")
+        for name in ("step_penalty", "progress_weight", "success_bonus"):
+            check_reward(name, getattr(self, name))
+        for name in ("start_com_radius", "start_herder_radius"):
+            positive(name, getattr(self, name))
+        for name in ("start_min_goal_distance", "start_min_herder_com_distance"):
+            non_negative(name, getattr(self, name))
+        require(
+            math.isfinite(self.start_cone_half_angle) and 0 < self.start_cone_half_angle <= math.pi,
+            "start_cone_half_angle",
+            self.start_cone_half_angle,
+            "an angle in (0, pi] radians",
+        )
+        require(
+            isinstance(self.observed_sheep, int) and self.observed_sheep >= 1,
+            "observed_sheep",
+            self.observed_sheep,
+            "an integer >= 1",
+        )
+
+    @property
+    def goal(self) -> tuple[float, float]:
+        """The goal P_G as (x, y) in metres."""
+        return (self.goal_x, self.goal_y)
 
 
 class HerdingTask(Task):
@@ -555,3 +629,77 @@ def _check_start(start: Any, name: str = "start") -> None:
         raise ValueError(
             f"{name}={start!r} is invalid: expected one of {list(START_DISTRIBUTIONS)}"
         )
+
+
+# --------------------------------------------------------------------------- heuristic
+# The scripted baseline that shows the task is solvable (policies.heuristic re-exports it).
+# A pure ``actions_for`` over positions plus ``__call__(env)`` for the continuous action type.
+
+
+@dataclass(frozen=True)
+class DriveFromBehind:
+    """Drive-from-behind herding for M >= 1 herders (continuous actions).
+
+    Attributes:
+        standoff: distance kept between the driving point and the flock's edge (m); the sheep
+            feel the herder strongly (eq. 3 reaches v_m) within about 1.4 m.
+        fan_angle: angular spacing of the herders' driving points about the COM (rad).
+        around_margin: extra radius beyond the driving radius used when going around (m).
+        wrong_side_angle: a herder whose bearing from the COM is more than this far from its
+            driving bearing goes around the flock first (rad).
+        gain: proportional gain from distance-to-driving-point (m) to speed (fraction of max).
+    """
+
+    standoff: float = 0.6
+    fan_angle: float = math.pi / 6
+    around_margin: float = 0.5
+    wrong_side_angle: float = math.pi / 2
+    gain: float = 2.0
+
+    def actions_for(self, herders: FloatArray, sheep: FloatArray, goal: FloatArray) -> FloatArray:
+        """Continuous actions (M, 2) in [-1, 1] for herders (M, 2), sheep (N, 2), goal (2,)."""
+        herders = np.asarray(herders, dtype=np.float64)
+        sheep = np.asarray(sheep, dtype=np.float64)
+        centre = sheep.mean(axis=0)
+        extent = float(np.max(np.hypot(*(sheep - centre).T)))
+        drive_radius = extent + self.standoff
+        behind = unit(centre - np.asarray(goal, dtype=np.float64))
+        if not behind.any():
+            behind = np.array([0.0, 1.0])
+        m = herders.shape[0]
+        out = np.zeros((m, 2))
+        for i in range(m):
+            offset = (i - (m - 1) / 2.0) * self.fan_angle
+            direction = rotate(behind, offset)
+            target = centre + drive_radius * direction
+            radial = herders[i] - centre
+            distance = float(np.hypot(*radial))
+            bearing = unit(radial)
+            off_angle = math.atan2(
+                direction[0] * bearing[1] - direction[1] * bearing[0],
+                direction[0] * bearing[0] + direction[1] * bearing[1],
+            )
+            if abs(off_angle) > self.wrong_side_angle:
+                # go around: move toward the driving bearing the short way, at a safe radius
+                side = -1.0 if off_angle > 0 else 1.0
+                tangent = side * np.array([-bearing[1], bearing[0]])
+                safe = drive_radius + self.around_margin
+                heading = tangent + 2.0 * (safe - distance) / safe * bearing
+                out[i] = unit(heading)
+            else:
+                error = target - herders[i]
+                out[i] = error * self.gain
+                speed = float(np.hypot(*out[i]))
+                if speed > 1.0:
+                    out[i] /= speed
+        return np.clip(out, -1.0, 1.0)
+
+    def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
+        """The action dict for the live herders of a herding env (continuous action type)."""
+        base = env.unwrapped
+        world = base.world
+        actions = self.actions_for(world.herder_positions, world.sheep_positions, base.task.goal)
+        return {
+            agent: actions[base.task.agent_body(agent)[1]].astype(np.float32)
+            for agent in base.agents
+        }
