@@ -168,6 +168,7 @@ ENTRY = EnvEntry(
 benchmark's flock sizes and several herders. No ``TaskBenchmark``: herding has benchmarks of its
 own (``benchmarks.single_herder``, ``benchmarks.multi_herder``)."""
 
+
 def torchrl_env(num_envs: int, device: str = "cpu", **vector_env_kwargs: Any) -> Any:
     """The vector env as a TorchRL ``EnvBase``: batch size [num_envs], agent group "herder".
 
