@@ -369,20 +369,34 @@ class World:
             direct_step=not self._contact_pairs,
         )
         self._in_order = in_order
+        self._rows_of: FloatArray | None = None
+        self._rows: FloatArray = _NO_BODIES
 
     # ------------------------------------------------------------------ stepping
-    def step(self, velocities: Mapping[str, FloatArray]) -> int:
+    def step(self, velocities: Mapping[str, FloatArray] | FloatArray) -> int:
         """Advance one control step ``params.dt`` with the desired velocity of every body.
 
         Args:
-            velocities: ``velocities[group]`` of shape (n, 2) in m/s; a group left out is held
-                at rest.
+            velocities: ``velocities[group]`` of shape (n, 2) in m/s, a group left out held at
+                rest; or one float64 array (bodies, 2) of every body in group order (the
+                groups' order, then their bodies'), as a task's compiled step writes it.
 
         Returns:
             The number of bodies found outside the wall and projected back in this step.
         """
         blocks = self._force_blocks
         forces = self._force_records
+        if type(velocities) is np.ndarray:
+            n = len(self._perm)
+            if velocities.dtype is not _FLOAT64 or velocities.shape != (n, 2):
+                raise ValueError(
+                    f"velocities of shape {velocities.shape} and dtype {velocities.dtype} "
+                    f"given, expected float64 of shape ({n}, 2): one row per body in group order"
+                )
+            if blocks is not None:  # one compiled write of every body's force
+                _scale_rows(self._gain[:n], velocities, forces[:n])
+                return self._advance()
+            velocities = {name: velocities[part] for name, part in self._slices.items()}
         if blocks is not None:
             if len(velocities) < len(self.groups):
                 forces.fill(0.0)  # a group left out is held at rest
@@ -431,7 +445,14 @@ class World:
             )
         # a copy (slice + copy, or fancy indexing) so that containment may correct the arrays
         # in place and arrays handed out earlier keep their values
-        records = view[: len(self._perm)].copy() if self._in_order else view[self._perm]
+        if not self._in_order:
+            records = view[self._perm]
+        else:
+            if view is not self._rows_of:
+                # the fast read hands out one view for every read of as many bodies
+                self._rows_of = view
+                self._rows = view[: len(self._perm)]
+            records = self._rows.copy()
         self._records = records
         # per-group views made once per step: tasks read them several times per step
         pos, vel = self._pos_cols, self._vel_cols

@@ -23,7 +23,7 @@ from herd_marl.envs import herding_v0
 from herd_marl.wrappers.torchrl_vector import GROUP, INFO_KEYS, HerdingTorchRLEnv
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC = ROOT / "docs" / "use_with_your_learner.md"
+DOC = ROOT / "docs" / "site" / "tutorials" / "use_with_your_learner.md"
 D2 = 10
 """Index of d2 (COM-to-goal distance) in the observation."""
 
@@ -158,7 +158,7 @@ _CONSTRUCTOR = re.compile(
 def snippet_on_the_vector_env(num_envs: int, max_cycles: int) -> str:
     """The docs' TorchRL snippet with its two constructor lines replaced by ``torchrl_env``."""
     text = DOC.read_text()
-    section = text.split("### TorchRL", 1)[1].split("\n### ", 1)[0]
+    section = text.split("## TorchRL", 1)[1].split("\n## ", 1)[0]
     code = re.search(r"^```python\n(.*?)^```$", section, re.M | re.S)
     assert code is not None, "the TorchRL section of the docs has no Python snippet"
     match = _CONSTRUCTOR.search(code[1])

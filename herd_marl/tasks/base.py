@@ -195,8 +195,9 @@ class Task(ABC):
         drives: Sequence[Drive],
         actions: Mapping[str, Any],
         rng: np.random.Generator,
-    ) -> dict[str, FloatArray]:
-        """Desired velocities (n, 2) per body group for this step.
+    ) -> dict[str, FloatArray] | FloatArray:
+        """Desired velocities (n, 2) per body group for this step (or, as :meth:`World.step`
+        also takes, one array of every body in group order).
 
         ``drives`` say which live agents of each role drive which bodies, ``actions`` are their
         canonical actions by agent name. The default asks :meth:`scripted_velocities` for the

@@ -20,7 +20,6 @@ from herd_marl._jit import njit, njit_batched
 from herd_marl.actions import (
     CONTINUOUS,
     AbstractActions,
-    ActionType,
     ConcreteActions,
     ContinuousActions,
     decode_continuous,
@@ -62,11 +61,6 @@ FloatArray = NDArray[np.float64]
 _FLOAT32 = np.dtype(np.float32)
 _FIRST_ENV = np.zeros(1, dtype=np.intp)
 """The sub-env list of a batch of one env."""
-_NO_INDICES = np.zeros((1, 0), dtype=np.int64)
-_NO_MOVES = np.zeros((1, 0, 2))
-"""Placeholders for the velocity kernel's action argument that the action type does not use
-(a batch of one env)."""
-
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
 ``"unconstrained"``: the same without the cone behind the flock (generalisation)."""
@@ -194,11 +188,7 @@ class HerdingTask(Task):
         self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
         self._scratch = np.empty((1, num_herders, self.obs_size))
         self._d2 = np.zeros(1)
-        self._kernel_cache: tuple[ActionType | None, SheepBehaviour | None, FloatArray] = (
-            None,
-            None,
-            np.zeros(0),
-        )
+        self._plan: tuple[Sequence[Drive], tuple[Any, ...] | None] | None = None
 
     # --------------------------------------------------------------- declarations
     def body_groups(self) -> list[BodyGroup]:
@@ -336,51 +326,59 @@ class HerdingTask(Task):
         drives: Sequence[Drive],
         actions: Mapping[str, Any],
         rng: np.random.Generator,
-    ) -> dict[str, FloatArray]:
+    ) -> dict[str, FloatArray] | FloatArray:
         """Herders' actions and the paper's field in one compiled pass: the batched kernel of
-        the vector env with a batch of one (:func:`herding_velocities`). A custom flock or
+        the vector env with a batch of one (:func:`herding_velocities`), as one array of every
+        body in group order (rewritten at the next step). A custom flock or
         action type takes the per-env hooks of :class:`~herd_marl.tasks.base.Task` instead."""
-        kernel = self._kernel_args(drives)
+        plan = self._plan
+        if plan is None or plan[0] is not drives:  # the env keeps its drives until they change
+            plan = self._plan = (drives, self._kernel_args(drives))
+        kernel = plan[1]
         if kernel is None:
             return super().desired_velocities(world, drives, actions, rng)
-        action_type, field = kernel
-        moves = [actions[a] for a in drives[0].agents]
+        action_type, field, indices, moves, out = kernel
+        agents = drives[0].agents
         if action_type.kind == CONTINUOUS:
-            indices, moved = _NO_INDICES, np.array([moves])
+            for i, agent in enumerate(agents):
+                moves[0, i] = actions[agent]
         else:
-            indices, moved = np.array([moves]), _NO_MOVES
-        m = self.num_herders
-        out = np.empty((1, m + self.num_sheep, 2))
+            for i, agent in enumerate(agents):
+                indices[0, i] = actions[agent]
         herding_velocities(
             world.herder_positions[None],
             world.sheep_positions[None],
             action_type.kind,
             indices,
-            moved,
+            moves,
             action_type.table,
             action_type.coefficients,
             field,
             out,
         )
-        return {"herder": out[0, :m], "sheep": out[0, m:]}
+        return out[0]
 
-    def _kernel_args(self, drives: Sequence[Drive]) -> tuple[ActionType, FloatArray] | None:
-        """The action type and field array of the compiled step, or None where it does not
-        apply: a custom sheep behaviour or action type, or herders not all live in order."""
+    def _kernel_args(self, drives: Sequence[Drive]) -> tuple[Any, ...] | None:
+        """What the compiled step needs for these drives: the action type, the field array and
+        the kernel's buffers (its action rows and its output, rewritten every step: the world
+        reads the velocities at once). None where the kernel does not apply: a custom sheep
+        behaviour or action type, or herders not all live in order."""
         if len(drives) != 1 or drives[0].indices is not None:
             return None
         action_type = drives[0].action_type
         behaviour = self.behaviour
-        if action_type is not self._kernel_cache[0] or behaviour is not self._kernel_cache[1]:
-            if type(behaviour) is not PotentialField or not isinstance(
-                action_type, (AbstractActions, ConcreteActions, ContinuousActions)
-            ):
-                return None
-            # decided once per (action type, behaviour)
-            self._kernel_cache = (action_type, behaviour, np.array(behaviour.kernel_args))
-        if len(drives[0].agents) != self.num_herders:
+        if type(behaviour) is not PotentialField or not isinstance(
+            action_type, (AbstractActions, ConcreteActions, ContinuousActions)
+        ):
             return None
-        return action_type, self._kernel_cache[2]
+        m = self.num_herders
+        if len(drives[0].agents) != m:
+            return None
+        continuous = action_type.kind == CONTINUOUS
+        indices = np.zeros((1, 0 if continuous else m), dtype=np.int64)
+        moves = np.zeros((1, m if continuous else 0, 2))
+        out = np.empty((1, m + self.num_sheep, 2))
+        return (action_type, np.array(behaviour.kernel_args), indices, moves, out)
 
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
         sheep = world.sheep_positions
@@ -403,8 +401,6 @@ class HerdingTask(Task):
             obs32,
             self._d2,
         )
-        obs = obs[0]
-        obs32 = obs32[0]
         d2 = float(self._d2[0])
         success = d2 < p.goal_radius
         reward = 0.0
@@ -415,13 +411,13 @@ class HerdingTask(Task):
         self._prev_d2 = d2
         # d1, d2 and theta are the observation's indices 9, 10 and 11 (d1 and theta are never
         # clipped by their bounds); one tolist gives them as plain floats
-        features = obs[:, 9:12].tolist()
+        features = obs[0, :, 9:12].tolist()
         escapes = world.escapes
         observations: dict[str, NDArray[np.float32]] = {}
         infos: dict[str, dict[str, Any]] = {}
         for agent in agents:
             i = self._agent_index[agent]
-            observations[agent] = obs32[i]
+            observations[agent] = obs32[0, i]
             infos[agent] = {
                 "d1": features[i][0],
                 "d2": d2,
