@@ -388,7 +388,8 @@ class World:
         forces = self._force_records
         if type(velocities) is np.ndarray:
             n = len(self._perm)
-            if velocities.dtype is not _FLOAT64 or velocities.shape != (n, 2):
+            # (an unpickled array may carry an equal dtype that is another object)
+            if velocities.dtype != _FLOAT64 or velocities.shape != (n, 2):
                 raise ValueError(
                     f"velocities of shape {velocities.shape} and dtype {velocities.dtype} "
                     f"given, expected float64 of shape ({n}, 2): one row per body in group order"

@@ -250,3 +250,24 @@ def test_the_environment_switch_forces_the_public_api():
         runs[value] = out.stdout.split()
     assert runs["1"][:2] == ["True", "False"] and runs["0"][:2] == ["False", "True"]
     assert runs["1"][2] == runs["0"][2]
+
+
+def test_one_array_in_group_order_moves_the_bodies_as_the_per_group_dict():
+    """World.step takes every body's velocity as one (n, 2) array in group order (what the
+    herding kernel writes) with the dict's trajectory, also once a removal scattered the
+    groups over Chipmunk's records; a wrong shape is refused with the expected one."""
+    rng = np.random.default_rng(8)
+    herders, sheep = rng.uniform(-1, 1, (2, 2)), rng.uniform(-2, 2, (5, 2))
+    by_group, as_array = _world(herders, sheep), _world(herders, sheep)
+    for step in range(60):
+        if step == 30:
+            by_group.remove("sheep", [1])
+            as_array.remove("sheep", [1])
+        n = as_array.count("sheep")
+        velocities = {"herder": rng.uniform(-1.5, 1.5, (2, 2)), "sheep": rng.uniform(-1, 1, (n, 2))}
+        by_group.step(velocities)
+        as_array.step(np.concatenate([velocities["herder"], velocities["sheep"]]))
+        assert np.array_equal(by_group.sheep_positions, as_array.sheep_positions)
+        assert np.array_equal(by_group.herder_velocities, as_array.herder_velocities)
+    with pytest.raises(ValueError, match=r"expected float64 of shape \(6, 2\): one row per body"):
+        as_array.step(np.zeros((5, 2)))
