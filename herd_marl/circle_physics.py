@@ -130,7 +130,11 @@ def _find_contacts(
             data[count, 4] = 0.0
             data[count, 5] = 0.0
             count += 1
-        r = math.sqrt(xi * xi + yi * yi)
+        inner = arena_radius - ri
+        r2 = xi * xi + yi * yi
+        if inner > 0.0 and r2 <= inner * inner:
+            continue  # clear of the wall: no square root
+        r = math.sqrt(r2)
         if r + ri > arena_radius and count < cap and r > 0.0:
             pairs[count, 0] = i
             pairs[count, 1] = -1
@@ -218,8 +222,12 @@ def advance_one(
                 data[c, 5] = _impulse(bias, i, j, nx, ny, data[c, 3], nmass, data[c, 5], inv_mass)
                 data[c, 4] = _impulse(vel, i, j, nx, ny, 0.0, nmass, data[c, 4], inv_mass)
     escaped = 0
+    limit2 = arena_radius * arena_radius
     for k in range(n):
-        r = math.sqrt(pos[k, 0] ** 2 + pos[k, 1] ** 2)
+        r2 = pos[k, 0] * pos[k, 0] + pos[k, 1] * pos[k, 1]
+        if r2 <= limit2:
+            continue
+        r = math.sqrt(r2)
         if r > arena_radius:
             ux = pos[k, 0] / r
             uy = pos[k, 1] / r

@@ -129,22 +129,39 @@ def field_into(
 ) -> None:  # pragma: no cover - compiled; pinned to potential_field by a test
     """Write eq. 1-4 for ``sheep`` (n, 2) into ``out`` (n, 2): the compiled field, callable
     from other compiled code (a task's batched step) with the same bits as
-    :func:`potential_field_single`; the scalars are :attr:`PotentialField.kernel_args`."""
+    :func:`potential_field_single`; the scalars are :attr:`PotentialField.kernel_args`.
+
+    Each pair of sheep is evaluated once: the pair term seen from sheep i is exactly the
+    negation of the one seen from sheep k (the offset flips sign, its norm and the bracket are
+    the same floats), and visiting pairs (k, i > k) with k outer adds the terms of every sheep
+    in neighbour index order, the order of eq. 2's sum, so halving the work changes no bit.
+    """
     n = sheep.shape[0]
     m = herders.shape[0]
     for k in range(n):
+        out[k, 0] = 0.0
+        out[k, 1] = 0.0
+    for k in range(n):  # eq. 2, pair by pair
         xk = sheep[k, 0]
         yk = sheep[k, 1]
-        vx = 0.0
-        vy = 0.0
-        for i in range(n):  # eq. 2
-            if i == k:
-                continue
+        ax = out[k, 0]  # the terms of the pairs (j < k, k), added when j was visited
+        ay = out[k, 1]
+        for i in range(k + 1, n):
             ux, uy, d = _unit_norm(sheep[i, 0] - xk, sheep[i, 1] - yk)
             d = max(d, eps)
-            b = k1 / (d + shift) ** 2 - k2 / (d * d)
-            vx += b * ux
-            vy += b * uy
+            t = d + shift
+            b = k1 / (t * t) - k2 / (d * d)
+            ax += b * ux
+            ay += b * uy
+            out[i, 0] -= b * ux
+            out[i, 1] -= b * uy
+        out[k, 0] = ax
+        out[k, 1] = ay
+    for k in range(n):
+        xk = sheep[k, 0]
+        yk = sheep[k, 1]
+        vx = out[k, 0]
+        vy = out[k, 1]
         for j in range(m):  # eq. 3, summed over herders
             ux, uy, d = _unit_norm(herders[j, 0] - xk, herders[j, 1] - yk)
             d = max(d, eps)

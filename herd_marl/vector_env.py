@@ -28,7 +28,7 @@ from gymnasium import spaces
 from numba import prange
 from numpy.typing import NDArray
 
-from herd_marl._jit import njit_batched
+from herd_marl._jit import njit, njit_batched
 from herd_marl.actions import CONTINUOUS, make_action_type
 from herd_marl.circle_physics import ContactModel, advance_one
 from herd_marl.starts import flock_com_limit, settled_formation
@@ -80,15 +80,23 @@ def _step_numba(
     high: FloatArray,
     out: FloatArray,
     out32: NDArray[np.float32],
+    dist: FloatArray,
+    taken: NDArray[np.bool_],
     d2: FloatArray,
     escapes: NDArray[np.int64],
+    score: FloatArray,
+    prev_d2: FloatArray,
+    cycles: NDArray[np.int64],
+    reward: NDArray[np.float32],
+    success: NDArray[np.bool_],
+    truncated: NDArray[np.bool_],
 ) -> None:  # pragma: no cover - compiled; pinned to the pymunk backend by the fidelity tests
-    """One control step of every sub-env: rules, circle physics, observation (d2 into ``d2``).
+    """One control step of every sub-env: rules, circle physics, observation, reward.
 
     ``physics`` holds (arena radius, substep, bias coefficient); ``pairs`` and ``data`` are
-    per-env contact scratch (B, capacity, ...).
+    per-env contact scratch (B, capacity, ...), ``dist`` and ``taken`` (B, N) the observation's;
+    ``score`` is what :func:`_score_one` takes.
     """
-    n = pos.shape[1] - m
     for b in prange(pos.shape[0]):
         velocities_one(
             pos[b, :m],
@@ -115,8 +123,6 @@ def _step_numba(
             pairs[b],
             data[b],
         )
-        dist = np.empty(n)
-        taken = np.zeros(n, dtype=np.bool_)
         d2[b] = observe_one(
             pos[b, :m],
             vel[b, :m],
@@ -128,12 +134,58 @@ def _step_numba(
             high,
             out[b],
             out32[b],
-            dist,
-            taken,
+            dist[b],
+            taken[b],
         )
+        _score_one(b, d2, score, prev_d2, cycles, reward, success, truncated)
 
 
 _step_serial, _step_parallel = njit_batched(_step_numba)
+
+
+@njit(inline="always")
+def _score_one(
+    b: int,
+    d2: FloatArray,
+    score: FloatArray,
+    prev_d2: FloatArray,
+    cycles: NDArray[np.int64],
+    reward: NDArray[np.float32],
+    success: NDArray[np.bool_],
+    truncated: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    """Sub-env b's step outcome from its new d2: success (d2 < goal radius), the team reward
+    ``-step_penalty + progress_weight (d2_prev - d2) + success_bonus [success]`` (computed in
+    float64, as the PettingZoo env does, then stored as float32) and truncation at
+    ``max_cycles``; ``score`` = (goal radius, step penalty, progress weight, success bonus,
+    max_cycles)."""
+    value = d2[b]
+    hit = value < score[0]
+    r = -score[1] + score[2] * (prev_d2[b] - value)
+    if hit:
+        r += score[3]
+    reward[b] = r
+    success[b] = hit
+    prev_d2[b] = value
+    cycles[b] += 1
+    truncated[b] = cycles[b] >= score[4]
+
+
+def _score(
+    d2: FloatArray,
+    score: FloatArray,
+    prev_d2: FloatArray,
+    cycles: NDArray[np.int64],
+    reward: NDArray[np.float32],
+    success: NDArray[np.bool_],
+    truncated: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    """:func:`_score_one` for every sub-env (the pymunk backend's step)."""
+    for b in prange(d2.shape[0]):
+        _score_one(b, d2, score, prev_d2, cycles, reward, success, truncated)
+
+
+_score_serial, _score_parallel = njit_batched(_score)
 
 
 def _positive_int(name: str, value: Any) -> int:
@@ -192,6 +244,16 @@ class HerdingVectorEnv:
         self._prev_d2 = np.zeros(b)
         self._cycles = np.zeros(b, dtype=np.int64)
         self._escapes = np.zeros(b, dtype=np.int64)
+        self._dist = np.zeros((b, n))
+        self._taken = np.zeros((b, n), dtype=np.bool_)
+        self._reward = np.zeros(b, dtype=np.float32)
+        self._success = np.zeros(b, dtype=np.bool_)
+        self._truncated = np.zeros(b, dtype=np.bool_)
+        p = task.params
+        self._score = np.array(
+            [p.goal_radius, p.step_penalty, p.progress_weight, p.success_bonus, self.max_cycles],
+            dtype=np.float64,
+        )
         self._field = np.array(task.behaviour.kernel_args)
         self._all = np.arange(b, dtype=np.intp)
         self._rules = self._start_rules(task)
@@ -418,17 +480,12 @@ class HerdingVectorEnv:
             self._step_compiled(indices, moves)
         else:
             self._step_pymunk(indices, moves)
-        p = self.task.params
-        self._cycles += 1
-        success = self._d2 < p.goal_radius
-        reward = -p.step_penalty + p.progress_weight * (self._prev_d2 - self._d2)
-        reward = np.where(success, reward + p.success_bonus, reward)
-        self._prev_d2[:] = self._d2
-        truncated = self._cycles >= self.max_cycles
+        success = self._success.copy()
+        truncated = self._truncated.copy()
         infos = self._infos(success)
         done = success | truncated
         m = self.num_herders
-        rewards = np.repeat(reward.astype(np.float32)[:, None], m, axis=1)
+        rewards = np.repeat(self._reward[:, None], m, axis=1)
         terminations = np.repeat(success[:, None], m, axis=1)
         truncations = np.repeat(truncated[:, None], m, axis=1)
         infos["final_obs"] = self._obs32.copy()
@@ -509,8 +566,16 @@ class HerdingVectorEnv:
             self.task._obs_high,
             self._obs,
             self._obs32,
+            self._dist,
+            self._taken,
             self._d2,
             self._escapes,
+            self._score,
+            self._prev_d2,
+            self._cycles,
+            self._reward,
+            self._success,
+            self._truncated,
         )
 
     def _step_pymunk(self, indices: NDArray[np.int64], moves: FloatArray) -> None:
@@ -534,6 +599,16 @@ class HerdingVectorEnv:
             world.step({"herder": self._desired[b, :m], "sheep": self._desired[b, m:]})
             self._read_world(b)
         self._observe(self._all)
+        kernel = _score_parallel if self.num_envs >= PARALLEL_FROM else _score_serial
+        kernel(
+            self._d2,
+            self._score,
+            self._prev_d2,
+            self._cycles,
+            self._reward,
+            self._success,
+            self._truncated,
+        )
 
     def close(self) -> None:
         """Release the sub-envs' worlds (pymunk backend); the env cannot be stepped after."""
