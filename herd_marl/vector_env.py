@@ -203,7 +203,7 @@ class HerdingVectorEnv:
             paper's potential field.
         num_envs: B >= 1.
         action_type: "abstract", "concrete" or "continuous".
-        backend: one of :data:`BACKENDS`.
+        backend: one of ``BACKENDS`` ("numba", "pymunk").
         seed: seeds every sub-env's Generator (None: fresh entropy).
         max_cycles: steps after which a sub-env is truncated.
     """

@@ -330,7 +330,7 @@ def stack_obs(observations: Mapping[str, FloatArray], agents: Sequence[str]) -> 
 
 
 def agent_policy(agent: Agent) -> Policy:
-    """The deterministic policy of ``agent`` as a :data:`Policy` (mean action, clipped)."""
+    """The deterministic policy of ``agent`` as a ``Policy`` (mean action, clipped)."""
 
     def act(env: HerdMarlEnv, observations: Mapping[str, FloatArray]) -> dict[str, FloatArray]:
         with torch.no_grad():

@@ -67,18 +67,24 @@ def _numbers(text: str) -> list[str]:
     return _NUMBER.findall(text)
 
 
+def _check_bullet_numbers(bullet: str) -> None:
+    """Every number ``bullet`` states is in the docs/ files it links, and it names the command
+    that regenerates them."""
+    sources = sorted(set(re.findall(r"\]\((docs/[^)]+\.md)\)", bullet)))
+    assert sources, f"result without a docs/ source: {bullet!r}"
+    text = " ".join((ROOT / s).read_text() for s in sources)
+    numbers = _numbers(bullet)
+    assert numbers, bullet
+    absent = [n for n in numbers if n not in text]
+    assert not absent, f"{absent} of {bullet!r} are not in {sources}"
+    assert "python -m " in bullet or "command.txt" in bullet, f"no command: {bullet!r}"
+
+
 def test_headline_numbers_come_from_the_linked_docs_files():
     bullets = re.split(r"\n- ", _section("Headline results"))[1:]
     assert len(bullets) >= 4
     for bullet in bullets:
-        sources = sorted(set(re.findall(r"\]\((docs/[^)]+\.md)\)", bullet)))
-        assert sources, f"result without a docs/ source: {bullet!r}"
-        text = " ".join((ROOT / s).read_text() for s in sources)
-        numbers = _numbers(bullet)
-        assert numbers, bullet
-        absent = [n for n in numbers if n not in text]
-        assert not absent, f"{absent} of {bullet!r} are not in {sources}"
-        assert "python -m " in bullet or "command.txt" in bullet, f"no command: {bullet!r}"
+        _check_bullet_numbers(bullet)
 
 
 def test_number_check_fails_on_a_number_the_file_lacks():
@@ -88,9 +94,16 @@ def test_number_check_fails_on_a_number_the_file_lacks():
     ]
 
 
-def test_vectorised_herding_section_links_its_site_page():
+def test_vectorised_herding_section_states_measured_numbers_and_links_its_site_page():
     section = _section("Vectorised herding")
-    assert "docs/site/vector.md" in section
+    assert "herding_v0.vector_env" in section and "docs/site/vector.md" in section
+    for adapter in ("gymnasium.make_vec", "herding_v0.torchrl_env", "cleanrl_ippo_vector.py"):
+        assert adapter in section
+    bullets = [b for b in re.split(r"\n- ", section.split("\n\nMore on")[0])[1:] if "docs/" in b]
+    assert len(bullets) == 2  # throughput and the contact model's fidelity
+    for bullet in bullets:
+        _check_bullet_numbers(bullet)
+    assert "throughput_vector.png" in section and (ROOT / "docs" / "throughput_vector.png").exists()
     page = (ROOT / "docs" / "site" / "vector.md").read_text()
     assert page.startswith("# Vectorised herding\n") and "herding_v0.vector_env" in page
 

@@ -72,7 +72,8 @@ templates_path = ["_templates"]  # packages list their submodules; modules docum
 autosummary_generate = True
 autodoc_default_options = {"members": True, "undoc-members": True, "show-inheritance": True}
 autodoc_inherit_docstrings = False  # a method without a docstring does not get PettingZoo's
-autodoc_mock_imports = ["torch"]  # policies.ippo needs torch (the torch extra) only to run
+# the torch and torchrl extras: needed only to run
+autodoc_mock_imports = ["torch", "torchrl", "tensordict"]
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 autodoc_typehints_format = "short"

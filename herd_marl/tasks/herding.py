@@ -328,7 +328,7 @@ class HerdingTask(Task):
         rng: np.random.Generator,
     ) -> dict[str, FloatArray] | FloatArray:
         """Herders' actions and the paper's field in one compiled pass: the batched kernel of
-        the vector env with a batch of one (:func:`herding_velocities`), as one array of every
+        the vector env with a batch of one (``herding_velocities``), as one array of every
         body in group order (rewritten at the next step). A custom flock or
         action type takes the per-env hooks of :class:`~herd_marl.tasks.base.Task` instead."""
         plan = self._plan

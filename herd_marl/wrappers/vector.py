@@ -57,7 +57,8 @@ def _limit(max_episode_steps: int | None, max_cycles: int | None) -> int | None:
 
 
 class SingleHerdingVectorEnv(gymnasium.vector.VectorEnv):
-    """``num_envs`` one-herder herding_v0 envs batched on :class:`HerdingVectorEnv`.
+    """``num_envs`` one-herder herding_v0 envs batched on
+    :class:`herd_marl.vector_env.HerdingVectorEnv`.
 
     Args:
         num_envs: B, the number of sub-envs.

@@ -5,7 +5,7 @@ benchmark's jobs, PettingZoo-style scripts) then run on the vector env's compile
 unchanged: ``herding_v0.parallel_env(...)`` and ``VectorParallelEnv(herding_v0.vector_env(1,
 backend="numba", ...))`` take and return the same dicts. The vector env resets a finished
 sub-env in the same step; this wrapper reports that step's outcome and then has no live agents
-until the next :meth:`reset`, as a ParallelEnv does.
+until the next ``reset()``, as a ParallelEnv does.
 """
 
 from __future__ import annotations
