@@ -32,12 +32,13 @@ import inspect
 import pkgutil
 import re
 from pathlib import Path
-from typing import Any
-
-from sphinx.application import Sphinx
-from sphinx.ext.napoleon.docstring import GoogleDocstring
+from typing import TYPE_CHECKING, Any
 
 import herd_marl.envs
+
+if TYPE_CHECKING:  # Sphinx is the docs extra's; the tests import this module without it
+    from sphinx.application import Sphinx
+    from sphinx.ext.napoleon.docstring import GoogleDocstring
 
 GENERATED = "_generated"
 _HEADING = re.compile(r"^(#{1,6}) ")
@@ -164,10 +165,14 @@ def _resolve_reexports(app: Sphinx, env: Any, node: Any, contnode: Any) -> Any:
 def _attribute_docstring_as_written(self: GoogleDocstring) -> list[str]:
     """Replacement of napoleon's ``_parse_attribute_docstring``: the docstring's sections are
     still parsed, but no leading ``type:`` is split off the first line."""
+    from sphinx.ext.napoleon.docstring import GoogleDocstring
+
     return GoogleDocstring(self._dedent(self._consume_to_end()), self._config).lines()
 
 
 def setup(app: Sphinx) -> dict[str, Any]:
+    from sphinx.ext.napoleon.docstring import GoogleDocstring
+
     GoogleDocstring._parse_attribute_docstring = _attribute_docstring_as_written  # type: ignore[method-assign]
     app.connect("builder-inited", _write_specifications)
     app.connect("autodoc-process-docstring", _env_docstrings)
