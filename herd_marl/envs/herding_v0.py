@@ -73,6 +73,13 @@ take the same arguments and give the AEC API. `params` overrides any field of
 sheep's potential field with any `herd_marl.flock.SheepBehaviour`. The world is
 `env.unwrapped.world` (`sheep_positions` N x 2, `herder_positions` M x 2).
 
+`herding_v0.vector_env(num_envs, num_herders=1, num_sheep=5, action_type="abstract",
+backend="numba", seed=None, max_cycles=400, start="constrained", **params)` runs `num_envs` of
+these envs per call as arrays (observations (B, M, D), actions (B, M) or (B, M, 2), same-step
+autoreset), on compiled circle physics or on one pymunk world each (`backend="pymunk"`, the
+dynamics above bit for bit); `herding_v0.torchrl_env(num_envs, ...)` wraps it as a TorchRL
+`EnvBase` (the `torchrl` extra).
+
 ### Version History
 - v0: initial release (herd_marl 0.1.0).
 """
