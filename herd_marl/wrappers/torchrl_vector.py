@@ -6,18 +6,18 @@ multi-agent wrappers lay theirs out (``PettingZooWrapper`` with
 ``group_map={"herder": [...]}``, ``VmasEnv``), so policies, losses and transforms written for
 ``PettingZooWrapper(herding_v0.parallel_env(...))`` work unchanged:
 
-=====================================================  ==============================  ==========
-key                                                  shape                           dtype
-=====================================================  ==============================  ==========
-``("herder", "observation")``                        [B, M, D]                       float32
-``("herder", "action")``                             [B, M] (discrete: the index)    int64
-                                                     or [B, M, 2] (continuous)       float32
-``("herder", "reward")``                             [B, M, 1]                       float32
-``("herder", "done" / "terminated" / "truncated")``  [B, M, 1]                       bool
-``("herder", "info", k)``, k = d1, d2, theta,        [B, M]                          float32
+====================================================  =============================  ==========
+key                                                   shape                          dtype
+====================================================  =============================  ==========
+``("herder", "observation")``                         [B, M, D]                      float32
+``("herder", "action")``                              [B, M] (discrete: the index)   int64
+                                                      or [B, M, 2] (continuous)      float32
+``("herder", "reward")``                              [B, M, 1]                      float32
+``("herder", "done" / "terminated" / "truncated")``   [B, M, 1]                      bool
+``("herder", "info", k)``, k = d1, d2, theta,         [B, M]                         float32
 success, escapes
-``"done"`` / ``"terminated"`` / ``"truncated"``      [B, 1]                          bool
-=====================================================  ==============================  ==========
+``"done"`` / ``"terminated"`` / ``"truncated"``       [B, 1]                         bool
+====================================================  =============================  ==========
 
 The team reward is the same for every herder, and all herders of a sub-env end together, so
 the root done flags are those of any herder (``PettingZooWrapper``'s ``done_on_any`` for
