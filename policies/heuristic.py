@@ -10,6 +10,9 @@ the names users import:
   the sheep's repulsion from the herder (eq. 3) pushes the flock toward the goal. A herder on
   the wrong side of the flock first goes around it at a safe radius instead of cutting through
   and scattering it.
+- :class:`Strombom` (herding, :mod:`policies.strombom`): Strömbom et al.'s (2014)
+  collect-and-drive shepherd, for any number of herders: drive from behind while the flock is
+  cohesive, otherwise collect the sheep furthest from it.
 - :class:`PursueAndSpread` (tracking, :mod:`herd_marl.tasks.tracking`): trackers that pursue
   the target's predicted position and spread around it.
 - :class:`CutOffAgainstWall` (hunting, :mod:`herd_marl.tasks.hunting`): hunters that pick
@@ -23,5 +26,6 @@ action type).
 from herd_marl.tasks.herding import DriveFromBehind
 from herd_marl.tasks.hunting import CutOffAgainstWall
 from herd_marl.tasks.tracking import PursueAndSpread
+from policies.strombom import Strombom
 
-__all__ = ["CutOffAgainstWall", "DriveFromBehind", "PursueAndSpread"]
+__all__ = ["CutOffAgainstWall", "DriveFromBehind", "PursueAndSpread", "Strombom"]
