@@ -330,20 +330,9 @@ class HerdingVectorEnv:
     def state(self) -> NDArray[np.float32]:
         """(B, S) global states, each laid out as ``parallel_env(...).state()``."""
         m = self.num_herders
-        b = self.num_envs
-        goal = np.broadcast_to(self.task.goal, (b, 2))
-        state = np.concatenate(
-            [
-                self._pos[:, :m].reshape(b, -1),
-                self._vel[:, :m].reshape(b, -1),
-                self._pos[:, m:].reshape(b, -1),
-                self._vel[:, m:].reshape(b, -1),
-                goal,
-            ],
-            axis=1,
+        return self.task.batched_state(
+            self._pos[:, :m], self._vel[:, :m], self._pos[:, m:], self._vel[:, m:]
         )
-        high = self.task._state_high
-        return np.clip(state, -high, high).astype(np.float32)
 
     # ------------------------------------------------------------------ episode
     def reset(

@@ -107,6 +107,8 @@ def test_pymunk_backend_is_the_parallel_env_bit_for_bit(action_type):
             assert rewards[k, 0] == np.float32(r["herder_0"])
             assert bool(terms[k, 0]) == te["herder_0"]
             assert infos["d2"][k, 0] == inf["herder_0"]["d2"]
+            if not infos["_final"][k]:  # (an ended sub-env already holds its next start)
+                assert np.array_equal(venv.state()[k], env.state())
 
 
 def test_same_step_autoreset_on_success_and_truncation():

@@ -430,14 +430,33 @@ class HerdingTask(Task):
         )
 
     def state(self, world: World) -> NDArray[np.float32]:
+        return self.batched_state(
+            world.herder_positions[None],
+            world.herder_velocities[None],
+            world.sheep_positions[None],
+            world.sheep_velocities[None],
+        )[0]
+
+    def batched_state(
+        self,
+        herders: FloatArray,
+        herder_velocities: FloatArray,
+        sheep: FloatArray,
+        sheep_velocities: FloatArray,
+    ) -> NDArray[np.float32]:
+        """The global states (B, S) of B envs from their (B, bodies, 2) arrays: herder
+        positions and velocities, sheep positions and velocities, the goal, clipped to
+        :meth:`state_space` (the layout of :meth:`state`, which is this with B = 1)."""
+        b = herders.shape[0]
         state = np.concatenate(
             [
-                world.herder_positions.ravel(),
-                world.herder_velocities.ravel(),
-                world.sheep_positions.ravel(),
-                world.sheep_velocities.ravel(),
-                self.goal,
-            ]
+                herders.reshape(b, -1),
+                herder_velocities.reshape(b, -1),
+                sheep.reshape(b, -1),
+                sheep_velocities.reshape(b, -1),
+                np.broadcast_to(self.goal, (b, 2)),
+            ],
+            axis=1,
         )
         return np.clip(state, -self._state_high, self._state_high).astype(np.float32)
 
