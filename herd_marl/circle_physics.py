@@ -18,6 +18,12 @@ of Chipmunk's step so that the two agree where it matters:
 * after the control step, a centre found beyond the wall is projected back and counted as an
   escape, as the world does.
 
+The worlds of a batch are stepped in groups (:func:`advance_lanes`), laid out with the world
+as the innermost axis, so that the moves and the contact test run over 4 or 8 worlds per SIMD
+instruction; a world whose bodies may touch is copied out and solved on its own, with exactly
+the operations it would get alone. A solve stops after a sweep that changes no impulse, since
+every later sweep would repeat it bit for bit.
+
 What it does not reproduce: the wall is the exact circle of radius R (the world's is a polygon
 of 64 thick chords tangent to that circle, up to 4 mm farther out at the corners); contact
 impulses are not warm-started from the previous step (Chipmunk caches them per touching pair);
@@ -35,7 +41,7 @@ from numpy.typing import NDArray
 
 from herd_marl._jit import njit
 
-__all__ = ["CONTACT_SLOP", "ContactModel", "advance_one", "bias_coefficient", "contact_capacity"]
+__all__ = ["CONTACT_SLOP", "ContactModel", "advance_lanes", "bias_coefficient", "contact_capacity"]
 
 FloatArray = NDArray[np.float64]
 
@@ -178,7 +184,69 @@ def _impulse(
 
 
 @njit(inline="always")
-def advance_one(
+def _solve_one(
+    pos: FloatArray,
+    vel: FloatArray,
+    bias: FloatArray,
+    radius: FloatArray,
+    inv_mass: FloatArray,
+    arena_radius: float,
+    bias_scale: float,
+    pairs: NDArray[np.int64],
+    data: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """Find one env's contacts at ``pos`` (n, 2) and solve them into ``vel`` (already the
+    commanded velocities) and ``bias`` by sequential impulses."""
+    count = _find_contacts(
+        pos, radius, inv_mass, arena_radius, bias_scale, CONTACT_SLOP, pairs, data
+    )
+    for _ in range(_ITERATIONS):
+        changed = False
+        for c in range(count):
+            i = pairs[c, 0]
+            j = pairs[c, 1]
+            nx = data[c, 0]
+            ny = data[c, 1]
+            nmass = data[c, 2]
+            b = _impulse(bias, i, j, nx, ny, data[c, 3], nmass, data[c, 5], inv_mass)
+            v = _impulse(vel, i, j, nx, ny, 0.0, nmass, data[c, 4], inv_mass)
+            changed |= b != data[c, 5] or v != data[c, 4]
+            data[c, 5] = b
+            data[c, 4] = v
+        if not changed:  # a sweep that moved nothing: every later one would repeat it
+            return
+
+
+@njit(error_model="numpy")
+def _maybe_touching(
+    pos: FloatArray, radius: FloatArray, arena_radius: float, touch: NDArray[np.int64]
+) -> None:  # pragma: no cover - compiled
+    """``touch[w]`` > 0 if world w (innermost axis of ``pos`` (2, n, W)) may have a contact:
+    two bodies closer than their radii' sum, or a body not clear of the wall. The test of
+    :func:`_find_contacts`, over W worlds at once (SIMD); a world flagged only near the wall
+    then finds no contact there and is solved exactly as one that is not flagged."""
+    n = pos.shape[1]
+    worlds = pos.shape[2]
+    for w in range(worlds):
+        touch[w] = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            reach = radius[i] + radius[j]
+            reach2 = reach * reach
+            for w in range(worlds):
+                dx = pos[0, j, w] - pos[0, i, w]
+                dy = pos[1, j, w] - pos[1, i, w]
+                touch[w] += dx * dx + dy * dy < reach2
+        inner = arena_radius - radius[i]
+        inner2 = inner * inner if inner > 0.0 else -1.0
+        for w in range(worlds):
+            x = pos[0, i, w]
+            y = pos[1, i, w]
+            touch[w] += x * x + y * y > inner2
+
+
+@njit(error_model="numpy")
+def advance_lanes(
     pos: FloatArray,
     vel: FloatArray,
     bias: FloatArray,
@@ -189,54 +257,68 @@ def advance_one(
     dt: float,
     substeps: int,
     bias_coef: float,
+    touch: NDArray[np.int64],
+    scratch: FloatArray,
     pairs: NDArray[np.int64],
     data: FloatArray,
-) -> int:  # pragma: no cover - compiled; pinned to the pymunk world by the fidelity tests
-    """One control step of one env: ``substeps`` substeps of ``dt`` driving the bodies at
-    ``desired`` (n, 2), contacts solved as in the module docstring; ``pos``, ``vel`` and
-    ``bias`` (n, 2) are updated in place, ``pairs`` and ``data`` are contact scratch
-    (:func:`contact_capacity` rows). Returns the number of bodies projected back inside."""
-    n = pos.shape[0]
+    escapes: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled; pinned to the pymunk world by the fidelity tests
+    """One control step of W worlds laid out world-innermost: ``substeps`` substeps of ``dt``
+    driving the bodies at ``desired`` (2, n, W), contacts solved as in the module docstring;
+    ``pos``, ``vel`` and ``bias`` (2, n, W) are updated in place and ``escapes[w]`` (W,) counts
+    the bodies of world w projected back inside.
+
+    The moves, the commanded velocities and the contact test run over all W worlds at once;
+    only a world that may touch (:func:`_maybe_touching`; bodies touch in about 1% of herding
+    steps) is copied into ``scratch`` (3, n, 2) and solved on its own, with ``pairs`` and
+    ``data`` (:func:`contact_capacity` rows) as contact scratch. Each world gets the same
+    operations, in the same order, as if it were stepped alone.
+    """
+    n = pos.shape[1]
+    worlds = pos.shape[2]
     bias_scale = bias_coef / dt
     for _ in range(substeps):
-        for k in range(n):
-            pos[k, 0] += (vel[k, 0] + bias[k, 0]) * dt
-            pos[k, 1] += (vel[k, 1] + bias[k, 1]) * dt
-            bias[k, 0] = 0.0
-            bias[k, 1] = 0.0
-        count = _find_contacts(
-            pos, radius, inv_mass, arena_radius, bias_scale, CONTACT_SLOP, pairs, data
-        )
-        for k in range(n):
-            vel[k, 0] = desired[k, 0]
-            vel[k, 1] = desired[k, 1]
-        if count == 0:
-            continue
-        for _ in range(_ITERATIONS):
-            for c in range(count):
-                i = pairs[c, 0]
-                j = pairs[c, 1]
-                nx = data[c, 0]
-                ny = data[c, 1]
-                nmass = data[c, 2]
-                data[c, 5] = _impulse(bias, i, j, nx, ny, data[c, 3], nmass, data[c, 5], inv_mass)
-                data[c, 4] = _impulse(vel, i, j, nx, ny, 0.0, nmass, data[c, 4], inv_mass)
-    escaped = 0
+        for a in range(2):
+            for k in range(n):
+                for w in range(worlds):
+                    pos[a, k, w] += (vel[a, k, w] + bias[a, k, w]) * dt
+                    bias[a, k, w] = 0.0
+                    vel[a, k, w] = desired[a, k, w]
+        _maybe_touching(pos, radius, arena_radius, touch)
+        for w in range(worlds):
+            if touch[w] == 0:
+                continue
+            p = scratch[0]
+            v = scratch[1]
+            q = scratch[2]
+            for k in range(n):
+                for a in range(2):
+                    p[k, a] = pos[a, k, w]
+                    v[k, a] = vel[a, k, w]
+                    q[k, a] = bias[a, k, w]
+            _solve_one(p, v, q, radius, inv_mass, arena_radius, bias_scale, pairs, data)
+            for k in range(n):
+                for a in range(2):
+                    vel[a, k, w] = v[k, a]
+                    bias[a, k, w] = q[k, a]
     limit2 = arena_radius * arena_radius
-    for k in range(n):
-        r2 = pos[k, 0] * pos[k, 0] + pos[k, 1] * pos[k, 1]
-        if r2 <= limit2:
-            continue
-        r = math.sqrt(r2)
-        if r > arena_radius:
-            ux = pos[k, 0] / r
-            uy = pos[k, 1] / r
-            limit = arena_radius - radius[k]
-            pos[k, 0] = ux * limit
-            pos[k, 1] = uy * limit
-            outward = vel[k, 0] * ux + vel[k, 1] * uy
-            if outward > 0.0:
-                vel[k, 0] -= outward * ux
-                vel[k, 1] -= outward * uy
-            escaped += 1
-    return escaped
+    for w in range(worlds):
+        escapes[w] = 0
+        for k in range(n):
+            x = pos[0, k, w]
+            y = pos[1, k, w]
+            r2 = x * x + y * y
+            if r2 <= limit2:
+                continue
+            r = math.sqrt(r2)
+            if r > arena_radius:
+                ux = x / r
+                uy = y / r
+                limit = arena_radius - radius[k]
+                pos[0, k, w] = ux * limit
+                pos[1, k, w] = uy * limit
+                outward = vel[0, k, w] * ux + vel[1, k, w] * uy
+                if outward > 0.0:
+                    vel[0, k, w] -= outward * ux
+                    vel[1, k, w] -= outward * uy
+                escapes[w] += 1

@@ -37,10 +37,12 @@ from herd_marl.config import FlockParams
 
 __all__ = [
     "EPS",
+    "LANES",
     "PotentialField",
     "SheepBehaviour",
     "cap_speed",
     "field_into",
+    "field_lanes",
     "potential_field",
     "potential_field_single",
 ]
@@ -198,6 +200,120 @@ def _field_kernel(
     out = np.empty((sheep.shape[0], 2))
     field_into(sheep, herders, k1, k2, k3, k4, shift, max_speed, arena_radius, eps, out)
     return out
+
+
+LANES = 8
+"""Worlds per call of :func:`field_lanes`: one AVX-512 register of doubles, two AVX2 ones."""
+
+
+@njit(error_model="numpy")
+def _pair_terms(
+    bodies: FloatArray,
+    k: int,
+    k1: float,
+    k2: float,
+    shift: float,
+    eps: float,
+    terms: FloatArray,
+) -> None:  # pragma: no cover - compiled; pinned to potential_field by a test
+    """``terms[:, i]`` = the eq. 2 term of the pair of sheep rows (k, i) seen from row k, for
+    every sheep row i > k and world (innermost axis), with one division: ``[K1/(d+s)^2 -
+    K2/d^2] (dx, dy)/d`` = ``(dx, dy) (K1 d^2 - K2 (d+s)^2) / ((d+s)^2 d^3)``, d floored at
+    ``eps``."""
+    for i in range(k + 1, bodies.shape[1]):
+        for w in range(bodies.shape[2]):
+            dx = bodies[0, i, w] - bodies[0, k, w]
+            dy = bodies[1, i, w] - bodies[1, k, w]
+            d = max(np.sqrt(dx * dx + dy * dy), eps)
+            t2 = (d + shift) * (d + shift)
+            d2 = d * d
+            q = (k1 * d2 - k2 * t2) / (t2 * d2 * d)
+            terms[0, i, w] = q * dx
+            terms[1, i, w] = q * dy
+
+
+@njit(error_model="numpy")
+def _herders_wall_cap(
+    bodies: FloatArray,
+    m: int,
+    k3: float,
+    k4: float,
+    max_speed: float,
+    arena_radius: float,
+    eps: float,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled; pinned to potential_field by a test
+    """Subtract eq. 3 and eq. 4 from the eq. 2 sums in the sheep rows of ``out``, one division
+    per term, and cap the speed."""
+    worlds = bodies.shape[2]
+    for k in range(m, bodies.shape[1]):
+        for j in range(m):  # eq. 3: K3 (dx, dy) / d^3
+            for w in range(worlds):
+                dx = bodies[0, j, w] - bodies[0, k, w]
+                dy = bodies[1, j, w] - bodies[1, k, w]
+                d = max(np.sqrt(dx * dx + dy * dy), eps)
+                q = k3 / (d * d * d)
+                out[0, k, w] -= q * dx
+                out[1, k, w] -= q * dy
+        for w in range(worlds):  # eq. 4: K4 (x, y) / (gap^2 r), then the cap
+            x = bodies[0, k, w]
+            y = bodies[1, k, w]
+            r = np.sqrt(x * x + y * y)
+            gap = max(arena_radius - r, eps)
+            q = k4 / (gap * gap * max(r, eps))
+            vx = out[0, k, w] - q * x
+            vy = out[1, k, w] - q * y
+            speed = np.sqrt(vx * vx + vy * vy)
+            s = max_speed / max(speed, eps) if speed > max_speed else 1.0
+            out[0, k, w] = vx * s
+            out[1, k, w] = vy * s
+
+
+@njit(error_model="numpy")
+def field_lanes(
+    bodies: FloatArray,
+    m: int,
+    k1: float,
+    k2: float,
+    k3: float,
+    k4: float,
+    shift: float,
+    max_speed: float,
+    arena_radius: float,
+    eps: float,
+    out: FloatArray,
+    terms: FloatArray,
+) -> None:  # pragma: no cover - compiled; pinned to potential_field by a test
+    """Eq. 1-4 for several worlds at once, laid out world-innermost: ``bodies`` (2, M + N, W)
+    holds the x and y of every body, herders in rows < ``m``, sheep after; the sheep's
+    velocities go into the same rows of ``out`` (2, M + N, W) (its herder rows are left
+    alone); ``terms`` (2, M + N, W) is scratch. W is usually :data:`LANES`.
+
+    The vector env's field. With the worlds innermost every loop runs over W independent
+    worlds, which the compiler turns into SIMD instructions (a division or square root of four
+    or eight doubles at once), and each term is rearranged to one division (a pair's
+    ``[K1/(d+s)^2 - K2/d^2] (dx, dy)/d`` becomes ``(dx, dy) (K1 d^2 - K2 (d+s)^2) /
+    ((d+s)^2 d^3)``): together about twice as fast as :func:`field_into` per world. The
+    rearrangement changes the last bits, so this is not bit-identical to :func:`field_into`
+    (a test holds the two within 1e-12 m/s); below ``eps`` (1 um, far inside two bodies'
+    radii, where contacts never let centres come) a term's direction shrinks linearly to zero
+    instead of keeping unit length. Pairs are visited as in :func:`field_into`, once each.
+    """
+    n = bodies.shape[1]
+    worlds = bodies.shape[2]
+    for k in range(m, n):
+        for w in range(worlds):
+            out[0, k, w] = 0.0
+            out[1, k, w] = 0.0
+    for k in range(m, n):  # eq. 2
+        _pair_terms(bodies, k, k1, k2, shift, eps, terms)
+        for i in range(k + 1, n):
+            for w in range(worlds):
+                out[0, k, w] += terms[0, i, w]
+                out[1, k, w] += terms[1, i, w]
+                out[0, i, w] -= terms[0, i, w]
+                out[1, i, w] -= terms[1, i, w]
+    _herders_wall_cap(bodies, m, k3, k4, max_speed, arena_radius, eps, out)
 
 
 def _kernel_args(params: FlockParams, arena_radius: float) -> tuple[float, ...]:

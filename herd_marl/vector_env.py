@@ -3,10 +3,12 @@
 A :class:`HerdingVectorEnv` holds B sub-envs of the herding task as arrays (B envs x bodies x 2)
 and steps them all in one call: the herders' actions and the sheep's field, the physics, the
 observations and rewards. The rules are the kernels of :mod:`herd_marl.tasks.herding` that the
-PettingZoo env runs with a batch of one, so the two differ only in the physics backend:
+PettingZoo env runs with a batch of one, so the two differ only in the backend:
 
 * ``backend="numba"``: the compiled circle physics of :mod:`herd_marl.circle_physics`, fused with
-  the rules into one kernel that runs over the sub-envs on all cores;
+  the rules into one kernel that runs over the sub-envs on all cores, in groups of
+  :data:`~herd_marl.flock.LANES` laid out for SIMD; its flock field is
+  :func:`~herd_marl.flock.field_lanes`, the same equations as the PettingZoo env's to rounding;
 * ``backend="pymunk"``: one pymunk :class:`~herd_marl.world.World` per sub-env, stepped in a
   loop: the exact dynamics of ``herding_v0.parallel_env`` (the fidelity reference).
 
@@ -30,17 +32,18 @@ from numpy.typing import NDArray
 
 from herd_marl._jit import njit, njit_batched
 from herd_marl.actions import CONTINUOUS, make_action_type
-from herd_marl.circle_physics import ContactModel, advance_one
+from herd_marl.circle_physics import ContactModel, advance_lanes
+from herd_marl.flock import LANES, field_lanes
 from herd_marl.starts import flock_com_limit, settled_formation
 from herd_marl.tasks.base import option_array
 from herd_marl.tasks.herding import (
     HerdingTask,
+    herder_velocities_one,
     herding_observation,
     herding_observation_parallel,
     herding_velocities,
     herding_velocities_parallel,
     observe_one,
-    velocities_one,
 )
 from herd_marl.vector_starts import StartRules, sample_starts
 from herd_marl.world import World
@@ -60,7 +63,6 @@ def _step_numba(
     pos: FloatArray,
     vel: FloatArray,
     bias: FloatArray,
-    desired: FloatArray,
     m: int,
     kind: int,
     indices: NDArray[np.int64],
@@ -68,6 +70,11 @@ def _step_numba(
     table: FloatArray,
     coefficients: FloatArray,
     field: FloatArray,
+    lanes: FloatArray,
+    herder_moves: FloatArray,
+    touch: NDArray[np.int64],
+    lane_escapes: NDArray[np.int64],
+    solve: FloatArray,
     radius: FloatArray,
     inv_mass: FloatArray,
     physics: FloatArray,
@@ -81,108 +88,169 @@ def _step_numba(
     out: FloatArray,
     out32: NDArray[np.float32],
     dist: FloatArray,
-    taken: NDArray[np.bool_],
     d2: FloatArray,
     escapes: NDArray[np.int64],
     score: FloatArray,
     prev_d2: FloatArray,
     cycles: NDArray[np.int64],
     reward: NDArray[np.float32],
+    flags: NDArray[np.bool_],
     success: NDArray[np.bool_],
-    truncated: NDArray[np.bool_],
+    info: FloatArray,
 ) -> None:  # pragma: no cover - compiled; pinned to the pymunk backend by the fidelity tests
     """One control step of every sub-env: rules, circle physics, observation, reward.
 
-    ``physics`` holds (arena radius, substep, bias coefficient); ``pairs`` and ``data`` are
-    per-env contact scratch (B, capacity, ...), ``dist`` and ``taken`` (B, N) the observation's;
-    ``score`` is what :func:`_score_one` takes.
+    Sub-envs go in groups of :data:`~herd_marl.flock.LANES`. A group's positions, velocities
+    and bias velocities are copied into ``lanes`` (groups, 5, 2, bodies, LANES), sub-env
+    innermost (planes: positions, velocities, bias, desired velocities, field scratch), where
+    the flock field (:func:`~herd_marl.flock.field_lanes`) and the physics
+    (:func:`~herd_marl.circle_physics.advance_lanes`) run over the whole group in SIMD, then
+    copied back (a short last group repeats its last sub-env, whose copy is discarded). The
+    herders' action decoding (into ``herder_moves`` (groups, M, 2)), the observation and the
+    reward run sub-env by sub-env. ``touch``, ``lane_escapes`` (groups, LANES), ``solve``
+    (groups, 3, bodies, 2), ``pairs`` and ``data`` (groups, capacity, ...) are the physics'
+    scratch, ``dist`` (B, N) the observation's; ``physics`` holds (arena radius, substep, bias
+    coefficient), ``score`` what :func:`_score_one` takes.
     """
-    for b in prange(pos.shape[0]):
-        velocities_one(
-            pos[b, :m],
-            pos[b, m:],
-            kind,
-            indices[b],
-            moves[b],
-            table,
-            coefficients,
-            field,
-            desired[b],
+    envs = pos.shape[0]
+    bodies = pos.shape[1]
+    for g in prange(lanes.shape[0]):
+        first = g * LANES
+        size = min(LANES, envs - first)
+        lp = lanes[g, 0]
+        lv = lanes[g, 1]
+        lb = lanes[g, 2]
+        ld = lanes[g, 3]
+        hm = herder_moves[g]
+        for w in range(LANES):
+            b = first + min(w, size - 1)
+            herder_velocities_one(
+                pos[b, :m], pos[b, m:], kind, indices[b], moves[b], table, coefficients, hm
+            )
+            for i in range(m):
+                ld[0, i, w] = hm[i, 0]
+                ld[1, i, w] = hm[i, 1]
+            for i in range(bodies):
+                for a in range(2):
+                    lp[a, i, w] = pos[b, i, a]
+                    lv[a, i, w] = vel[b, i, a]
+                    lb[a, i, w] = bias[b, i, a]
+        field_lanes(
+            lp,
+            m,
+            field[0],
+            field[1],
+            field[2],
+            field[3],
+            field[4],
+            field[5],
+            field[6],
+            field[7],
+            ld,
+            lanes[g, 4],
         )
-        escapes[b] += advance_one(
-            pos[b],
-            vel[b],
-            bias[b],
-            desired[b],
+        advance_lanes(
+            lp,
+            lv,
+            lb,
+            ld,
             radius,
             inv_mass,
             physics[0],
             physics[1],
             substeps,
             physics[2],
-            pairs[b],
-            data[b],
+            touch[g],
+            solve[g],
+            pairs[g],
+            data[g],
+            lane_escapes[g],
         )
-        d2[b] = observe_one(
-            pos[b, :m],
-            vel[b, :m],
-            pos[b, m:],
-            goal[0],
-            goal[1],
-            k,
-            low,
-            high,
-            out[b],
-            out32[b],
-            dist[b],
-            taken[b],
-        )
-        _score_one(b, d2, score, prev_d2, cycles, reward, success, truncated)
+        for w in range(size):
+            b = first + w
+            for i in range(bodies):
+                for a in range(2):
+                    pos[b, i, a] = lp[a, i, w]
+                    vel[b, i, a] = lv[a, i, w]
+                    bias[b, i, a] = lb[a, i, w]
+            escapes[b] += lane_escapes[g, w]
+            d2[b] = observe_one(
+                pos[b, :m],
+                vel[b, :m],
+                pos[b, m:],
+                goal[0],
+                goal[1],
+                k,
+                low,
+                high,
+                out[b],
+                out32[b],
+                dist[b],
+            )
+            _score_one(b, out, d2, score, prev_d2, cycles, reward, flags, success, info)
 
 
 _step_serial, _step_parallel = njit_batched(_step_numba)
 
 
+_D1 = 9
+"""Column of d1 (herder to goal) in a herder's observation row."""
+_THETA = 11
+"""Column of theta (the herder-goal-COM angle) in a herder's observation row."""
+
+
 @njit(inline="always")
 def _score_one(
     b: int,
+    obs: FloatArray,
     d2: FloatArray,
     score: FloatArray,
     prev_d2: FloatArray,
     cycles: NDArray[np.int64],
     reward: NDArray[np.float32],
+    flags: NDArray[np.bool_],
     success: NDArray[np.bool_],
-    truncated: NDArray[np.bool_],
+    info: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """Sub-env b's step outcome from its new d2: success (d2 < goal radius), the team reward
-    ``-step_penalty + progress_weight (d2_prev - d2) + success_bonus [success]`` (computed in
-    float64, as the PettingZoo env does, then stored as float32) and truncation at
-    ``max_cycles``; ``score`` = (goal radius, step penalty, progress weight, success bonus,
+    """Sub-env b's step outcome from its new d2 and observation ``obs`` (B, M, D): success
+    (d2 < goal radius), the team reward ``-step_penalty + progress_weight (d2_prev - d2) +
+    success_bonus [success]`` (computed in float64, as the PettingZoo env does, then stored as
+    float32) and truncation at ``max_cycles``, written for every herder: ``reward`` (B, M),
+    ``flags`` (2, B, M) (terminated, truncated), ``success`` (B,) and ``info`` (3, B, M) (d1,
+    d2, theta). ``score`` = (goal radius, step penalty, progress weight, success bonus,
     max_cycles)."""
     value = d2[b]
     hit = value < score[0]
     r = -score[1] + score[2] * (prev_d2[b] - value)
     if hit:
         r += score[3]
-    reward[b] = r
     success[b] = hit
     prev_d2[b] = value
     cycles[b] += 1
-    truncated[b] = cycles[b] >= score[4]
+    cut = cycles[b] >= score[4]
+    for i in range(reward.shape[1]):
+        reward[b, i] = r
+        flags[0, b, i] = hit
+        flags[1, b, i] = cut
+        info[0, b, i] = obs[b, i, _D1]
+        info[1, b, i] = value
+        info[2, b, i] = obs[b, i, _THETA]
 
 
 def _score(
+    obs: FloatArray,
     d2: FloatArray,
     score: FloatArray,
     prev_d2: FloatArray,
     cycles: NDArray[np.int64],
     reward: NDArray[np.float32],
+    flags: NDArray[np.bool_],
     success: NDArray[np.bool_],
-    truncated: NDArray[np.bool_],
+    info: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     """:func:`_score_one` for every sub-env (the pymunk backend's step)."""
     for b in prange(d2.shape[0]):
-        _score_one(b, d2, score, prev_d2, cycles, reward, success, truncated)
+        _score_one(b, obs, d2, score, prev_d2, cycles, reward, flags, success, info)
 
 
 _score_serial, _score_parallel = njit_batched(_score)
@@ -237,7 +305,6 @@ class HerdingVectorEnv:
         self._pos = np.zeros((b, m + n, 2))
         self._vel = np.zeros((b, m + n, 2))
         self._bias = np.zeros((b, m + n, 2))
-        self._desired = np.zeros((b, m + n, 2))
         self._obs = np.zeros((b, m, self.obs_size))
         self._obs32 = np.zeros((b, m, self.obs_size), dtype=np.float32)
         self._d2 = np.zeros(b)
@@ -245,10 +312,6 @@ class HerdingVectorEnv:
         self._cycles = np.zeros(b, dtype=np.int64)
         self._escapes = np.zeros(b, dtype=np.int64)
         self._dist = np.zeros((b, n))
-        self._taken = np.zeros((b, n), dtype=np.bool_)
-        self._reward = np.zeros(b, dtype=np.float32)
-        self._success = np.zeros(b, dtype=np.bool_)
-        self._truncated = np.zeros(b, dtype=np.bool_)
         p = task.params
         self._score = np.array(
             [p.goal_radius, p.step_penalty, p.progress_weight, p.success_bonus, self.max_cycles],
@@ -256,6 +319,7 @@ class HerdingVectorEnv:
         )
         self._field = np.array(task.behaviour.kernel_args)
         self._all = np.arange(b, dtype=np.intp)
+        self._no_moves = np.zeros((b, 0, 2))  # the moves of discrete actions: none
         self._rules = self._start_rules(task)
         self._rngs: list[np.random.Generator] = []
         self._seed_all(seed)
@@ -269,10 +333,17 @@ class HerdingVectorEnv:
             )
             self._model = model
             self._physics = np.array([model.arena_radius, model.substep_dt, model.bias_coef])
-            self._pairs = np.zeros((b, model.capacity, 2), dtype=np.int64)
-            self._data = np.zeros((b, model.capacity, 6))
+            groups = -(-b // LANES)
+            self._lanes = np.zeros((groups, 5, 2, m + n, LANES))
+            self._herder_moves = np.zeros((groups, m, 2))
+            self._touch = np.zeros((groups, LANES), dtype=np.int64)
+            self._lane_escapes = np.zeros((groups, LANES), dtype=np.int64)
+            self._solve = np.zeros((groups, 3, m + n, 2))
+            self._pairs = np.zeros((groups, model.capacity, 2), dtype=np.int64)
+            self._data = np.zeros((groups, model.capacity, 6))
         else:
             self._worlds = [World(wp, task.body_groups()) for _ in range(b)]
+            self._desired = np.zeros((b, m + n, 2))
         self._was_reset = False
 
     # ------------------------------------------------------------------ setup
@@ -465,30 +536,39 @@ class HerdingVectorEnv:
         if not self._was_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
         indices, moves = self._check_actions(actions)
+        b, m = self.num_envs, self.num_herders
+        # fresh arrays the kernels fill: what step returns, never touched by a later step
+        outcome = (
+            np.empty((b, m), dtype=np.float32),  # rewards
+            np.empty((2, b, m), dtype=np.bool_),  # terminations, truncations
+            np.empty(b, dtype=np.bool_),  # success
+            np.empty((3, b, m)),  # d1, d2, theta
+        )
         if self.backend == "numba":
-            self._step_compiled(indices, moves)
+            self._step_compiled(indices, moves, outcome)
         else:
-            self._step_pymunk(indices, moves)
-        success = self._success.copy()
-        truncated = self._truncated.copy()
-        infos = self._infos(success)
-        done = success | truncated
-        m = self.num_herders
-        rewards = np.repeat(self._reward[:, None], m, axis=1)
-        terminations = np.repeat(success[:, None], m, axis=1)
-        truncations = np.repeat(truncated[:, None], m, axis=1)
-        infos["final_obs"] = self._obs32.copy()
-        infos["_final"] = done
+            self._step_pymunk(indices, moves, outcome)
+        rewards, flags, success, info = outcome
+        done = flags[0, :, 0] | flags[1, :, 0]
+        infos = {
+            "d1": info[0],
+            "d2": info[1],
+            "theta": info[2],
+            "success": success,
+            "escapes": self._escapes.copy(),
+            "final_obs": self._obs32.copy(),
+            "_final": done,
+        }
         if done.any():
             self._reset_envs(np.flatnonzero(done).astype(np.intp), {})
-        return self._obs32.copy(), rewards, terminations, truncations, infos
+        return self._obs32.copy(), rewards, flags[0], flags[1], infos
 
     def _infos(self, success: NDArray[np.bool_]) -> dict[str, Any]:
         m = self.num_herders
         return {
-            "d1": self._obs[:, :, 9].copy(),
+            "d1": self._obs[:, :, _D1].copy(),
             "d2": np.repeat(self._d2[:, None], m, axis=1),
-            "theta": self._obs[:, :, 11].copy(),
+            "theta": self._obs[:, :, _THETA].copy(),
             "success": success,
             "escapes": self._escapes.copy(),
         }
@@ -519,23 +599,23 @@ class HerdingVectorEnv:
                 f"{self.single_action_space}"
             )
         n = self._actions.n  # type: ignore[attr-defined]
-        outside = (array < 0) | (array >= n)
-        if outside.any():
-            bad = tuple(int(v) for v in np.argwhere(outside)[0])
+        if array.min() < 0 or array.max() >= n:  # two reductions, no temporary array
+            bad = tuple(int(v) for v in np.argwhere((array < 0) | (array >= n))[0])
             raise ValueError(
                 f"actions[{bad[0]}, {bad[1]}] = {int(array[bad])} is out of range [0, {n}) of "
                 f"{self.single_action_space}"
             )
-        return array.astype(np.int64), np.zeros((b, 0, 2))
+        return np.ascontiguousarray(array, dtype=np.int64), self._no_moves
 
-    def _step_compiled(self, indices: NDArray[np.int64], moves: FloatArray) -> None:
+    def _step_compiled(
+        self, indices: NDArray[np.int64], moves: FloatArray, outcome: tuple[Any, ...]
+    ) -> None:
         a = self._actions
         kernel = _step_parallel if self.num_envs >= PARALLEL_FROM else _step_serial
         kernel(
             self._pos,
             self._vel,
             self._bias,
-            self._desired,
             self.num_herders,
             a.kind,
             indices,
@@ -543,6 +623,11 @@ class HerdingVectorEnv:
             a.table,
             a.coefficients,
             self._field,
+            self._lanes,
+            self._herder_moves,
+            self._touch,
+            self._lane_escapes,
+            self._solve,
             self._model.radius,
             self._model.inv_mass,
             self._physics,
@@ -556,18 +641,17 @@ class HerdingVectorEnv:
             self._obs,
             self._obs32,
             self._dist,
-            self._taken,
             self._d2,
             self._escapes,
             self._score,
             self._prev_d2,
             self._cycles,
-            self._reward,
-            self._success,
-            self._truncated,
+            *outcome,
         )
 
-    def _step_pymunk(self, indices: NDArray[np.int64], moves: FloatArray) -> None:
+    def _step_pymunk(
+        self, indices: NDArray[np.int64], moves: FloatArray, outcome: tuple[Any, ...]
+    ) -> None:
         a = self._actions
         m = self.num_herders
         kernel = (
@@ -589,15 +673,7 @@ class HerdingVectorEnv:
             self._read_world(b)
         self._observe(self._all)
         kernel = _score_parallel if self.num_envs >= PARALLEL_FROM else _score_serial
-        kernel(
-            self._d2,
-            self._score,
-            self._prev_d2,
-            self._cycles,
-            self._reward,
-            self._success,
-            self._truncated,
-        )
+        kernel(self._obs, self._d2, self._score, self._prev_d2, self._cycles, *outcome)
 
     def close(self) -> None:
         """Release the sub-envs' worlds (pymunk backend); the env cannot be stepped after."""

@@ -8,8 +8,10 @@ from hypothesis.extra.numpy import arrays
 
 from herd_marl.config import FlockParams
 from herd_marl.flock import (
+    LANES,
     PotentialField,
     SheepBehaviour,
+    field_lanes,
     potential_field,
     potential_field_single,
 )
@@ -121,3 +123,59 @@ def test_settled_formation_is_at_rest(n):
     assert np.allclose(offsets.mean(axis=0), 0.0, atol=1e-12)
     speed = np.linalg.norm(potential_field(offsets, np.zeros((0, 2)), PARAMS, 1e9), axis=1)
     assert speed.max() < 0.02
+
+
+def _lane_field(sheep: np.ndarray, herders: np.ndarray) -> np.ndarray:
+    """:func:`field_lanes` over worlds given as (W, n, 2) sheep and (W, m, 2) herders."""
+    m = herders.shape[1]
+    bodies = np.ascontiguousarray(np.concatenate([herders, sheep], axis=1).transpose(2, 1, 0))
+    out = np.full_like(bodies, 7.0)
+    terms = np.zeros_like(bodies)
+    field_lanes(bodies, m, *PotentialField(PARAMS, R).kernel_args, out, terms)
+    assert np.all(out[:, :m] == 7.0)  # the herder rows are left alone
+    return out[:, m:].transpose(2, 1, 0)
+
+
+@pytest.mark.parametrize(
+    ("worlds", "n", "m"), [(LANES, 10, 1), (LANES, 30, 3), (3, 5, 2), (1, 2, 0)]
+)
+def test_lane_field_matches_the_reference_in_every_world(worlds, n, m):
+    rng = np.random.default_rng(worlds * 100 + n + m)
+    sheep = rng.uniform(-2.4, 2.4, size=(worlds, n, 2))
+    herders = rng.uniform(-2.4, 2.4, size=(worlds, m, 2))
+    lanes = _lane_field(sheep, herders)
+    for w in range(worlds):
+        reference = potential_field(sheep[w], herders[w], PARAMS, R)
+        # a rearranged sum, not the same bits: agreement to rounding
+        assert np.allclose(lanes[w], reference, rtol=1e-12, atol=1e-12)
+        assert np.allclose(
+            lanes[w],
+            potential_field_single(sheep[w], herders[w], PARAMS, R),
+            rtol=1e-12,
+            atol=1e-12,
+        )
+
+
+def test_lane_field_worlds_are_independent_bit_for_bit():
+    rng = np.random.default_rng(5)
+    sheep = rng.uniform(-3, 3, size=(LANES, 12, 2))
+    herders = rng.uniform(-3, 3, size=(LANES, 2, 2))
+    together = _lane_field(sheep, herders)
+    for w in range(LANES):
+        alone = _lane_field(sheep[w : w + 1], herders[w : w + 1])[0]
+        assert np.array_equal(together[w], alone)
+
+
+@settings(max_examples=200, deadline=None)
+@given(sheep=coordinates, herders=arrays(np.float64, (2, 2), elements=st.floats(-3.4, 3.4)))
+def test_lane_field_is_finite_and_capped_on_any_flock(sheep, herders):
+    v = _lane_field(sheep[None], herders[None])[0]
+    assert np.isfinite(v).all()
+    assert np.all(np.linalg.norm(v, axis=1) <= PARAMS.sheep_max_speed * (1 + 1e-12))
+
+
+def test_lane_field_of_coincident_points_is_finite():
+    sheep = np.array([[[0.5, 0.5], [0.5, 0.5], [0.5, 0.5 + 1e-9], [1.0, 0.0], [0.0, 0.0]]])
+    herders = np.array([[[0.5, 0.5], [1.0, 0.0]]])
+    v = _lane_field(sheep, herders)
+    assert np.isfinite(v).all()

@@ -71,25 +71,25 @@ def fill_nearest_minus_own(
     x: float,
     y: float,
     dist: FloatArray,
-    taken: NDArray[np.bool_],
 ) -> int:  # pragma: no cover - compiled; covered through the task kernels
     """Write the ``k`` points nearest (x, y), nearest first, minus (x, y) at ``row[c:]``.
 
-    Nearest by repeated minimum of the squared distance (ties: lower index first), O(k n) with
-    no allocation: ``dist`` (n,) and ``taken`` (n,) are scratch buffers the caller allocates
-    once per kernel call. Needs k <= n = ``points.shape[0]``. Returns the column after the
-    2 k entries.
+    Nearest by repeated minimum of the squared distance (ties: lower index first; a chosen
+    point's distance becomes inf), O(k n) with no allocation: ``dist`` (n,) is a scratch
+    buffer the caller allocates once per kernel call. Needs k <= n = ``points.shape[0]``.
+    Returns the column after the 2 k entries.
     """
     n = points.shape[0]
     for j in range(n):
         dist[j] = (points[j, 0] - x) ** 2 + (points[j, 1] - y) ** 2
-        taken[j] = False
     for _ in range(k):
-        best = -1
-        for j in range(n):
-            if not taken[j] and (best < 0 or dist[j] < dist[best]):
+        best = 0
+        low = dist[0]
+        for j in range(1, n):
+            if dist[j] < low:
                 best = j
-        taken[best] = True
+                low = dist[j]
+        dist[best] = np.inf
         _put_minus_own(row, c, points, best, x, y)
         c += 2
     return c

@@ -484,13 +484,12 @@ def observe_one(
     out: FloatArray,
     out32: NDArray[np.float32],
     dist: FloatArray,
-    taken: NDArray[np.bool_],
 ) -> float:  # pragma: no cover - compiled; checked against numpy in the tests
     """Fill ``out`` (M, obs_size) with one env's documented observation and ``out32`` with it
     as float32 (rounded as ``astype`` rounds); return d2.
 
     Nearest sheep are chosen by repeated minimum (ties: lower index first), O(k N), in the
-    scratch rows ``dist`` and ``taken`` (N,).
+    scratch row ``dist`` (N,).
     """
     m = herders.shape[0]
     n = sheep.shape[0]
@@ -519,7 +518,7 @@ def observe_one(
         row[10] = d2
         row[11] = theta
         c = fill_others_minus_own(row, 12, herders, i, hx, hy)
-        fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist, taken)
+        fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist)
         clip_row(row, low, high)
         for c in range(row.shape[0]):
             out32[i, c] = row[c]
@@ -545,7 +544,6 @@ def _observe(
     for t in prange(envs.shape[0]):
         b = envs[t]
         dist = np.empty(n)
-        taken = np.zeros(n, dtype=np.bool_)
         d2[b] = observe_one(
             herders[b],
             herder_velocities[b],
@@ -558,13 +556,36 @@ def _observe(
             out[b],
             out32[b],
             dist,
-            taken,
         )
 
 
 herding_observation, herding_observation_parallel = njit_batched(_observe)
 """The herders' observations of a batch of envs (serial build for a few envs, parallel build
 for many): one compiled pass, the observation being most of a step's cost."""
+
+
+@njit(inline="always")
+def herder_velocities_one(
+    herders: FloatArray,
+    sheep: FloatArray,
+    kind: int,
+    indices: NDArray[np.int64],
+    moves: FloatArray,
+    table: FloatArray,
+    coefficients: FloatArray,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled; pinned to the numpy references by tests
+    """Write one env's herder velocities into ``out[:M]``: ``moves`` (M, 2) if ``kind`` is
+    continuous, else the actions ``indices`` (M,) decoded about the flock's COM
+    (:func:`~herd_marl.features.com_xy`)."""
+    rx, ry = com_xy(sheep)
+    for i in range(herders.shape[0]):
+        if kind == CONTINUOUS:
+            out[i, 0], out[i, 1] = decode_continuous(moves[i, 0], moves[i, 1], coefficients[0])
+        else:
+            out[i, 0], out[i, 1] = decode_discrete(
+                kind, indices[i], herders[i, 0], herders[i, 1], rx, ry, table, coefficients
+            )
 
 
 @njit(inline="always")
@@ -579,19 +600,10 @@ def velocities_one(
     field: FloatArray,
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled; pinned to the numpy references by tests
-    """Write one env's desired velocities into ``out`` (M + N, 2): the herders', then the
-    sheep's (eq. 1-4 with ``field`` = :attr:`PotentialField.kernel_args` as an array). The
-    herders' actions are ``moves`` (M, 2) if ``kind`` is continuous, else ``indices`` (M,)
-    about the flock's COM (:func:`~herd_marl.features.com_xy`)."""
-    m = herders.shape[0]
-    rx, ry = com_xy(sheep)
-    for i in range(m):
-        if kind == CONTINUOUS:
-            out[i, 0], out[i, 1] = decode_continuous(moves[i, 0], moves[i, 1], coefficients[0])
-        else:
-            out[i, 0], out[i, 1] = decode_discrete(
-                kind, indices[i], herders[i, 0], herders[i, 1], rx, ry, table, coefficients
-            )
+    """Write one env's desired velocities into ``out`` (M + N, 2): the herders'
+    (:func:`herder_velocities_one`), then the sheep's (eq. 1-4 with ``field`` =
+    :attr:`PotentialField.kernel_args` as an array)."""
+    herder_velocities_one(herders, sheep, kind, indices, moves, table, coefficients, out)
     field_into(
         sheep,
         herders,
@@ -603,7 +615,7 @@ def velocities_one(
         field[5],
         field[6],
         field[7],
-        out[m:],
+        out[herders.shape[0] :],
     )
 
 

@@ -511,7 +511,6 @@ def _tracking_observation(
     ty = target[0, 1]
     wall_gap = arena_radius - np.sqrt(tx * tx + ty * ty)
     dist = np.empty(n)
-    taken = np.zeros(n, dtype=np.bool_)
     for i in range(m):
         row = out[i]
         hx, hy = fill_own_state(row, trackers, tracker_velocities, i)
@@ -523,7 +522,7 @@ def _tracking_observation(
         row[9] = wall_gap
         row[10] = tracked
         c = fill_others_minus_own(row, 11, trackers, i, hx, hy)
-        fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist, taken)
+        fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist)
         clip_row(row, low, high)
 
 
