@@ -398,6 +398,12 @@ class HerdingVectorEnv:
         """(B, N, 2) sheep velocities (m/s), a copy."""
         return self._vel[:, self.num_herders :].copy()
 
+    @property
+    def features(self) -> FloatArray:
+        """(B, M, 3) float64 ``(d1, d2, theta)`` of the current observation of every herder
+        (the tabular learners' feature points; for sub-envs just reset, of their new start)."""
+        return self._obs[:, :, _D1 : _THETA + 1].copy()
+
     def state(self) -> NDArray[np.float32]:
         """(B, S) global states, each laid out as ``parallel_env(...).state()``."""
         m = self.num_herders

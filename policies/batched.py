@@ -1,0 +1,424 @@
+"""B grid Q-learners in lockstep: one (B, states, actions) table and compiled act/update kernels.
+
+A :class:`BatchedGridLearners` is B independent :class:`~policies.qlearner.QLearner` s over the
+same :class:`~policies.tabular.GridRepresentation` (the CA and AA methods), each with its own
+seed, stepping together with the B sub-envs of a vector env (``herding_v0.vector_env``). One
+call acts (or updates) for all B learners, so a lockstep training loop costs two compiled calls
+per step instead of 2 B Python ones.
+
+It is the same learner, not an approximation: for every learner b the epsilon-greedy choice and
+the eq. 5 update consume the same uniforms of the same Generator in the same order as
+``QLearner`` (:data:`~policies.qlearner.UNIFORM_BLOCK` draws at a time; the batched learner
+fetches a learner's next block a little early, which changes nothing in the sequence), compute
+the same floating-point operations, bootstrap the same way (none from a terminal state, as usual
+on truncation) and advance the same schedules. :meth:`to_learners` and :meth:`from_learners`
+convert to and from B ordinary ``QLearner`` s bit for bit, so saving, loading, evaluation and
+the figures are those of ``QLearner``.
+
+What it does not cover: decision-tree representations (their splits need the per-leaf records
+of :class:`~policies.dtb.TreeRepresentation`), and eligibility traces (``trace_decay > 0``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from policies.qlearner import UNIFORM_BLOCK, QLearner
+from policies.representation import QTable
+from policies.schedules import Schedule
+from policies.tabular import GridRepresentation
+
+__all__ = ["BatchedGridLearners"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_MOST_PER_STEP = 2
+"""Uniforms one learner consumes at most per act (explore test + random action, or greedy
+choice + tie break); a block is fetched when fewer remain."""
+
+
+@numba.njit(cache=True)
+def _cells(
+    features: FloatArray, low: FloatArray, scale: FloatArray, last: IntArray, strides: IntArray
+) -> IntArray:  # pragma: no cover - compiled; pinned to GridRepresentation.index by a test
+    """The grid cell of every row of ``features`` (B, k), as ``GridRepresentation.index``:
+    ``int((x - low) * bins / width)`` clamped to ``[0, bins - 1]``, row-major."""
+    out = np.empty(features.shape[0], dtype=np.int64)
+    for b in range(features.shape[0]):
+        cell = 0
+        for d in range(features.shape[1]):
+            i = int((features[b, d] - low[d]) * scale[d])
+            i = 0 if i < 0 else (last[d] if i > last[d] else i)
+            cell += i * strides[d]
+        out[b] = cell
+    return out
+
+
+@numba.njit(cache=True)
+def _act(
+    q: FloatArray,
+    cells: IntArray,
+    epsilon: FloatArray,
+    greedy: bool,
+    active: NDArray[np.bool_],
+    uniforms: FloatArray,
+    start: IntArray,
+) -> IntArray:  # pragma: no cover - compiled; pinned to QLearner.act by a test
+    """Every active learner's epsilon-greedy action in its cell, as ``QLearner.act`` (0 for
+    the others); consumes ``uniforms[b, start[b]:]`` and advances ``start``."""
+    n_actions = q.shape[2]
+    out = np.zeros(cells.shape[0], dtype=np.int64)
+    for b in range(cells.shape[0]):
+        if not active[b]:
+            continue
+        if not greedy:
+            u = uniforms[b, start[b]]
+            start[b] += 1
+            if u < epsilon[b]:
+                out[b] = int(uniforms[b, start[b]] * n_actions)
+                start[b] += 1
+                continue
+        row = q[b, cells[b]]
+        best = row[0]
+        for a in range(1, n_actions):
+            if row[a] > best:
+                best = row[a]
+        ties = 0
+        first = -1
+        for a in range(n_actions):
+            if row[a] == best:
+                ties += 1
+                if first < 0:
+                    first = a
+        if ties == 1:
+            out[b] = first
+            continue
+        k = int(uniforms[b, start[b]] * ties)
+        start[b] += 1
+        for a in range(n_actions):
+            if row[a] == best:
+                if k == 0:
+                    out[b] = a
+                    break
+                k -= 1
+    return out
+
+
+@numba.njit(cache=True)
+def _update(
+    q: FloatArray,
+    cells: IntArray,
+    actions: IntArray,
+    rewards: FloatArray,
+    next_cells: IntArray,
+    terminated: NDArray[np.bool_],
+    alpha: FloatArray,
+    gamma: float,
+    active: NDArray[np.bool_],
+    seen: NDArray[np.bool_],
+    visited: IntArray,
+    td: FloatArray,
+    dq: FloatArray,
+) -> None:  # pragma: no cover - compiled; pinned to QLearner.update by a test
+    """Eq. 5 for every active learner, as ``QLearner.update``: target ``r`` from a terminal
+    state, else ``r + gamma max_a' Q(s', a')``; writes the TD errors and Q changes."""
+    n_actions = q.shape[2]
+    for b in range(cells.shape[0]):
+        if not active[b]:
+            continue
+        target = rewards[b]
+        if not terminated[b]:
+            row = q[b, next_cells[b]]
+            best = row[0]
+            for a in range(1, n_actions):
+                if row[a] > best:
+                    best = row[a]
+            target = rewards[b] + gamma * best
+        s = cells[b]
+        error = target - q[b, s, actions[b]]
+        change = alpha[b] * error
+        q[b, s, actions[b]] += change
+        td[b] = error
+        dq[b] = change
+        if not seen[b, s]:
+            seen[b, s] = True
+            visited[b] += 1
+
+
+class BatchedGridLearners:
+    """B epsilon-greedy Q-learners over one grid, acting and learning in one call each.
+
+    Args:
+        representation: the grid all B learners share (its visited counts are not used: each
+            learner keeps its own).
+        n_actions: size of the discrete action set.
+        seeds: one seed per learner (B = ``len(seeds)``).
+        alpha, gamma, epsilon, initial_q: as :class:`~policies.qlearner.QLearner`; schedules
+            are evaluated per learner, by update or by episode, as ``QLearner`` does.
+
+    Attributes:
+        q: the Q tables, (B, states, actions) float64.
+        updates, episodes, visited: per-learner counters (B,) int64.
+        alpha, epsilon: the current schedule values (B,) float64.
+        last_td_error, last_delta_q: of each learner's latest update (B,).
+    """
+
+    def __init__(
+        self,
+        representation: GridRepresentation,
+        n_actions: int,
+        seeds: Sequence[int],
+        alpha: float | Schedule = 0.1,
+        gamma: float = 0.99,
+        epsilon: float | Schedule = 0.1,
+        initial_q: float = 0.0,
+    ) -> None:
+        if not isinstance(representation, GridRepresentation):
+            raise ValueError(
+                f"representation={representation!r} is not valid; expected a "
+                "GridRepresentation (trees are not batched)"
+            )
+        seeds = list(seeds)
+        if not seeds:
+            raise ValueError("seeds=[] is not valid; expected one seed per learner")
+        # QLearner checks every argument; one per seed also gives each its own Generator
+        self._build(
+            [
+                QLearner(representation, n_actions, alpha, gamma, epsilon, seed, initial_q)
+                for seed in seeds
+            ]
+        )
+
+    def _build(self, learners: Sequence[QLearner]) -> None:
+        first = learners[0]
+        grid = first.representation
+        assert isinstance(grid, GridRepresentation)
+        self.representation = grid
+        self.n_actions = first.n_actions
+        self.gamma = first.gamma
+        self.initial_q = first.initial_q
+        self.seeds = [learner.seed for learner in learners]
+        self.alpha_schedule = first.alpha_schedule
+        self.epsilon_schedule = first.epsilon_schedule
+        b = len(learners)
+        self.num_learners = b
+        self._everyone = np.ones(b, dtype=np.bool_)
+        self._low = np.array(grid.low, dtype=np.float64)
+        self._scale = np.array(
+            [n / (hi - lo) for lo, hi, n in zip(grid.low, grid.high, grid.bins, strict=True)]
+        )
+        self._last = np.array([n - 1 for n in grid.bins], dtype=np.int64)
+        self._strides = np.array(grid.strides, dtype=np.int64)
+        self.q = np.stack([learner.table.to_array() for learner in learners])
+        self._seen = np.zeros((b, grid.size), dtype=np.bool_)
+        for i, learner in enumerate(learners):
+            rep = learner.representation
+            assert isinstance(rep, GridRepresentation)
+            self._seen[i, rep.visited_states()] = True
+        self.visited = self._seen.sum(axis=1).astype(np.int64)
+        self.updates = np.array([learner.updates for learner in learners], dtype=np.int64)
+        self.episodes = np.array([learner.episodes for learner in learners], dtype=np.int64)
+        self.alpha = np.array([learner.alpha for learner in learners])
+        self.epsilon = np.array([learner.epsilon for learner in learners])
+        self.last_td_error = np.array([learner.last_td_error for learner in learners])
+        self.last_delta_q = np.array([learner.last_delta_q for learner in learners])
+        self._rngs = [learner._rng for learner in learners]
+        pending = [learner.random_state()[1] for learner in learners]
+        width = max(len(p) for p in pending) + UNIFORM_BLOCK + _MOST_PER_STEP
+        self._uniforms = np.zeros((b, width))
+        self._start = np.zeros(b, dtype=np.int64)
+        self._end = np.zeros(b, dtype=np.int64)
+        for i, p in enumerate(pending):
+            self._uniforms[i, : len(p)] = p[::-1]  # QLearner pops from the end
+            self._end[i] = len(p)
+
+    # -- conversion ---------------------------------------------------------------------------
+
+    @classmethod
+    def from_learners(cls, learners: Sequence[QLearner]) -> BatchedGridLearners:
+        """B ``QLearner`` s of one grid, gamma, schedules and action count as one batch (their
+        states, counters and random streams are copied; the learners are not changed)."""
+        learners = list(learners)
+        if not learners:
+            raise ValueError("learners=[] is not valid; expected at least one QLearner")
+        first = learners[0]
+        for i, learner in enumerate(learners):
+            rep = learner.representation
+            if not isinstance(rep, GridRepresentation) or learner.trace_decay:
+                raise ValueError(
+                    f"learners[{i}] is not a grid learner without traces; only those batch"
+                )
+            same = (
+                rep.bins == first.representation.bins  # type: ignore[attr-defined]
+                and rep.low == first.representation.low  # type: ignore[attr-defined]
+                and rep.high == first.representation.high  # type: ignore[attr-defined]
+                and learner.n_actions == first.n_actions
+                and learner.gamma == first.gamma
+                and learner.alpha_schedule == first.alpha_schedule
+                and learner.epsilon_schedule == first.epsilon_schedule
+            )
+            if not same:
+                raise ValueError(
+                    f"learners[{i}] differs from learners[0] in its grid, actions, gamma or "
+                    "schedules; a batch shares them"
+                )
+        batch = cls.__new__(cls)
+        batch._build(learners)
+        for i, learner in enumerate(learners):  # a copy of the Generator, not the learner's
+            rng = np.random.default_rng()
+            rng.bit_generator.state = learner._rng.bit_generator.state
+            batch._rngs[i] = rng
+        return batch
+
+    def to_learners(self) -> list[QLearner]:
+        """B ordinary ``QLearner`` s in exactly this batch's state (tables, counters, schedule
+        values, Generators and unconsumed uniforms): each continues as its batched self would."""
+        out = []
+        grid = self.representation
+        for b in range(self.num_learners):
+            rep = GridRepresentation(grid.bins, grid.low, grid.high)
+            for s in np.flatnonzero(self._seen[b]).tolist():
+                rep.observe(s, (), 0, 0.0, 0.0, QTable(1, 1))
+            learner = QLearner(
+                rep,
+                self.n_actions,
+                self.alpha_schedule,
+                self.gamma,
+                self.epsilon_schedule,
+                self.seeds[b],
+                self.initial_q,
+            )
+            learner.table = QTable.from_array(self.q[b])
+            learner.updates = int(self.updates[b])
+            learner.episodes = int(self.episodes[b])
+            learner.alpha = float(self.alpha[b])
+            learner.epsilon = float(self.epsilon[b])
+            learner.last_td_error = float(self.last_td_error[b])
+            learner.last_delta_q = float(self.last_delta_q[b])
+            pending = self._uniforms[b, self._start[b] : self._end[b]]
+            learner.set_random_state(self._rngs[b].bit_generator.state, pending[::-1].tolist())
+            out.append(learner)
+        return out
+
+    # -- acting and learning ------------------------------------------------------------------
+
+    def _features(self, features: Any) -> FloatArray:
+        array = np.asarray(features, dtype=np.float64)
+        k = len(self.representation.bins)
+        if array.shape != (self.num_learners, k):
+            raise ValueError(
+                f"features has shape {array.shape}; expected ({self.num_learners}, {k}) "
+                "(one feature point per learner)"
+            )
+        if not np.isfinite(array).all():
+            raise ValueError("features contains NaN or inf; expected finite feature points")
+        return array
+
+    def cells(self, features: Any) -> IntArray:
+        """The grid cell (state id) of each learner's feature point, (B, k) -> (B,)."""
+        return _cells(self._features(features), self._low, self._scale, self._last, self._strides)
+
+    def _refill(self) -> None:
+        """Fetch the next block of uniforms for every learner short of one step's worth."""
+        for b in np.flatnonzero(self._end - self._start < _MOST_PER_STEP).tolist():
+            left = self._uniforms[b, self._start[b] : self._end[b]].copy()
+            count = len(left)
+            self._uniforms[b, :count] = left
+            self._uniforms[b, count : count + UNIFORM_BLOCK] = self._rngs[b].random(UNIFORM_BLOCK)
+            self._start[b] = 0
+            self._end[b] = count + UNIFORM_BLOCK
+
+    def _mask(self, active: Any) -> NDArray[np.bool_]:
+        if active is None:
+            return self._everyone
+        mask = np.asarray(active)
+        if mask.shape != (self.num_learners,) or mask.dtype != np.bool_:
+            raise ValueError(
+                f"active has shape {mask.shape} and dtype {mask.dtype}; expected "
+                f"({self.num_learners},) bool"
+            )
+        return mask
+
+    def act(self, features: Any, greedy: bool = False, active: Any = None) -> IntArray:
+        """Every learner's action for its feature point ``features[b]`` (B, k): epsilon-greedy
+        (greedy with ``greedy``), ties broken at random, as ``QLearner.act``. Learners outside
+        the bool mask ``active`` (default: all) draw nothing and get action 0."""
+        mask = self._mask(active)
+        cells = self.cells(features)
+        self._refill()
+        return _act(self.q, cells, self.epsilon, bool(greedy), mask, self._uniforms, self._start)
+
+    def update(
+        self,
+        features: Any,
+        actions: Any,
+        rewards: Any,
+        next_features: Any,
+        terminated: Any,
+        active: Any = None,
+    ) -> FloatArray:
+        """Eq. 5 for every learner's transition; returns the TD errors (B,).
+
+        ``terminated[b]``: the step ended learner b's episode in a terminal state (no
+        bootstrap); on truncation pass False and the final point as ``next_features[b]``.
+        Learners outside the bool mask ``active`` (default: all) are left as they are (their
+        TD error reads 0).
+        """
+        mask = self._mask(active)
+        b = self.num_learners
+        actions = np.asarray(actions)
+        if actions.shape != (b,) or actions.dtype.kind not in "iu":
+            raise ValueError(
+                f"actions has shape {actions.shape} and dtype {actions.dtype}; "
+                f"expected ({b},) integers"
+            )
+        if actions.min() < 0 or actions.max() >= self.n_actions:
+            raise ValueError(f"actions must lie in [0, {self.n_actions})")
+        rewards = np.asarray(rewards, dtype=np.float64)
+        terminated = np.asarray(terminated, dtype=np.bool_)
+        if rewards.shape != (b,) or terminated.shape != (b,):
+            raise ValueError(f"rewards and terminated must have shape ({b},)")
+        td = np.zeros(b)
+        dq = np.zeros(b)
+        _update(
+            self.q,
+            self.cells(features),
+            actions.astype(np.int64),
+            rewards,
+            self.cells(next_features),
+            terminated,
+            self.alpha,
+            self.gamma,
+            mask,
+            self._seen,
+            self.visited,
+            td,
+            dq,
+        )
+        self.last_td_error = np.where(mask, td, self.last_td_error)
+        self.last_delta_q = np.where(mask, dq, self.last_delta_q)
+        self.updates += mask
+        for name in ("alpha", "epsilon"):
+            schedule = getattr(self, f"{name}_schedule")
+            if not schedule.constant and schedule.unit == "update":
+                values = getattr(self, name)
+                for i in np.flatnonzero(mask).tolist():
+                    values[i] = schedule(int(self.updates[i]))
+        return td
+
+    def end_episode(self, mask: Any) -> None:
+        """The learners where ``mask`` (B,) is True ended an episode (episode schedules move)."""
+        mask = np.asarray(mask, dtype=np.bool_)
+        self.episodes += mask
+        for name in ("alpha", "epsilon"):
+            schedule = getattr(self, f"{name}_schedule")
+            if not schedule.constant and schedule.unit == "episode":
+                values = getattr(self, name)
+                for b in np.flatnonzero(mask).tolist():
+                    values[b] = schedule(int(self.episodes[b]))

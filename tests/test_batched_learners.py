@@ -1,0 +1,145 @@
+"""BatchedGridLearners: B grid Q-learners in one table equal B sequential QLearners bit for bit."""
+
+import math
+
+import numpy as np
+import pytest
+
+from policies import GridRepresentation, QLearner, load, save
+from policies.batched import BatchedGridLearners
+from policies.schedules import ExponentialDecay, LinearDecay
+
+SEEDS = [3, 11, 0, 42, 7]
+
+
+def _points(rng: np.random.Generator, b: int) -> np.ndarray:
+    """Feature points (d1, d2, theta) that also fall outside the grid's box (clamped cells)."""
+    return np.column_stack(
+        [rng.uniform(-0.5, 7.0, b), rng.uniform(-0.5, 7.0, b), rng.uniform(-math.pi, math.pi, b)]
+    )
+
+
+def _learners(seeds, **kwargs) -> list[QLearner]:
+    return [QLearner(GridRepresentation(), 6, seed=s, **kwargs) for s in seeds]
+
+
+def _drive(batch, learners, steps: int, seed: int, greedy_every: int = 0):
+    """The same random transitions for the batch and for each learner one by one; every
+    action, TD error and episode end compared as it happens."""
+    rng = np.random.default_rng(seed)
+    b = len(learners)
+    feats = _points(rng, b)
+    for t in range(steps):
+        greedy = bool(greedy_every) and t % greedy_every == 0
+        actions = batch.act(feats, greedy=greedy)
+        expected = [lr.act(tuple(f), greedy=greedy) for lr, f in zip(learners, feats, strict=True)]
+        assert actions.tolist() == expected
+        rewards = rng.normal(size=b).astype(np.float32)  # the env's rewards are float32
+        terminated = rng.random(b) < 0.05
+        nxt = _points(rng, b)
+        td = batch.update(feats, actions, rewards, nxt, terminated)
+        for i, lr in enumerate(learners):
+            assert td[i] == lr.update(
+                tuple(feats[i]), int(actions[i]), rewards[i], tuple(nxt[i]), bool(terminated[i])
+            )
+        ended = terminated | (rng.random(b) < 0.02)
+        batch.end_episode(ended)
+        for i in np.flatnonzero(ended):
+            learners[i].end_episode()
+        feats = np.where(ended[:, None], _points(rng, b), nxt)
+
+
+def _assert_same(batch: BatchedGridLearners, learners: list[QLearner]) -> None:
+    for i, (lr, twin) in enumerate(zip(learners, batch.to_learners(), strict=True)):
+        assert np.array_equal(twin.table.to_array(), lr.table.to_array())
+        assert twin.updates == lr.updates and twin.episodes == lr.episodes
+        assert twin.visited == lr.visited == batch.visited[i]
+        assert twin.alpha == lr.alpha and twin.epsilon == lr.epsilon
+        assert twin.random_state()[0] == lr.random_state()[0]
+        assert twin.random_state()[1] == lr.random_state()[1]
+
+
+def test_a_batch_equals_sequential_learners_on_the_same_transitions():
+    batch = BatchedGridLearners(GridRepresentation(), 6, SEEDS, epsilon=0.3)
+    learners = _learners(SEEDS, epsilon=0.3)
+    # several uniform blocks' worth of steps: the early fetch of a block must not matter
+    _drive(batch, learners, steps=5000, seed=1, greedy_every=7)
+    _assert_same(batch, learners)
+
+
+def test_schedules_by_update_and_by_episode_move_as_the_learners_do():
+    kwargs = {
+        "alpha": ExponentialDecay(0.5, 0.999, 0.05, unit="update"),
+        "epsilon": LinearDecay(0.9, 0.05, 300, unit="episode"),
+    }
+    batch = BatchedGridLearners(GridRepresentation(), 6, SEEDS, **kwargs)
+    learners = _learners(SEEDS, **kwargs)
+    _drive(batch, learners, steps=2000, seed=2)
+    _assert_same(batch, learners)
+    assert len(set(batch.epsilon.tolist())) > 1  # the learners' episodes differ
+
+
+def test_converting_to_learners_and_back_continues_the_same_run(tmp_path):
+    batch = BatchedGridLearners(GridRepresentation(), 6, SEEDS[:3], epsilon=0.2)
+    twins = _learners(SEEDS[:3], epsilon=0.2)
+    _drive(batch, twins, steps=700, seed=3)
+    # through QLearners and the policy files, then on: still the same as the learners
+    saved = [save(lr, tmp_path / f"l{i}.npz") for i, lr in enumerate(batch.to_learners())]
+    again = BatchedGridLearners.from_learners([load(p) for p in saved])
+    _drive(again, twins, steps=700, seed=4)
+    _assert_same(again, twins)
+
+
+def test_cells_are_the_grids_states():
+    grid = GridRepresentation()
+    batch = BatchedGridLearners(grid, 6, [0, 1, 2, 3])
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        pts = _points(rng, 4)
+        assert batch.cells(pts).tolist() == [grid.index(tuple(p)) for p in pts]
+
+
+def test_bad_input_is_refused_with_what_was_expected():
+    batch = BatchedGridLearners(GridRepresentation(), 6, [0, 1])
+    with pytest.raises(ValueError, match=r"expected \(2, 3\)"):
+        batch.act(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="NaN"):
+        batch.act(np.array([[0.0, 0.0, np.nan], [0.0, 0.0, 0.0]]))
+    with pytest.raises(ValueError, match=r"\[0, 6\)"):
+        batch.update(np.zeros((2, 3)), [0, 6], [0.0, 0.0], np.zeros((2, 3)), [False, False])
+    with pytest.raises(ValueError, match="GridRepresentation"):
+        BatchedGridLearners("grid", 6, [0])  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="seeds"):
+        BatchedGridLearners(GridRepresentation(), 6, [])
+    other = QLearner(GridRepresentation(bins=(8, 8, 8)), 6, seed=1)
+    with pytest.raises(ValueError, match=r"learners\[1\] differs"):
+        BatchedGridLearners.from_learners([QLearner(GridRepresentation(), 6, seed=0), other])
+
+
+def _lockstep(num_envs: int, trials: int, backend: str = "numba"):
+    from herd_marl.envs import herding_v0
+    from policies.lockstep import train_lockstep
+
+    env = herding_v0.vector_env(num_envs, num_sheep=5, backend=backend, seed=9, max_cycles=150)
+    batch = BatchedGridLearners(GridRepresentation(), 6, list(range(num_envs)), epsilon=0.2)
+    records = []
+    train_lockstep(env, batch, trials, records.append)
+    return batch, records
+
+
+def test_lockstep_training_gives_every_learner_its_trials_and_one_update_per_step():
+    batch, records = _lockstep(3, 6)
+    for b in range(3):
+        mine = [r for r in records if r.learner == b]
+        assert [r.trial for r in mine] == list(range(6))
+        assert sum(r.steps for r in mine) == batch.updates[b]
+        assert batch.episodes[b] == 6
+        assert all(r.steps == 150 for r in mine if not r.success)
+        assert mine[-1].visited == batch.visited[b]
+
+
+def test_a_learners_lockstep_run_does_not_depend_on_the_others():
+    alone, records_alone = _lockstep(1, 5)
+    together, records = _lockstep(3, 5)
+    assert [r for r in records if r.learner == 0] == records_alone
+    assert np.array_equal(together.q[0], alone.q[0])
