@@ -241,6 +241,7 @@ def decode_discrete(
     ry: float,
     table: FloatArray,
     coefficients: FloatArray,
+    exact: bool,
 ) -> tuple[float, float]:  # pragma: no cover - compiled; pinned to a Python reference by a test
     """The velocity of discrete action ``a`` of an agent at (x, y) whose reference point is
     (rx, ry), for ``kind`` :data:`CONCRETE` or :data:`ABSTRACT` (an action type's ``kind``,
@@ -248,12 +249,15 @@ def decode_discrete(
     gain g and radius r_c). Compiled code that decodes actions (the action types' kernels, a
     task's batched step) calls this one function, so all give the same bits.
 
-    The bearing is the unit vector towards the reference point (zero if they coincide), its
-    length taken with CPython's ``hypot``, bit for bit.
+    The bearing is the unit vector towards the reference point (zero if they coincide). With
+    ``exact`` its length is taken with CPython's ``hypot``, bit for bit (the PettingZoo env:
+    its trajectories are those of the Python reference); without, as ``sqrt(dx^2 + dy^2)``,
+    about 40 ns faster and equal to rounding (the vector env's numba backend, which follows
+    the PettingZoo env to rounding anyway).
     """
     dx = rx - x
     dy = ry - y
-    dist = hypot(dx, dy)
+    dist = hypot(dx, dy) if exact else np.sqrt(dx * dx + dy * dy)
     if dist > 0.0:
         ux = dx / dist
         uy = dy / dist
@@ -282,7 +286,7 @@ def decode_discrete(
         hx, hy = -side * uy + pull * ux, side * ux + pull * uy
     else:  # stop
         return 0.0, 0.0
-    norm = hypot(hx, hy)
+    norm = hypot(hx, hy) if exact else np.sqrt(hx * hx + hy * hy)
     scale = speed / norm if norm > 0.0 else 0.0
     return hx * scale, hy * scale
 
@@ -329,6 +333,7 @@ def _discrete_kernel(
             reference[i, 1],
             table,
             coefficients,
+            True,
         )
     return out
 

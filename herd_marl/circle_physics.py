@@ -194,9 +194,9 @@ def _solve_one(
     bias_scale: float,
     pairs: NDArray[np.int64],
     data: FloatArray,
-) -> None:  # pragma: no cover - compiled
+) -> int:  # pragma: no cover - compiled
     """Find one env's contacts at ``pos`` (n, 2) and solve them into ``vel`` (already the
-    commanded velocities) and ``bias`` by sequential impulses."""
+    commanded velocities) and ``bias`` by sequential impulses; return the contact count."""
     count = _find_contacts(
         pos, radius, inv_mass, arena_radius, bias_scale, CONTACT_SLOP, pairs, data
     )
@@ -214,7 +214,8 @@ def _solve_one(
             data[c, 5] = b
             data[c, 4] = v
         if not changed:  # a sweep that moved nothing: every later one would repeat it
-            return
+            break
+    return count
 
 
 @njit(error_model="numpy")
@@ -246,6 +247,20 @@ def _maybe_touching(
 
 
 @njit(error_model="numpy")
+def _move_lanes(
+    pos: FloatArray, vel: FloatArray, bias: FloatArray, desired: FloatArray, dt: float
+) -> None:  # pragma: no cover - compiled
+    """Move every body of W worlds (arrays (2, n, W)) by its velocity plus its bias velocity
+    over ``dt``, clear the bias and command the desired velocity (SIMD over the worlds)."""
+    for a in range(2):
+        for k in range(pos.shape[1]):
+            for w in range(pos.shape[2]):
+                pos[a, k, w] += (vel[a, k, w] + bias[a, k, w]) * dt
+                bias[a, k, w] = 0.0
+                vel[a, k, w] = desired[a, k, w]
+
+
+@njit(inline="always")
 def advance_lanes(
     pos: FloatArray,
     vel: FloatArray,
@@ -257,8 +272,8 @@ def advance_lanes(
     dt: float,
     substeps: int,
     bias_coef: float,
+    count: int,
     touch: NDArray[np.int64],
-    scratch: FloatArray,
     pairs: NDArray[np.int64],
     data: FloatArray,
     escapes: NDArray[np.int64],
@@ -266,43 +281,43 @@ def advance_lanes(
     """One control step of W worlds laid out world-innermost: ``substeps`` substeps of ``dt``
     driving the bodies at ``desired`` (2, n, W), contacts solved as in the module docstring;
     ``pos``, ``vel`` and ``bias`` (2, n, W) are updated in place and ``escapes[w]`` (W,) counts
-    the bodies of world w projected back inside.
+    the bodies of world w projected back inside. Worlds ``count`` and up are padding (copies
+    that fill a short group): they move, but their contacts are not solved.
 
     The moves, the commanded velocities and the contact test run over all W worlds at once;
     only a world that may touch (:func:`_maybe_touching`; bodies touch in about 1% of herding
-    steps) is copied into ``scratch`` (3, n, 2) and solved on its own, with ``pairs`` and
-    ``data`` (:func:`contact_capacity` rows) as contact scratch. Each world gets the same
-    operations, in the same order, as if it were stepped alone.
+    steps) is solved, on its own, with ``pairs`` and ``data`` (:func:`contact_capacity` rows)
+    as contact scratch. Where most worlds of the group touched in a substep (a crowded flock),
+    the next substep skips the test and solves every world, since finding no contact changes
+    nothing. Each world gets the same operations, in the same order, as if it were stepped
+    alone.
     """
     n = pos.shape[1]
-    worlds = pos.shape[2]
     bias_scale = bias_coef / dt
+    crowded = False
     for _ in range(substeps):
-        for a in range(2):
-            for k in range(n):
-                for w in range(worlds):
-                    pos[a, k, w] += (vel[a, k, w] + bias[a, k, w]) * dt
-                    bias[a, k, w] = 0.0
-                    vel[a, k, w] = desired[a, k, w]
-        _maybe_touching(pos, radius, arena_radius, touch)
-        for w in range(worlds):
-            if touch[w] == 0:
-                continue
-            p = scratch[0]
-            v = scratch[1]
-            q = scratch[2]
-            for k in range(n):
-                for a in range(2):
-                    p[k, a] = pos[a, k, w]
-                    v[k, a] = vel[a, k, w]
-                    q[k, a] = bias[a, k, w]
-            _solve_one(p, v, q, radius, inv_mass, arena_radius, bias_scale, pairs, data)
-            for k in range(n):
-                for a in range(2):
-                    vel[a, k, w] = v[k, a]
-                    bias[a, k, w] = q[k, a]
+        _move_lanes(pos, vel, bias, desired, dt)
+        if not crowded:
+            _maybe_touching(pos, radius, arena_radius, touch)
+        touching = 0
+        for w in range(count):
+            if crowded or touch[w] > 0:
+                # the world's (n, 2) views: its bodies' rows, strided over the lanes
+                found = _solve_one(
+                    pos[:, :, w].T,
+                    vel[:, :, w].T,
+                    bias[:, :, w].T,
+                    radius,
+                    inv_mass,
+                    arena_radius,
+                    bias_scale,
+                    pairs,
+                    data,
+                )
+                touching += found > 0
+        crowded = 2 * touching > count
     limit2 = arena_radius * arena_radius
-    for w in range(worlds):
+    for w in range(pos.shape[2]):
         escapes[w] = 0
         for k in range(n):
             x = pos[0, k, w]

@@ -74,7 +74,6 @@ def _step_numba(
     herder_moves: FloatArray,
     touch: NDArray[np.int64],
     lane_escapes: NDArray[np.int64],
-    solve: FloatArray,
     radius: FloatArray,
     inv_mass: FloatArray,
     physics: FloatArray,
@@ -107,10 +106,10 @@ def _step_numba(
     (:func:`~herd_marl.circle_physics.advance_lanes`) run over the whole group in SIMD, then
     copied back (a short last group repeats its last sub-env, whose copy is discarded). The
     herders' action decoding (into ``herder_moves`` (groups, M, 2)), the observation and the
-    reward run sub-env by sub-env. ``touch``, ``lane_escapes`` (groups, LANES), ``solve``
-    (groups, 3, bodies, 2), ``pairs`` and ``data`` (groups, capacity, ...) are the physics'
-    scratch, ``dist`` (B, N) the observation's; ``physics`` holds (arena radius, substep, bias
-    coefficient), ``score`` what :func:`_score_one` takes.
+    reward run sub-env by sub-env (decoding with ``sqrt`` for CPython's ``hypot``: equal to
+    rounding). ``touch``, ``lane_escapes`` (groups, LANES), ``pairs`` and ``data`` (groups,
+    capacity, ...) are the physics' scratch, ``dist`` (B, N) the observation's; ``physics``
+    holds (arena radius, substep, bias coefficient), ``score`` what :func:`_score_one` takes.
     """
     envs = pos.shape[0]
     bodies = pos.shape[1]
@@ -125,7 +124,7 @@ def _step_numba(
         for w in range(LANES):
             b = first + min(w, size - 1)
             herder_velocities_one(
-                pos[b, :m], pos[b, m:], kind, indices[b], moves[b], table, coefficients, hm
+                pos[b, :m], pos[b, m:], kind, indices[b], moves[b], table, coefficients, False, hm
             )
             for i in range(m):
                 ld[0, i, w] = hm[i, 0]
@@ -160,8 +159,8 @@ def _step_numba(
             physics[1],
             substeps,
             physics[2],
+            size,
             touch[g],
-            solve[g],
             pairs[g],
             data[g],
             lane_escapes[g],
@@ -338,7 +337,6 @@ class HerdingVectorEnv:
             self._herder_moves = np.zeros((groups, m, 2))
             self._touch = np.zeros((groups, LANES), dtype=np.int64)
             self._lane_escapes = np.zeros((groups, LANES), dtype=np.int64)
-            self._solve = np.zeros((groups, 3, m + n, 2))
             self._pairs = np.zeros((groups, model.capacity, 2), dtype=np.int64)
             self._data = np.zeros((groups, model.capacity, 6))
         else:
@@ -633,7 +631,6 @@ class HerdingVectorEnv:
             self._herder_moves,
             self._touch,
             self._lane_escapes,
-            self._solve,
             self._model.radius,
             self._model.inv_mass,
             self._physics,

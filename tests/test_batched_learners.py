@@ -143,3 +143,59 @@ def test_a_learners_lockstep_run_does_not_depend_on_the_others():
     together, records = _lockstep(3, 5)
     assert [r for r in records if r.learner == 0] == records_alone
     assert np.array_equal(together.q[0], alone.q[0])
+
+
+def test_lockstep_benchmark_writes_both_backends_times_and_successes(tmp_path):
+    import json
+
+    from benchmarks.lockstep import main
+
+    out = tmp_path / "lockstep.json"
+    main(["--methods", "AA", "--seeds", "0", "1", "--trials", "8", "--out", str(out)])
+    result = json.loads(out.read_text())
+    (row,) = result["rows"]
+    for backend in ("pymunk", "vector"):
+        r = row[backend]
+        assert r["seconds"] > 0 and r["trials_per_s"] == pytest.approx(16 / r["seconds"])
+        mean, low, high = r["last_quarter_success"]
+        assert 0.0 <= mean <= 1.0 and (math.isnan(low) or low <= mean <= high)
+    assert row["speedup"] == pytest.approx(
+        row["vector"]["trials_per_s"] / row["pymunk"]["trials_per_s"]
+    )
+    assert "| AA | vector |" in out.with_suffix(".md").read_text()
+
+
+def test_sequential_qlearners_and_the_batch_run_the_same_lockstep_training():
+    from herd_marl.envs import herding_v0
+    from policies.lockstep import SequentialLearners, train_lockstep
+
+    def run(make):
+        env = herding_v0.vector_env(3, num_sheep=5, seed=4, max_cycles=120)
+        learners = make([QLearner(GridRepresentation(), 6, seed=s, epsilon=0.3) for s in range(3)])
+        records = []
+        train_lockstep(env, learners, 5, records.append)
+        return learners, records
+
+    batch, batch_records = run(BatchedGridLearners.from_learners)
+    seq, seq_records = run(SequentialLearners)
+    assert batch_records == seq_records
+    for b, lr in enumerate(seq.learners):
+        assert np.array_equal(batch.q[b], lr.table.to_array())
+
+
+def test_tree_learners_train_in_lockstep_through_their_own_representation():
+    from herd_marl.envs import herding_v0
+    from policies import TreeRepresentation
+    from policies.lockstep import SequentialLearners, train_lockstep
+
+    env = herding_v0.vector_env(2, num_sheep=5, seed=1, max_cycles=120)
+    trees = [TreeRepresentation(n_s=50, seed=10 + s) for s in range(2)]
+    learners = SequentialLearners([QLearner(t, 6, seed=s) for s, t in enumerate(trees)])
+    records = []
+    train_lockstep(env, learners, 6, records.append)
+    assert sorted((r.learner, r.trial) for r in records) == [
+        (b, t) for b in (0, 1) for t in range(6)
+    ]
+    for b, lr in enumerate(learners.learners):
+        assert lr.updates == sum(r.steps for r in records if r.learner == b)
+        assert lr.episodes == 6 and trees[b].clock == lr.updates

@@ -22,7 +22,7 @@ def _model(n: int, substeps: int = 2) -> ContactModel:
 def _advance(pos, vel, bias, desired, model):
     """advance_lanes over worlds given as (W, n, 2) arrays; returns them and the escapes."""
     lanes = [np.ascontiguousarray(np.transpose(a, (2, 1, 0))) for a in (pos, vel, bias, desired)]
-    worlds, n = pos.shape[0], pos.shape[1]
+    worlds = pos.shape[0]
     escapes = np.zeros(worlds, dtype=np.int64)
     advance_lanes(
         *lanes,
@@ -32,8 +32,8 @@ def _advance(pos, vel, bias, desired, model):
         model.substep_dt,
         model.substeps,
         model.bias_coef,
+        worlds,
         np.zeros(worlds, dtype=np.int64),
-        np.zeros((3, n, 2)),
         np.zeros((model.capacity, 2), dtype=np.int64),
         np.zeros((model.capacity, 6)),
         escapes,

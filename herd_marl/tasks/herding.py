@@ -573,18 +573,20 @@ def herder_velocities_one(
     moves: FloatArray,
     table: FloatArray,
     coefficients: FloatArray,
+    exact: bool,
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled; pinned to the numpy references by tests
     """Write one env's herder velocities into ``out[:M]``: ``moves`` (M, 2) if ``kind`` is
     continuous, else the actions ``indices`` (M,) decoded about the flock's COM
-    (:func:`~herd_marl.features.com_xy`)."""
+    (:func:`~herd_marl.features.com_xy`; ``exact``: as
+    :func:`~herd_marl.actions.decode_discrete`)."""
     rx, ry = com_xy(sheep)
     for i in range(herders.shape[0]):
         if kind == CONTINUOUS:
             out[i, 0], out[i, 1] = decode_continuous(moves[i, 0], moves[i, 1], coefficients[0])
         else:
             out[i, 0], out[i, 1] = decode_discrete(
-                kind, indices[i], herders[i, 0], herders[i, 1], rx, ry, table, coefficients
+                kind, indices[i], herders[i, 0], herders[i, 1], rx, ry, table, coefficients, exact
             )
 
 
@@ -603,7 +605,7 @@ def velocities_one(
     """Write one env's desired velocities into ``out`` (M + N, 2): the herders'
     (:func:`herder_velocities_one`), then the sheep's (eq. 1-4 with ``field`` =
     :attr:`PotentialField.kernel_args` as an array)."""
-    herder_velocities_one(herders, sheep, kind, indices, moves, table, coefficients, out)
+    herder_velocities_one(herders, sheep, kind, indices, moves, table, coefficients, True, out)
     field_into(
         sheep,
         herders,
