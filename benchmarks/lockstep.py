@@ -15,7 +15,7 @@ check that the two learn alike, the success rate over the last quarter of the tr
 over seeds with a 95% normal interval). The starts differ (the vector env's sub-envs draw their own
 from the same distribution), so the successes agree in distribution, not trial by trial.
 
-    python -m benchmarks.lockstep --trials 2000 --out results/lockstep.json
+    python -m benchmarks.lockstep --trials 2000 --docs docs
 """
 
 from __future__ import annotations
@@ -96,9 +96,17 @@ def _vector(method: str, seeds: Sequence[int], trials: int, settings: dict[str, 
     return seconds, successes
 
 
+def _warm_up(methods: Sequence[str], settings: dict[str, Any]) -> None:
+    """One short untimed run of each method on both backends: compiles the kernels first."""
+    for method in methods:
+        _pymunk(method, [0], 1, settings)
+        _vector(method, [0, 1], 1, settings)
+
+
 def run(methods: Sequence[str], seeds: Sequence[int], trials: int) -> dict[str, Any]:
     """Both backends for every method; the result rows and the run's parameters."""
     settings = Settings().to_dict()
+    _warm_up(methods, settings)
     rows = []
     for method in methods:
         row: dict[str, Any] = {"method": method}
@@ -137,6 +145,9 @@ def to_markdown(result: dict[str, Any]) -> str:
         f"{len(result['seeds'])} seeds x {result['trials']} trials per method and backend, "
         f"the single-herder benchmark's learner and env settings, measured in one run; "
         f"vector over pymunk trials per second: {speedups}.",
+        "",
+        f"Regenerate: `python -m benchmarks.lockstep --trials {result['trials']} --seeds "
+        f"{' '.join(str(s) for s in result['seeds'])} --docs docs`.",
     ]
     return "\n".join(lines) + "\n"
 
@@ -149,6 +160,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--trials", type=int, default=2000)
     parser.add_argument("--out", default="results/lockstep.json")
+    parser.add_argument(
+        "--docs", default=None, help="folder that also receives lockstep.md (the README's)"
+    )
     args = parser.parse_args(argv)
     if args.trials < 4:
         parser.error(f"--trials {args.trials} is too few; expected at least 4")
@@ -158,6 +172,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     out.write_text(json.dumps(result, indent=2))
     text = to_markdown(result)
     out.with_suffix(".md").write_text(text)
+    if args.docs:
+        Path(args.docs).mkdir(parents=True, exist_ok=True)
+        (Path(args.docs) / "lockstep.md").write_text(text)
     print(text)
 
 

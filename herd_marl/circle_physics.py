@@ -65,7 +65,7 @@ def contact_capacity(bodies: int) -> int:
 
 
 class ContactModel:
-    """The constants of :func:`advance_one` for one world configuration.
+    """The constants of :func:`advance_lanes` for one world configuration.
 
     Args:
         radius: (n,) body radii in group order (herders, then sheep).

@@ -11,9 +11,9 @@ the eq. 5 update consume the same uniforms of the same Generator in the same ord
 ``QLearner`` (:data:`~policies.qlearner.UNIFORM_BLOCK` draws at a time; the batched learner
 fetches a learner's next block a little early, which changes nothing in the sequence), compute
 the same floating-point operations, bootstrap the same way (none from a terminal state, as usual
-on truncation) and advance the same schedules. :meth:`to_learners` and :meth:`from_learners`
-convert to and from B ordinary ``QLearner`` s bit for bit, so saving, loading, evaluation and
-the figures are those of ``QLearner``.
+on truncation) and advance the same schedules. :meth:`BatchedGridLearners.to_learners` and
+:meth:`BatchedGridLearners.from_learners` convert to and from B ordinary ``QLearner`` s bit for
+bit, so saving, loading, evaluation and the figures are those of ``QLearner``.
 
 What it does not cover: decision-tree representations (their splits need the per-leaf records
 of :class:`~policies.dtb.TreeRepresentation`), and eligibility traces (``trace_decay > 0``).
@@ -164,9 +164,13 @@ class BatchedGridLearners:
 
     Attributes:
         q: the Q tables, (B, states, actions) float64.
-        updates, episodes, visited: per-learner counters (B,) int64.
-        alpha, epsilon: the current schedule values (B,) float64.
-        last_td_error, last_delta_q: of each learner's latest update (B,).
+        updates: Q updates made by each learner (B,) int64.
+        episodes: episodes ended by each learner (B,) int64.
+        visited: distinct states each learner updated (B,) int64.
+        alpha: the current learning rates (B,) float64.
+        epsilon: the current exploration rates (B,) float64.
+        last_td_error: each learner's latest TD error (B,).
+        last_delta_q: each learner's latest Q change (B,).
     """
 
     def __init__(

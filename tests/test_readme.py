@@ -100,7 +100,8 @@ def test_vectorised_herding_section_states_measured_numbers_and_links_its_site_p
     for adapter in ("gymnasium.make_vec", "herding_v0.torchrl_env", "cleanrl_ippo_vector.py"):
         assert adapter in section
     bullets = [b for b in re.split(r"\n- ", section.split("\n\nMore on")[0])[1:] if "docs/" in b]
-    assert len(bullets) == 3  # throughput, the contact model's fidelity, multi-herder time
+    # throughput, the contact model's fidelity, multi-herder time, tabular learners in lockstep
+    assert len(bullets) == 4
     for bullet in bullets:
         _check_bullet_numbers(bullet)
     assert "throughput_vector.png" in section and (ROOT / "docs" / "throughput_vector.png").exists()
