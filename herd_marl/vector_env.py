@@ -99,29 +99,31 @@ def _step_numba(
 ) -> None:  # pragma: no cover - compiled; pinned to the pymunk backend by the fidelity tests
     """One control step of every sub-env: rules, circle physics, observation, reward.
 
-    Sub-envs go in groups of :data:`~herd_marl.flock.LANES`. A group's positions, velocities
-    and bias velocities are copied into ``lanes`` (groups, 5, 2, bodies, LANES), sub-env
+    Sub-envs go in groups of W (``lanes.shape[-1]``: :data:`~herd_marl.flock.LANES`, or B
+    if smaller). A group's positions, velocities and bias velocities are copied into ``lanes``
+    (groups, 5, 2, bodies, W), sub-env
     innermost (planes: positions, velocities, bias, desired velocities, field scratch), where
     the flock field (:func:`~herd_marl.flock.field_lanes`) and the physics
     (:func:`~herd_marl.circle_physics.advance_lanes`) run over the whole group in SIMD, then
     copied back (a short last group repeats its last sub-env, whose copy is discarded). The
     herders' action decoding (into ``herder_moves`` (groups, M, 2)), the observation and the
     reward run sub-env by sub-env (decoding with ``sqrt`` for CPython's ``hypot``: equal to
-    rounding). ``touch``, ``lane_escapes`` (groups, LANES), ``pairs`` and ``data`` (groups,
+    rounding). ``touch``, ``lane_escapes`` (groups, W), ``pairs`` and ``data`` (groups,
     capacity, ...) are the physics' scratch, ``dist`` (B, N) the observation's; ``physics``
     holds (arena radius, substep, bias coefficient), ``score`` what :func:`_score_one` takes.
     """
     envs = pos.shape[0]
     bodies = pos.shape[1]
+    width = lanes.shape[4]
     for g in prange(lanes.shape[0]):
-        first = g * LANES
-        size = min(LANES, envs - first)
+        first = g * width
+        size = min(width, envs - first)
         lp = lanes[g, 0]
         lv = lanes[g, 1]
         lb = lanes[g, 2]
         ld = lanes[g, 3]
         hm = herder_moves[g]
-        for w in range(LANES):
+        for w in range(width):
             b = first + min(w, size - 1)
             herder_velocities_one(
                 pos[b, :m], pos[b, m:], kind, indices[b], moves[b], table, coefficients, False, hm
@@ -332,11 +334,12 @@ class HerdingVectorEnv:
             )
             self._model = model
             self._physics = np.array([model.arena_radius, model.substep_dt, model.bias_coef])
-            groups = -(-b // LANES)
-            self._lanes = np.zeros((groups, 5, 2, m + n, LANES))
+            width = min(LANES, b)  # a batch smaller than a group pads nothing
+            groups = -(-b // width)
+            self._lanes = np.zeros((groups, 5, 2, m + n, width))
             self._herder_moves = np.zeros((groups, m, 2))
-            self._touch = np.zeros((groups, LANES), dtype=np.int64)
-            self._lane_escapes = np.zeros((groups, LANES), dtype=np.int64)
+            self._touch = np.zeros((groups, width), dtype=np.int64)
+            self._lane_escapes = np.zeros((groups, width), dtype=np.int64)
             self._pairs = np.zeros((groups, model.capacity, 2), dtype=np.int64)
             self._data = np.zeros((groups, model.capacity, 6))
         else:
@@ -611,12 +614,12 @@ class HerdingVectorEnv:
             )
         return np.ascontiguousarray(array, dtype=np.int64), self._no_moves
 
-    def _step_compiled(
+    def _kernel_args(
         self, indices: NDArray[np.int64], moves: FloatArray, outcome: tuple[Any, ...]
-    ) -> None:
+    ) -> tuple[Any, ...]:
+        """The arguments of the numba backend's step kernel for these actions and outputs."""
         a = self._actions
-        kernel = _step_parallel if self.num_envs >= PARALLEL_FROM else _step_serial
-        kernel(
+        return (
             self._pos,
             self._vel,
             self._bias,
@@ -651,6 +654,47 @@ class HerdingVectorEnv:
             self._cycles,
             *outcome,
         )
+
+    def _kernel(self) -> Any:
+        return _step_parallel if self.num_envs >= PARALLEL_FROM else _step_serial
+
+    def _step_compiled(
+        self, indices: NDArray[np.int64], moves: FloatArray, outcome: tuple[Any, ...]
+    ) -> None:
+        self._kernel()(*self._kernel_args(indices, moves, outcome))
+
+    def compiled_step(self) -> tuple[Any, tuple[Any, ...], NDArray[np.int64], tuple[Any, ...]]:
+        """The numba backend's step for a training loop compiled with numba, which calls it
+        without returning to Python (``policies.lockstep`` does, for tabular learners).
+
+        Returns ``(kernel, args, actions, outcome)``: ``kernel(*args)`` advances every sub-env
+        one step, as :meth:`step` does but without its checks and without the autoreset (reset
+        the ended sub-envs with ``reset(options={"mask": ...})`` afterwards); it takes its
+        actions from ``actions`` (B, M) int64, which the loop fills in place, and writes the
+        step's outcome into the arrays of ``outcome``: rewards (B, M) float32, flags (2, B, M)
+        bool (terminations, truncations), success (B,) bool and info (3, B, M) (d1, d2,
+        theta, of the step taken). The current features are :attr:`features`, also readable
+        from ``args`` by a compiled loop as the float64 observations (B, M, D).
+
+        Raises:
+            ValueError: the backend is not ``"numba"`` or the action type is continuous.
+        """
+        if self.backend != "numba" or self._actions.kind == CONTINUOUS:
+            raise ValueError(
+                f"compiled_step() needs backend='numba' and a discrete action type; this env "
+                f"has backend={self.backend!r}, action_type={self.action_type!r}"
+            )
+        if not self._was_reset:
+            raise RuntimeError("compiled_step() called before reset(); call reset() first")
+        b, m = self.num_envs, self.num_herders
+        actions = np.zeros((b, m), dtype=np.int64)
+        outcome = (
+            np.empty((b, m), dtype=np.float32),
+            np.empty((2, b, m), dtype=np.bool_),
+            np.empty(b, dtype=np.bool_),
+            np.empty((3, b, m)),
+        )
+        return self._kernel(), self._kernel_args(actions, self._no_moves, outcome), actions, outcome
 
     def _step_pymunk(
         self, indices: NDArray[np.int64], moves: FloatArray, outcome: tuple[Any, ...]

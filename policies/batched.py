@@ -328,15 +328,34 @@ class BatchedGridLearners:
         """The grid cell (state id) of each learner's feature point, (B, k) -> (B,)."""
         return _cells(self._features(features), self._low, self._scale, self._last, self._strides)
 
+    def _reserve(self, count: int) -> None:
+        """Fetch blocks until every learner has at least ``count`` uniforms ready (a compiled
+        loop of up to ``count / 2`` steps then needs no refill)."""
+        while True:
+            short = np.flatnonzero(self._end - self._start < count)
+            if short.size == 0:
+                return
+            need = int(np.max(self._end - self._start)) + UNIFORM_BLOCK
+            if need > self._uniforms.shape[1]:
+                grown = np.zeros((self.num_learners, need))
+                grown[:, : self._uniforms.shape[1]] = self._uniforms
+                self._uniforms = grown
+            for b in short.tolist():
+                self._fetch(b)
+
+    def _fetch(self, b: int) -> None:
+        """Append learner b's next block to its unconsumed uniforms (moved to the front)."""
+        left = self._uniforms[b, self._start[b] : self._end[b]].copy()
+        count = len(left)
+        self._uniforms[b, :count] = left
+        self._uniforms[b, count : count + UNIFORM_BLOCK] = self._rngs[b].random(UNIFORM_BLOCK)
+        self._start[b] = 0
+        self._end[b] = count + UNIFORM_BLOCK
+
     def _refill(self) -> None:
         """Fetch the next block of uniforms for every learner short of one step's worth."""
         for b in np.flatnonzero(self._end - self._start < _MOST_PER_STEP).tolist():
-            left = self._uniforms[b, self._start[b] : self._end[b]].copy()
-            count = len(left)
-            self._uniforms[b, :count] = left
-            self._uniforms[b, count : count + UNIFORM_BLOCK] = self._rngs[b].random(UNIFORM_BLOCK)
-            self._start[b] = 0
-            self._end[b] = count + UNIFORM_BLOCK
+            self._fetch(b)
 
     def _mask(self, active: Any) -> NDArray[np.bool_]:
         if active is None:

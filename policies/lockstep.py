@@ -21,10 +21,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from policies.batched import BatchedGridLearners
+from policies.batched import BatchedGridLearners, FloatArray, IntArray, _act, _cells, _update
 from policies.qlearner import QLearner
 
 __all__ = ["LockstepLearners", "SequentialLearners", "TrialRecord", "train_lockstep"]
@@ -151,6 +152,169 @@ def _check(env: Any, learners: LockstepLearners, trials: int) -> None:
         )
 
 
+class _Trials:
+    """The trial bookkeeping of a lockstep run: counts, running steps and returns, records."""
+
+    def __init__(
+        self,
+        b: int,
+        trials: int,
+        on_trial: Callable[[TrialRecord], None] | None,
+        first_trial: int,
+    ) -> None:
+        self.trials = trials
+        self.on_trial = on_trial
+        self.first_trial = first_trial
+        self.done = np.zeros(b, dtype=np.int64)
+        self.steps = np.zeros(b, dtype=np.int64)
+        self.returns = np.zeros(b)
+        self.active = np.ones(b, dtype=np.bool_)
+
+    def end(self, ended: NDArray[np.bool_], success: Any, visited: Any) -> None:
+        """Record the trials of the learners in ``ended`` and start their next ones."""
+        for i in np.flatnonzero(ended).tolist():
+            if self.on_trial is not None:
+                self.on_trial(
+                    TrialRecord(
+                        i,
+                        self.first_trial + int(self.done[i]),
+                        bool(success[i]),
+                        int(self.steps[i]),
+                        float(self.returns[i]),
+                        int(visited[i]),
+                    )
+                )
+            self.done[i] += 1
+        self.steps[ended] = 0
+        self.returns[ended] = 0.0
+        self.active &= self.done < self.trials
+
+
+@numba.njit(cache=True)
+def _run_grid(
+    kernel: Any,
+    args: Any,
+    actions: IntArray,
+    reward: NDArray[np.float32],
+    flags: NDArray[np.bool_],
+    info: FloatArray,
+    features: FloatArray,
+    q: FloatArray,
+    epsilon: FloatArray,
+    alpha: FloatArray,
+    gamma: float,
+    grid: tuple[FloatArray, FloatArray, IntArray, IntArray],
+    active: NDArray[np.bool_],
+    uniforms: FloatArray,
+    start: IntArray,
+    seen: NDArray[np.bool_],
+    visited: IntArray,
+    updates: IntArray,
+    steps: IntArray,
+    returns: FloatArray,
+    td: FloatArray,
+    dq: FloatArray,
+    max_steps: int,
+) -> None:  # pragma: no cover - compiled; pinned to the Python loop by a test
+    """Lockstep steps of grid learners and the vector env's step kernel, all compiled, until
+    an active learner's episode ends (or ``max_steps``): what one pass of the Python loop of
+    :func:`train_lockstep` does, step after step, without returning to Python."""
+    b = actions.shape[0]
+    low, scale, last, strides = grid
+    cells = _cells(features, low, scale, last, strides)
+    for _ in range(max_steps):
+        acts = _act(q, cells, epsilon, False, active, uniforms, start)
+        for i in range(b):
+            actions[i, 0] = acts[i]
+        kernel(*args)
+        for i in range(b):
+            features[i, 0] = info[0, i, 0]
+            features[i, 1] = info[1, i, 0]
+            features[i, 2] = info[2, i, 0]
+        following = _cells(features, low, scale, last, strides)
+        rewards = np.empty(b)
+        for i in range(b):
+            rewards[i] = reward[i, 0]
+        _update(
+            q,
+            cells,
+            acts,
+            rewards,
+            following,
+            flags[0, :, 0].copy(),
+            alpha,
+            gamma,
+            active,
+            seen,
+            visited,
+            td,
+            dq,
+        )
+        ended = False
+        for i in range(b):
+            if active[i]:
+                updates[i] += 1
+                steps[i] += 1
+                returns[i] += rewards[i]
+                ended |= flags[0, i, 0] or flags[1, i, 0]
+        cells = following
+        if ended:
+            return
+
+
+def _compiled(env: Any, learners: Any) -> bool:
+    """True if the run can take the compiled loop: grid learners without per-update schedules
+    on the numba backend."""
+    if not isinstance(learners, BatchedGridLearners) or env.backend != "numba":
+        return False
+    schedules = (learners.alpha_schedule, learners.epsilon_schedule)
+    return all(s.constant or s.unit == "episode" for s in schedules)
+
+
+def _train_compiled(env: Any, learners: BatchedGridLearners, run: _Trials) -> None:
+    kernel, args, actions, (reward, flags, success, info) = env.compiled_step()
+    grid = (learners._low, learners._scale, learners._last, learners._strides)
+    b = env.num_envs
+    td = np.zeros(b)
+    dq = np.zeros(b)
+    while run.active.any():
+        learners._reserve(2 * env.max_cycles)
+        features = np.ascontiguousarray(env.features[:, 0])
+        _run_grid(
+            kernel,
+            args,
+            actions,
+            reward,
+            flags,
+            info,
+            features,
+            learners.q,
+            learners.epsilon,
+            learners.alpha,
+            learners.gamma,
+            grid,
+            run.active,
+            learners._uniforms,
+            learners._start,
+            learners._seen,
+            learners.visited,
+            learners.updates,
+            run.steps,
+            run.returns,
+            td,
+            dq,
+            env.max_cycles,
+        )
+        learners.last_td_error = np.where(run.active, td, learners.last_td_error)
+        learners.last_delta_q = np.where(run.active, dq, learners.last_delta_q)
+        done = flags[0, :, 0] | flags[1, :, 0]
+        ended = done & run.active
+        learners.end_episode(ended)
+        run.end(ended, success, learners.visited)
+        # every sub-env that ended restarts, the idle ones too (as the autoreset would)
+        env.reset(options={"mask": done})
+
+
 def train_lockstep(
     env: Any,
     learners: LockstepLearners | BatchedGridLearners | SequentialLearners,
@@ -162,41 +326,29 @@ def train_lockstep(
     the learners' discrete action type) until every learner has ``trials`` more trials.
 
     ``on_trial`` receives every finished trial as it ends (trial numbers count from
-    ``first_trial``, for a resumed run). The env is reset first.
+    ``first_trial``, for a resumed run). The env is reset first. Grid learners on the numba
+    backend (without per-update schedules) run in a loop compiled with the env's step kernel
+    (:meth:`~herd_marl.vector_env.HerdingVectorEnv.compiled_step`) that returns to Python only
+    when an episode ends; it gives the same trials, bit for bit, as the Python loop.
     """
     _check(env, learners, trials)
-    b = env.num_envs
+    run = _Trials(env.num_envs, trials, on_trial, first_trial)
     env.reset()
+    if _compiled(env, learners):
+        _train_compiled(env, learners, run)  # type: ignore[arg-type]
+        return
     features = env.features[:, 0]
-    done = np.zeros(b, dtype=np.int64)
-    steps = np.zeros(b, dtype=np.int64)
-    returns = np.zeros(b)
-    active = np.ones(b, dtype=np.bool_)
-    while active.any():
+    while run.active.any():
+        active = run.active
         actions = learners.act(features, active=active)
         _, rewards, terminations, _, infos = env.step(actions[:, None])
         final = np.column_stack((infos["d1"][:, 0], infos["d2"][:, 0], infos["theta"][:, 0]))
         reward = rewards[:, 0]
         learners.update(features, actions, reward, final, terminations[:, 0], active=active)
-        steps += active
-        returns += np.where(active, reward.astype(np.float64), 0.0)
+        run.steps += active
+        run.returns += np.where(active, reward.astype(np.float64), 0.0)
         ended = infos["_final"] & active
         if ended.any():
             learners.end_episode(ended)
-            for i in np.flatnonzero(ended).tolist():
-                if on_trial is not None:
-                    on_trial(
-                        TrialRecord(
-                            i,
-                            first_trial + int(done[i]),
-                            bool(infos["success"][i]),
-                            int(steps[i]),
-                            float(returns[i]),
-                            int(learners.visited[i]),
-                        )
-                    )
-                done[i] += 1
-            steps[ended] = 0
-            returns[ended] = 0.0
-            active &= done < trials
+            run.end(ended, infos["success"], learners.visited)
         features = env.features[:, 0]

@@ -165,7 +165,7 @@ def test_lockstep_benchmark_writes_both_backends_times_and_successes(tmp_path):
     assert "| AA | vector |" in out.with_suffix(".md").read_text()
 
 
-def test_sequential_qlearners_and_the_batch_run_the_same_lockstep_training():
+def test_the_compiled_loop_and_sequential_qlearners_run_the_same_lockstep_training():
     from herd_marl.envs import herding_v0
     from policies.lockstep import SequentialLearners, train_lockstep
 
@@ -176,6 +176,13 @@ def test_sequential_qlearners_and_the_batch_run_the_same_lockstep_training():
         train_lockstep(env, learners, 5, records.append)
         return learners, records
 
+    from policies.lockstep import _compiled
+
+    probe = herding_v0.vector_env(3, num_sheep=5, seed=4, max_cycles=120)
+    grid = [QLearner(GridRepresentation(), 6, seed=s) for s in range(3)]
+    # the batch takes the compiled loop, the QLearners the Python one: the two must agree
+    assert _compiled(probe, BatchedGridLearners.from_learners(grid))
+    assert not _compiled(probe, SequentialLearners(grid))
     batch, batch_records = run(BatchedGridLearners.from_learners)
     seq, seq_records = run(SequentialLearners)
     assert batch_records == seq_records

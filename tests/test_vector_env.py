@@ -282,3 +282,26 @@ def test_observations_stay_finite_with_bodies_piled_on_one_point():
     sheep = env.sheep_positions[0]
     gaps = np.hypot(*(sheep[:, None] - sheep[None]).transpose(2, 0, 1))[np.triu_indices(5, 1)]
     assert gaps.min() > 0.1
+
+
+def test_compiled_step_is_one_step_without_the_autoreset_and_refuses_what_it_cannot_do():
+    with pytest.raises(ValueError, match="backend='numba'"):
+        herding_v0.vector_env(2, backend="pymunk", seed=0).compiled_step()
+    with pytest.raises(ValueError, match="discrete action type"):
+        herding_v0.vector_env(2, action_type="continuous", seed=0).compiled_step()
+    with pytest.raises(RuntimeError, match="before reset"):
+        herding_v0.vector_env(2, seed=0).compiled_step()
+    # the kernel call is the step: same outcome as step() on a twin env
+    twin = herding_v0.vector_env(4, num_sheep=5, seed=3)
+    env = herding_v0.vector_env(4, num_sheep=5, seed=3)
+    twin.reset()
+    env.reset()
+    kernel, args, actions, (reward, flags, success, info) = env.compiled_step()
+    chosen = np.array([[0], [2], [4], [5]])
+    actions[:] = chosen
+    kernel(*args)
+    _, rewards, terminations, truncations, infos = twin.step(chosen)
+    assert np.array_equal(reward, rewards) and np.array_equal(flags[0], terminations)
+    assert np.array_equal(flags[1], truncations) and np.array_equal(success, infos["success"])
+    assert np.array_equal(info[0], infos["d1"]) and np.array_equal(info[2], infos["theta"])
+    assert np.array_equal(env.sheep_positions, twin.sheep_positions)
