@@ -97,6 +97,8 @@ def test_bad_input_is_refused():
         make(2, num_herders=2)
     with pytest.raises(ValueError, match="does not render"):
         make(2, render_mode="rgb_array")
+    # Gymnasium's __del__ closes an env whose constructor refused its arguments
+    SingleHerdingVectorEnv.__new__(SingleHerdingVectorEnv).close_extras()
 
 
 def rollout(env: SingleHerdingVectorEnv, seed: int, steps: int) -> list[np.ndarray]:

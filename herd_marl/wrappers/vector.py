@@ -182,5 +182,8 @@ class SingleHerdingVectorEnv(gymnasium.vector.VectorEnv):
         return out
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Close the underlying vector env."""
-        self.vector.close()
+        """Close the underlying vector env (none if the constructor refused its arguments:
+        Gymnasium's ``__del__`` still calls this)."""
+        vector = getattr(self, "vector", None)
+        if vector is not None:
+            vector.close()

@@ -1,0 +1,248 @@
+"""How the scripted herders scale with the number of herders M and sheep N.
+
+Every (M, N) cell of ``--herders`` x ``--sheep`` (default M in {1, 2, 3, 5}, N in
+{5, 10, 30, 100}) runs the same ``--episodes`` held-out starts (reset seeds ``--seed`` on) for
+each policy:
+
+* ``random``: uniform random continuous actions (one seeded Generator per cell);
+* ``drive-from-behind``: :class:`policies.heuristic.DriveFromBehind`;
+* ``strombom``: :class:`policies.heuristic.Strombom`, Strömbom et al.'s collect-and-drive.
+
+on ``herding_v0.parallel_env`` (the reference pymunk dynamics, constrained starts, continuous
+actions, episodes of at most ``--max-cycles`` steps). It reports each cell's success rate with
+its 95% Wilson interval and the mean time to goal of the successful episodes with a 95% normal
+interval, as a table (``scaling.md``) and one success heat map per policy (``scaling.png``).
+Cells are written to ``cells.jsonl`` as they finish; a rerun with the same settings continues
+after the last finished cell (a run with other settings into the same ``--out`` is refused).
+
+    python -m benchmarks.scaling --docs docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from benchmarks.vector_fidelity import mean_ci, wilson
+from herd_marl.envs import herding_v0
+from policies.heuristic import DriveFromBehind, Strombom
+
+__all__ = ["POLICIES", "evaluate_cell", "main", "run"]
+
+POLICIES = ("random", "drive-from-behind", "strombom")
+Policy = Callable[[Any], dict[str, Any]]
+
+
+def _policy(name: str, seed: int) -> Policy:
+    """The (env -> actions) policy called ``name``; ``random`` draws from ``seed``."""
+    if name == "drive-from-behind":
+        return DriveFromBehind()
+    if name == "strombom":
+        return Strombom()
+    rng = np.random.default_rng(seed)
+    return lambda env: {a: rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in env.agents}
+
+
+def evaluate_cell(
+    policy: str, m: int, n: int, episodes: int, seed: int, max_cycles: int
+) -> dict[str, Any]:
+    """Success and time to goal of ``policy`` over ``episodes`` starts of an (M, N) cell."""
+    env = herding_v0.parallel_env(
+        num_herders=m, num_sheep=n, action_type="continuous", max_cycles=max_cycles
+    )
+    act = _policy(policy, seed + 1_000_003 * m + 7_919 * n)
+    dt = env.unwrapped.task.world_params.dt
+    successes = 0
+    times: list[float] = []
+    for e in range(episodes):
+        env.reset(seed=seed + e)
+        steps = 0
+        success = False
+        while env.agents:
+            _, _, terminations, _, infos = env.step(act(env))
+            steps += 1
+            success = bool(next(iter(infos.values()))["success"]) if infos else success
+            if any(terminations.values()):
+                break
+        successes += success
+        if success:
+            times.append(steps * dt)
+    env.close()
+    low, high = wilson(successes, episodes)
+    t_low, t_high = mean_ci(np.asarray(times)) if times else (math.nan, math.nan)
+    return {
+        "policy": policy,
+        "num_herders": m,
+        "num_sheep": n,
+        "episodes": episodes,
+        "success_rate": successes / episodes,
+        "success_ci": [low, high],
+        "time_to_goal_s": float(np.mean(times)) if times else math.nan,
+        "time_ci": [t_low, t_high],
+    }
+
+
+def _settings(args: argparse.Namespace) -> dict[str, Any]:
+    return {
+        "herders": list(args.herders),
+        "sheep": list(args.sheep),
+        "policies": list(args.policies),
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "max_cycles": args.max_cycles,
+    }
+
+
+def run(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Every cell (reading the finished ones from ``--out``); the rows in cell order."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    config = out / "config.json"
+    settings = _settings(args)
+    if config.exists() and json.loads(config.read_text()) != settings:
+        raise SystemExit(
+            f"{out} holds a run with other settings ({config}); give another --out or remove it"
+        )
+    config.write_text(json.dumps(settings, indent=2))
+    cells = out / "cells.jsonl"
+    done = {}
+    if cells.exists():
+        for line in cells.read_text().splitlines():
+            if line.strip():
+                row = json.loads(line)
+                done[(row["policy"], row["num_herders"], row["num_sheep"])] = row
+    keys = [(p, m, n) for m in args.herders for n in args.sheep for p in args.policies]
+    with cells.open("a") as f, tqdm(total=len(keys), initial=len(done), unit="cell") as bar:
+        for key in keys:
+            if key in done:
+                continue
+            bar.set_description(f"{key[0]} M={key[1]} N={key[2]}")
+            row = evaluate_cell(*key, args.episodes, args.seed, args.max_cycles)
+            f.write(json.dumps(row) + "\n")
+            f.flush()
+            done[key] = row
+            bar.update()
+    return [done[key] for key in keys]
+
+
+def _cell(row: dict[str, Any]) -> str:
+    low, high = row["success_ci"]
+    text = f"{row['success_rate']:.2f} [{low:.2f}, {high:.2f}]"
+    if not math.isnan(row["time_to_goal_s"]):
+        text += f", {row['time_to_goal_s']:.1f} s"
+    return text
+
+
+def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
+    """One line per (M, N), one column per policy: success [95% CI], mean time to goal."""
+    policies = list(args.policies)
+    lines = [
+        "| M herders | N sheep | " + " | ".join(policies) + " |",
+        "|---:|---:|" + "---|" * len(policies),
+    ]
+    by_key = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in rows}
+    for m in args.herders:
+        for n in args.sheep:
+            cells = [_cell(by_key[(p, m, n)]) for p in policies]
+            lines.append(f"| {m} | {n} | " + " | ".join(cells) + " |")
+    herders = " ".join(str(m) for m in args.herders)
+    sheep = " ".join(str(n) for n in args.sheep)
+    lines += [
+        "",
+        f"Success rate [95% Wilson interval] and mean time to goal of the successful episodes "
+        f"over {args.episodes} held-out starts per cell (reset seeds {args.seed}-"
+        f"{args.seed + args.episodes - 1}, the same for every policy), herding_v0 on the pymunk "
+        f"world, constrained starts, continuous actions, episodes of at most {args.max_cycles} "
+        f"steps.",
+        "",
+        f"Regenerate: `python -m benchmarks.scaling --herders {herders} --sheep {sheep} "
+        f"--episodes {args.episodes} --seed {args.seed} --max-cycles {args.max_cycles} "
+        f"--docs docs`.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows: list[dict[str, Any]], args: argparse.Namespace, path: Path) -> None:
+    """One heat map of the success rate per policy, M down and N across, values written in."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    policies = list(args.policies)
+    by_key = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in rows}
+    fig, axes = plt.subplots(
+        1, len(policies), figsize=(3.4 * len(policies), 3.2), squeeze=False, sharey=True
+    )
+    for ax, policy in zip(axes[0], policies, strict=True):
+        grid = np.array(
+            [[by_key[(policy, m, n)]["success_rate"] for n in args.sheep] for m in args.herders]
+        )
+        ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="viridis", origin="upper")
+        for i in range(len(args.herders)):
+            for j in range(len(args.sheep)):
+                value = grid[i, j]
+                ax.text(
+                    j,
+                    i,
+                    f"{value:.2f}",
+                    ha="center",
+                    va="center",
+                    color="black" if value > 0.6 else "white",
+                    fontsize=9,
+                )
+        ax.set_xticks(range(len(args.sheep)), [str(n) for n in args.sheep])
+        ax.set_yticks(range(len(args.herders)), [str(m) for m in args.herders])
+        ax.set_xlabel("N sheep")
+        ax.set_title(policy)
+    axes[0][0].set_ylabel("M herders")
+    fig.suptitle(f"success rate over {args.episodes} held-out starts per cell", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    parser.add_argument("--herders", type=int, nargs="+", default=[1, 2, 3, 5])
+    parser.add_argument("--sheep", type=int, nargs="+", default=[5, 10, 30, 100])
+    parser.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
+    parser.add_argument("--episodes", type=int, default=50, help="held-out starts per cell")
+    parser.add_argument("--seed", type=int, default=30_000, help="first reset seed")
+    parser.add_argument("--max-cycles", type=int, default=400, help="steps per episode at most")
+    parser.add_argument("--out", default="results/scaling", help="output folder")
+    parser.add_argument("--docs", default=None, help="also write scaling.md and scaling.png here")
+    args = parser.parse_args(argv)
+    for name in ("herders", "sheep"):
+        bad = [v for v in getattr(args, name) if v < 1]
+        if bad:
+            parser.error(f"--{name} {bad} is not valid; expected integers >= 1")
+    if args.episodes < 1 or args.max_cycles < 1:
+        parser.error("--episodes and --max-cycles must be >= 1")
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    args = parse_args(argv)
+    rows = run(args)
+    text = to_markdown(rows, args)
+    out = Path(args.out)
+    (out / "scaling.md").write_text(text)
+    plot(rows, args, out / "scaling.png")
+    if args.docs:
+        docs = Path(args.docs)
+        docs.mkdir(parents=True, exist_ok=True)
+        (docs / "scaling.md").write_text(text)
+        plot(rows, args, docs / "scaling.png")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
