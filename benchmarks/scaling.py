@@ -66,11 +66,9 @@ def evaluate_cell(
         steps = 0
         success = False
         while env.agents:
-            _, _, terminations, _, infos = env.step(act(env))
+            *_, infos = env.step(act(env))
             steps += 1
             success = bool(next(iter(infos.values()))["success"]) if infos else success
-            if any(terminations.values()):
-                break
         successes += success
         if success:
             times.append(steps * dt)

@@ -101,8 +101,8 @@ def _step_numba(
 
     Sub-envs go in groups of W (``lanes.shape[-1]``: :data:`~herd_marl.flock.LANES`, or B
     if smaller). A group's positions, velocities and bias velocities are copied into ``lanes``
-    (groups, 5, 2, bodies, W), sub-env
-    innermost (planes: positions, velocities, bias, desired velocities, field scratch), where
+    (groups, 5, 2, bodies, W), sub-env innermost (planes: positions, velocities, bias, desired
+    velocities, field scratch), where
     the flock field (:func:`~herd_marl.flock.field_lanes`) and the physics
     (:func:`~herd_marl.circle_physics.advance_lanes`) run over the whole group in SIMD, then
     copied back (a short last group repeats its last sub-env, whose copy is discarded). The
@@ -543,14 +543,7 @@ class HerdingVectorEnv:
         if not self._was_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
         indices, moves = self._check_actions(actions)
-        b, m = self.num_envs, self.num_herders
-        # fresh arrays the kernels fill: what step returns, never touched by a later step
-        outcome = (
-            np.empty((b, m), dtype=np.float32),  # rewards
-            np.empty((2, b, m), dtype=np.bool_),  # terminations, truncations
-            np.empty(b, dtype=np.bool_),  # success
-            np.empty((3, b, m)),  # d1, d2, theta
-        )
+        outcome = self._new_outcome()
         if self.backend == "numba":
             self._step_compiled(indices, moves, outcome)
         else:
@@ -569,6 +562,18 @@ class HerdingVectorEnv:
         if done.any():
             self._reset_envs(np.flatnonzero(done).astype(np.intp), {})
         return self._obs32.copy(), rewards, flags[0], flags[1], infos
+
+    def _new_outcome(self) -> tuple[Any, ...]:
+        """Fresh arrays the kernels fill with a step's outcome (what step returns, so never
+        touched by a later step): rewards (B, M) float32, terminations and truncations
+        (2, B, M), success (B,), d1, d2, theta (3, B, M)."""
+        b, m = self.num_envs, self.num_herders
+        return (
+            np.empty((b, m), dtype=np.float32),
+            np.empty((2, b, m), dtype=np.bool_),
+            np.empty(b, dtype=np.bool_),
+            np.empty((3, b, m)),
+        )
 
     def _infos(self, success: NDArray[np.bool_]) -> dict[str, Any]:
         m = self.num_herders
@@ -686,14 +691,8 @@ class HerdingVectorEnv:
             )
         if not self._was_reset:
             raise RuntimeError("compiled_step() called before reset(); call reset() first")
-        b, m = self.num_envs, self.num_herders
-        actions = np.zeros((b, m), dtype=np.int64)
-        outcome = (
-            np.empty((b, m), dtype=np.float32),
-            np.empty((2, b, m), dtype=np.bool_),
-            np.empty(b, dtype=np.bool_),
-            np.empty((3, b, m)),
-        )
+        actions = np.zeros((self.num_envs, self.num_herders), dtype=np.int64)
+        outcome = self._new_outcome()
         return self._kernel(), self._kernel_args(actions, self._no_moves, outcome), actions, outcome
 
     def _step_pymunk(

@@ -213,12 +213,14 @@ class BatchedGridLearners:
         b = len(learners)
         self.num_learners = b
         self._everyone = np.ones(b, dtype=np.bool_)
-        self._low = np.array(grid.low, dtype=np.float64)
-        self._scale = np.array(
-            [n / (hi - lo) for lo, hi, n in zip(grid.low, grid.high, grid.bins, strict=True)]
+        # the grid's own (low, bins per unit, last bin, stride) per feature, as arrays
+        low, scale, last, strides = zip(*grid._axes, strict=True)
+        self._axes = (
+            np.array(low, dtype=np.float64),
+            np.array(scale, dtype=np.float64),
+            np.array(last, dtype=np.int64),
+            np.array(strides, dtype=np.int64),
         )
-        self._last = np.array([n - 1 for n in grid.bins], dtype=np.int64)
-        self._strides = np.array(grid.strides, dtype=np.int64)
         self.q = np.stack([learner.table.to_array() for learner in learners])
         self._seen = np.zeros((b, grid.size), dtype=np.bool_)
         for i, learner in enumerate(learners):
@@ -326,7 +328,7 @@ class BatchedGridLearners:
 
     def cells(self, features: Any) -> IntArray:
         """The grid cell (state id) of each learner's feature point, (B, k) -> (B,)."""
-        return _cells(self._features(features), self._low, self._scale, self._last, self._strides)
+        return _cells(self._features(features), *self._axes)
 
     def _reserve(self, count: int) -> None:
         """Fetch blocks until every learner has at least ``count`` uniforms ready (a compiled
@@ -352,11 +354,6 @@ class BatchedGridLearners:
         self._start[b] = 0
         self._end[b] = count + UNIFORM_BLOCK
 
-    def _refill(self) -> None:
-        """Fetch the next block of uniforms for every learner short of one step's worth."""
-        for b in np.flatnonzero(self._end - self._start < _MOST_PER_STEP).tolist():
-            self._fetch(b)
-
     def _mask(self, active: Any) -> NDArray[np.bool_]:
         if active is None:
             return self._everyone
@@ -374,7 +371,7 @@ class BatchedGridLearners:
         the bool mask ``active`` (default: all) draw nothing and get action 0."""
         mask = self._mask(active)
         cells = self.cells(features)
-        self._refill()
+        self._reserve(_MOST_PER_STEP)
         return _act(self.q, cells, self.epsilon, bool(greedy), mask, self._uniforms, self._start)
 
     def update(

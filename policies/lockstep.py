@@ -222,6 +222,8 @@ def _run_grid(
     b = actions.shape[0]
     low, scale, last, strides = grid
     cells = _cells(features, low, scale, last, strides)
+    rewards = np.empty(b)  # the step's rewards (float64) and terminations, rewritten each step
+    terminated = np.empty(b, dtype=np.bool_)
     for _ in range(max_steps):
         acts = _act(q, cells, epsilon, False, active, uniforms, start)
         for i in range(b):
@@ -232,16 +234,16 @@ def _run_grid(
             features[i, 1] = info[1, i, 0]
             features[i, 2] = info[2, i, 0]
         following = _cells(features, low, scale, last, strides)
-        rewards = np.empty(b)
         for i in range(b):
             rewards[i] = reward[i, 0]
+            terminated[i] = flags[0, i, 0]
         _update(
             q,
             cells,
             acts,
             rewards,
             following,
-            flags[0, :, 0].copy(),
+            terminated,
             alpha,
             gamma,
             active,
@@ -273,7 +275,6 @@ def _compiled(env: Any, learners: Any) -> bool:
 
 def _train_compiled(env: Any, learners: BatchedGridLearners, run: _Trials) -> None:
     kernel, args, actions, (reward, flags, success, info) = env.compiled_step()
-    grid = (learners._low, learners._scale, learners._last, learners._strides)
     b = env.num_envs
     td = np.zeros(b)
     dq = np.zeros(b)
@@ -292,7 +293,7 @@ def _train_compiled(env: Any, learners: BatchedGridLearners, run: _Trials) -> No
             learners.epsilon,
             learners.alpha,
             learners.gamma,
-            grid,
+            learners._axes,
             run.active,
             learners._uniforms,
             learners._start,
