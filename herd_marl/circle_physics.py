@@ -21,8 +21,8 @@ of Chipmunk's step so that the two agree where it matters:
 The worlds of a batch are stepped in groups (:func:`advance_lanes`), laid out with the world
 as the innermost axis, so that the moves and the contact test run over 4 or 8 worlds per SIMD
 instruction; a world whose bodies may touch is solved on its own (on strided views of its
-rows), with exactly the operations it would get alone. A solve stops after a sweep that changes no impulse, since
-every later sweep would repeat it bit for bit.
+rows), with exactly the operations it would get alone. A solve stops after a sweep that changes
+no impulse, since every later sweep would repeat it bit for bit.
 
 What it does not reproduce: the wall is the exact circle of radius R (the world's is a polygon
 of 64 thick chords tangent to that circle, up to 4 mm farther out at the corners); contact
