@@ -7,8 +7,7 @@ For each method (CA, AA, AA+DTB) the benchmark's learners (same parameters as
   ``single_herder`` job does (``policies.run_episode``, the job's training starts);
 * ``vector``: all seeds at once on ``herding_v0.vector_env`` (numba backend) with
   :func:`policies.lockstep.train_lockstep`: :class:`policies.batched.BatchedGridLearners` for
-  the grid methods, :class:`policies.lockstep.SequentialLearners` (the same ``QLearner`` s, one
-  after another) for the tree.
+  the grid methods, :class:`policies.batched_tree.BatchedTreeLearners` for the tree.
 
 It reports the training wall time and trials per second of both and their ratio, and as a
 check that the two learn alike, the success rate over the last quarter of the trials (mean
@@ -37,7 +36,8 @@ from benchmarks.vector_fidelity import mean_ci
 from herd_marl.envs import herding_v0
 from policies import run_episode
 from policies.batched import BatchedGridLearners
-from policies.lockstep import SequentialLearners, TrialRecord, train_lockstep
+from policies.batched_tree import BatchedTreeLearners
+from policies.lockstep import TrialRecord, train_lockstep
 
 __all__ = ["main", "run"]
 
@@ -81,7 +81,7 @@ def _vector(method: str, seeds: Sequence[int], trials: int, settings: dict[str, 
     batch = (
         BatchedGridLearners.from_learners(learners)
         if METHODS[method].representation == "grid"
-        else SequentialLearners(learners)
+        else BatchedTreeLearners(learners)
     )
     successes = np.zeros((len(seeds), trials), dtype=bool)
     with tqdm(total=len(seeds) * trials, desc=f"{method} vector", unit="trial") as bar:

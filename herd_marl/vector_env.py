@@ -418,23 +418,30 @@ class HerdingVectorEnv:
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Reset every sub-env (or those of ``options["mask"]``); ``seed`` re-seeds them all.
 
-        ``options`` may hold ``"mask"`` (B,) bool, ``"herder_positions"`` (B, M, 2) and
-        ``"sheep_positions"`` (B, N, 2) (rows of sub-envs outside the mask are ignored).
+        ``options`` may hold ``"mask"`` (B,) bool, ``"herder_positions"`` (B, M, 2),
+        ``"sheep_positions"`` (B, N, 2) and ``"seeds"`` (B,) integers >= 0: each reset sub-env
+        i first takes the Generator ``numpy.random.default_rng(seeds[i])``, so its start is a
+        function of that seed alone (a training run can give every trial its own seed and be
+        resumed exactly). Rows of sub-envs outside the mask are ignored.
         Returns the observations (B, M, D) float32 and the infos.
         """
         options = dict(options or {})
-        unknown = sorted(set(options) - {"mask", "herder_positions", "sheep_positions"})
+        known = ("herder_positions", "mask", "seeds", "sheep_positions")
+        unknown = sorted(set(options) - set(known))
         if unknown:
             raise ValueError(
-                f"reset(options=...) got unknown key(s) {unknown}; known keys: "
-                "['herder_positions', 'mask', 'sheep_positions']"
+                f"reset(options=...) got unknown key(s) {unknown}; known keys: {list(known)}"
             )
         envs = self._all if "mask" not in options else self._mask_envs(options["mask"])
         if not self._was_reset and envs.size < self.num_envs:
             raise ValueError("the first reset() must reset every sub-env: drop options['mask']")
         fixed = self._fixed_positions(options, envs)
+        seeds = self._sub_env_seeds(options["seeds"], envs) if "seeds" in options else None
         if seed is not None:
             self._seed_all(seed)
+        if seeds is not None:
+            for b, s in zip(envs.tolist(), seeds, strict=True):
+                self._rngs[b] = np.random.default_rng(s)
         self._reset_envs(envs, fixed)
         self._was_reset = True
         return self._obs32.copy(), self._infos(np.zeros(self.num_envs, dtype=bool))
@@ -447,6 +454,19 @@ class HerdingVectorEnv:
                 f" got dtype {array.dtype} and shape {array.shape}"
             )
         return np.flatnonzero(array).astype(np.intp)
+
+    def _sub_env_seeds(self, seeds: Any, envs: NDArray[np.intp]) -> list[int]:
+        """The checked ``options["seeds"]`` of the sub-envs ``envs``, as Python ints."""
+        array = np.asarray(seeds)
+        if array.shape != (self.num_envs,) or array.dtype.kind not in "iu":
+            raise ValueError(
+                f"options['seeds'] is invalid: expected integers of shape ({self.num_envs},), "
+                f"got dtype {array.dtype} and shape {array.shape}"
+            )
+        chosen = array[envs]
+        if chosen.size and chosen.min() < 0:
+            raise ValueError("options['seeds'] is invalid: expected integers >= 0")
+        return [int(s) for s in chosen.tolist()]
 
     def _fixed_positions(
         self, options: Mapping[str, Any], envs: NDArray[np.intp]

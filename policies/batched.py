@@ -15,8 +15,11 @@ on truncation) and advance the same schedules. :meth:`BatchedGridLearners.to_lea
 :meth:`BatchedGridLearners.from_learners` convert to and from B ordinary ``QLearner`` s bit for
 bit, so saving, loading, evaluation and the figures are those of ``QLearner``.
 
-What it does not cover: decision-tree representations (their splits need the per-leaf records
-of :class:`~policies.dtb.TreeRepresentation`), and eligibility traces (``trace_decay > 0``).
+The machinery every batch of tabular learners shares (the uniforms, the schedules, the
+counters, ``act``/``update``/``end_episode``, the conversion of counters to ``QLearner``) is
+:class:`BatchedQLearners`; :class:`BatchedGridLearners` adds the grid, and
+:class:`policies.batched_tree.BatchedTreeLearners` the decision trees. Not covered: eligibility
+traces (``trace_decay > 0``).
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from policies.representation import QTable
 from policies.schedules import Schedule
 from policies.tabular import GridRepresentation
 
-__all__ = ["BatchedGridLearners"]
+__all__ = ["BatchedGridLearners", "BatchedQLearners"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -125,9 +128,10 @@ def _update(
     visited: IntArray,
     td: FloatArray,
     dq: FloatArray,
+    targets: FloatArray,
 ) -> None:  # pragma: no cover - compiled; pinned to QLearner.update by a test
     """Eq. 5 for every active learner, as ``QLearner.update``: target ``r`` from a terminal
-    state, else ``r + gamma max_a' Q(s', a')``; writes the TD errors and Q changes."""
+    state, else ``r + gamma max_a' Q(s', a')``; writes the TD errors, Q changes and targets."""
     n_actions = q.shape[2]
     for b in range(cells.shape[0]):
         if not active[b]:
@@ -146,21 +150,45 @@ def _update(
         q[b, s, actions[b]] += change
         td[b] = error
         dq[b] = change
+        targets[b] = target
         if not seen[b, s]:
             seen[b, s] = True
             visited[b] += 1
 
 
-class BatchedGridLearners:
-    """B epsilon-greedy Q-learners over one grid, acting and learning in one call each.
+@numba.njit(cache=True)
+def _grid_route(
+    features: FloatArray, where: tuple[FloatArray, FloatArray, IntArray, IntArray]
+) -> IntArray:  # pragma: no cover - compiled
+    """The compiled lockstep loop's state lookup for grids: :func:`_cells` on ``where``."""
+    low, scale, last, strides = where
+    return _cells(features, low, scale, last, strides)
 
-    Args:
-        representation: the grid all B learners share (its visited counts are not used: each
-            learner keeps its own).
-        n_actions: size of the discrete action set.
-        seeds: one seed per learner (B = ``len(seeds)``).
-        alpha, gamma, epsilon, initial_q: as :class:`~policies.qlearner.QLearner`; schedules
-            are evaluated per learner, by update or by episode, as ``QLearner`` does.
+
+@numba.njit(cache=True)
+def _grid_observe(
+    cells: IntArray,
+    features: FloatArray,
+    actions: IntArray,
+    dq: FloatArray,
+    targets: FloatArray,
+    active: NDArray[np.bool_],
+    notes: tuple[IntArray],
+) -> bool:  # pragma: no cover - compiled
+    """The compiled lockstep loop's after-update hook for grids: nothing to record, no stop."""
+    return False
+
+
+class BatchedQLearners:
+    """What every batch of B tabular Q-learners shares: the epsilon-greedy choice, the eq. 5
+    update, the schedules, the counters and the random streams, each learner's as
+    :class:`~policies.qlearner.QLearner` keeps them.
+
+    A subclass supplies the states: :meth:`states` (feature points to state ids), the Q
+    tables ``q`` (B, states, actions) with the ``_seen`` marks (B, states), :meth:`learner`
+    (learner b as a ``QLearner``), and optionally :meth:`_observed` (what a representation
+    records after an update) and the parts of the compiled lockstep loop
+    (:meth:`compiled_parts`).
 
     Attributes:
         q: the Q tables, (B, states, actions) float64.
@@ -173,37 +201,14 @@ class BatchedGridLearners:
         last_delta_q: each learner's latest Q change (B,).
     """
 
-    def __init__(
-        self,
-        representation: GridRepresentation,
-        n_actions: int,
-        seeds: Sequence[int],
-        alpha: float | Schedule = 0.1,
-        gamma: float = 0.99,
-        epsilon: float | Schedule = 0.1,
-        initial_q: float = 0.0,
-    ) -> None:
-        if not isinstance(representation, GridRepresentation):
-            raise ValueError(
-                f"representation={representation!r} is not valid; expected a "
-                "GridRepresentation (trees are not batched)"
-            )
-        seeds = list(seeds)
-        if not seeds:
-            raise ValueError("seeds=[] is not valid; expected one seed per learner")
-        # QLearner checks every argument; one per seed also gives each its own Generator
-        self._build(
-            [
-                QLearner(representation, n_actions, alpha, gamma, epsilon, seed, initial_q)
-                for seed in seeds
-            ]
-        )
+    q: FloatArray
+    _seen: NDArray[np.bool_]
+    visited: IntArray
+    n_features: int
 
-    def _build(self, learners: Sequence[QLearner]) -> None:
+    def _build_common(self, learners: Sequence[QLearner]) -> None:
+        """Counters, schedules and random streams of ``learners`` (one per batch row)."""
         first = learners[0]
-        grid = first.representation
-        assert isinstance(grid, GridRepresentation)
-        self.representation = grid
         self.n_actions = first.n_actions
         self.gamma = first.gamma
         self.initial_q = first.initial_q
@@ -213,21 +218,6 @@ class BatchedGridLearners:
         b = len(learners)
         self.num_learners = b
         self._everyone = np.ones(b, dtype=np.bool_)
-        # the grid's own (low, bins per unit, last bin, stride) per feature, as arrays
-        low, scale, last, strides = zip(*grid._axes, strict=True)
-        self._axes = (
-            np.array(low, dtype=np.float64),
-            np.array(scale, dtype=np.float64),
-            np.array(last, dtype=np.int64),
-            np.array(strides, dtype=np.int64),
-        )
-        self.q = np.stack([learner.table.to_array() for learner in learners])
-        self._seen = np.zeros((b, grid.size), dtype=np.bool_)
-        for i, learner in enumerate(learners):
-            rep = learner.representation
-            assert isinstance(rep, GridRepresentation)
-            self._seen[i, rep.visited_states()] = True
-        self.visited = self._seen.sum(axis=1).astype(np.int64)
         self.updates = np.array([learner.updates for learner in learners], dtype=np.int64)
         self.episodes = np.array([learner.episodes for learner in learners], dtype=np.int64)
         self.alpha = np.array([learner.alpha for learner in learners])
@@ -244,79 +234,65 @@ class BatchedGridLearners:
             self._uniforms[i, : len(p)] = p[::-1]  # QLearner pops from the end
             self._end[i] = len(p)
 
-    # -- conversion ---------------------------------------------------------------------------
-
-    @classmethod
-    def from_learners(cls, learners: Sequence[QLearner]) -> BatchedGridLearners:
-        """B ``QLearner`` s of one grid, gamma, schedules and action count as one batch (their
-        states, counters and random streams are copied; the learners are not changed)."""
-        learners = list(learners)
-        if not learners:
-            raise ValueError("learners=[] is not valid; expected at least one QLearner")
+    @staticmethod
+    def _check_shared(learners: Sequence[QLearner], kind: str) -> None:
+        """Refuse learners that cannot share one batch (actions, gamma, schedules, traces)."""
         first = learners[0]
         for i, learner in enumerate(learners):
-            rep = learner.representation
-            if not isinstance(rep, GridRepresentation) or learner.trace_decay:
+            if learner.trace_decay:
                 raise ValueError(
-                    f"learners[{i}] is not a grid learner without traces; only those batch"
+                    f"learners[{i}] learns with eligibility traces (trace_decay="
+                    f"{learner.trace_decay}); {kind} batch only one-step Q-learners"
                 )
             same = (
-                rep.bins == first.representation.bins  # type: ignore[attr-defined]
-                and rep.low == first.representation.low  # type: ignore[attr-defined]
-                and rep.high == first.representation.high  # type: ignore[attr-defined]
-                and learner.n_actions == first.n_actions
+                learner.n_actions == first.n_actions
                 and learner.gamma == first.gamma
                 and learner.alpha_schedule == first.alpha_schedule
                 and learner.epsilon_schedule == first.epsilon_schedule
             )
             if not same:
                 raise ValueError(
-                    f"learners[{i}] differs from learners[0] in its grid, actions, gamma or "
+                    f"learners[{i}] differs from learners[0] in its actions, gamma or "
                     "schedules; a batch shares them"
                 )
-        batch = cls.__new__(cls)
-        batch._build(learners)
-        for i, learner in enumerate(learners):  # a copy of the Generator, not the learner's
+
+    def _copy_generators(self, learners: Sequence[QLearner]) -> None:
+        """Give the batch copies of the learners' Generators (the learners stay unchanged)."""
+        for i, learner in enumerate(learners):
             rng = np.random.default_rng()
             rng.bit_generator.state = learner._rng.bit_generator.state
-            batch._rngs[i] = rng
-        return batch
+            self._rngs[i] = rng
+
+    def _restore(self, b: int, learner: QLearner) -> QLearner:
+        """Write learner b's counters, schedule values and random stream into ``learner``."""
+        learner.updates = int(self.updates[b])
+        learner.episodes = int(self.episodes[b])
+        learner.alpha = float(self.alpha[b])
+        learner.epsilon = float(self.epsilon[b])
+        learner.last_td_error = float(self.last_td_error[b])
+        learner.last_delta_q = float(self.last_delta_q[b])
+        pending = self._uniforms[b, self._start[b] : self._end[b]]
+        learner.set_random_state(self._rngs[b].bit_generator.state, pending[::-1].tolist())
+        return learner
+
+    def learner(self, b: int) -> QLearner:
+        """Learner b as an ordinary ``QLearner`` in exactly its batched state."""
+        raise NotImplementedError
 
     def to_learners(self) -> list[QLearner]:
         """B ordinary ``QLearner`` s in exactly this batch's state (tables, counters, schedule
         values, Generators and unconsumed uniforms): each continues as its batched self would."""
-        out = []
-        grid = self.representation
-        for b in range(self.num_learners):
-            rep = GridRepresentation(grid.bins, grid.low, grid.high)
-            for s in np.flatnonzero(self._seen[b]).tolist():
-                rep.observe(s, (), 0, 0.0, 0.0, QTable(1, 1))
-            learner = QLearner(
-                rep,
-                self.n_actions,
-                self.alpha_schedule,
-                self.gamma,
-                self.epsilon_schedule,
-                self.seeds[b],
-                self.initial_q,
-            )
-            learner.table = QTable.from_array(self.q[b])
-            learner.updates = int(self.updates[b])
-            learner.episodes = int(self.episodes[b])
-            learner.alpha = float(self.alpha[b])
-            learner.epsilon = float(self.epsilon[b])
-            learner.last_td_error = float(self.last_td_error[b])
-            learner.last_delta_q = float(self.last_delta_q[b])
-            pending = self._uniforms[b, self._start[b] : self._end[b]]
-            learner.set_random_state(self._rngs[b].bit_generator.state, pending[::-1].tolist())
-            out.append(learner)
-        return out
+        return [self.learner(b) for b in range(self.num_learners)]
 
-    # -- acting and learning ------------------------------------------------------------------
+    # -- states -------------------------------------------------------------------------------
+
+    def states(self, features: Any) -> IntArray:
+        """The state id of each learner's feature point, (B, k) -> (B,)."""
+        raise NotImplementedError
 
     def _features(self, features: Any) -> FloatArray:
         array = np.asarray(features, dtype=np.float64)
-        k = len(self.representation.bins)
+        k = self.n_features
         if array.shape != (self.num_learners, k):
             raise ValueError(
                 f"features has shape {array.shape}; expected ({self.num_learners}, {k}) "
@@ -326,9 +302,28 @@ class BatchedGridLearners:
             raise ValueError("features contains NaN or inf; expected finite feature points")
         return array
 
-    def cells(self, features: Any) -> IntArray:
-        """The grid cell (state id) of each learner's feature point, (B, k) -> (B,)."""
-        return _cells(self._features(features), *self._axes)
+    def compiled_parts(self) -> tuple[Any, Any, Any, Any]:
+        """``(route, where, observe, notes)`` for the compiled lockstep loop
+        (:mod:`policies.lockstep`): ``route(features, where)`` gives the states,
+        ``observe(states, features, actions, dq, targets, active, notes)`` records the step's
+        updates and returns True when Python must act (:meth:`settle`) before the next step."""
+        raise NotImplementedError
+
+    def settle(self) -> None:
+        """Do what the compiled loop left to Python (a tree's split checks); grids: nothing."""
+
+    def _observed(
+        self,
+        features: FloatArray,
+        states: IntArray,
+        actions: IntArray,
+        dq: FloatArray,
+        targets: FloatArray,
+        mask: NDArray[np.bool_],
+    ) -> None:
+        """After an update: what the representation records (a tree's records); grids: none."""
+
+    # -- uniforms -----------------------------------------------------------------------------
 
     def _reserve(self, count: int) -> None:
         """Fetch blocks until every learner has at least ``count`` uniforms ready (a compiled
@@ -354,6 +349,8 @@ class BatchedGridLearners:
         self._start[b] = 0
         self._end[b] = count + UNIFORM_BLOCK
 
+    # -- acting and learning ------------------------------------------------------------------
+
     def _mask(self, active: Any) -> NDArray[np.bool_]:
         if active is None:
             return self._everyone
@@ -370,9 +367,9 @@ class BatchedGridLearners:
         (greedy with ``greedy``), ties broken at random, as ``QLearner.act``. Learners outside
         the bool mask ``active`` (default: all) draw nothing and get action 0."""
         mask = self._mask(active)
-        cells = self.cells(features)
+        states = self.states(features)
         self._reserve(_MOST_PER_STEP)
-        return _act(self.q, cells, self.epsilon, bool(greedy), mask, self._uniforms, self._start)
+        return _act(self.q, states, self.epsilon, bool(greedy), mask, self._uniforms, self._start)
 
     def update(
         self,
@@ -404,14 +401,18 @@ class BatchedGridLearners:
         terminated = np.asarray(terminated, dtype=np.bool_)
         if rewards.shape != (b,) or terminated.shape != (b,):
             raise ValueError(f"rewards and terminated must have shape ({b},)")
+        points = self._features(features)
+        states = self.states(points)
         td = np.zeros(b)
         dq = np.zeros(b)
+        targets = np.zeros(b)
+        actions = actions.astype(np.int64)
         _update(
             self.q,
-            self.cells(features),
-            actions.astype(np.int64),
+            states,
+            actions,
             rewards,
-            self.cells(next_features),
+            self.states(next_features),
             terminated,
             self.alpha,
             self.gamma,
@@ -420,6 +421,7 @@ class BatchedGridLearners:
             self.visited,
             td,
             dq,
+            targets,
         )
         self.last_td_error = np.where(mask, td, self.last_td_error)
         self.last_delta_q = np.where(mask, dq, self.last_delta_q)
@@ -430,6 +432,7 @@ class BatchedGridLearners:
                 values = getattr(self, name)
                 for i in np.flatnonzero(mask).tolist():
                     values[i] = schedule(int(self.updates[i]))
+        self._observed(points, states, actions, dq, targets, mask)
         return td
 
     def end_episode(self, mask: Any) -> None:
@@ -442,3 +445,120 @@ class BatchedGridLearners:
                 values = getattr(self, name)
                 for b in np.flatnonzero(mask).tolist():
                     values[b] = schedule(int(self.episodes[b]))
+
+
+class BatchedGridLearners(BatchedQLearners):
+    """B epsilon-greedy Q-learners over one grid, acting and learning in one call each.
+
+    Args:
+        representation: the grid all B learners share (its visited counts are not used: each
+            learner keeps its own).
+        n_actions: size of the discrete action set.
+        seeds: one seed per learner (B = ``len(seeds)``).
+        alpha, gamma, epsilon, initial_q: as :class:`~policies.qlearner.QLearner`; schedules
+            are evaluated per learner, by update or by episode, as ``QLearner`` does.
+
+    Attributes: those of :class:`BatchedQLearners`; ``q`` is (B, cells, actions).
+    """
+
+    def __init__(
+        self,
+        representation: GridRepresentation,
+        n_actions: int,
+        seeds: Sequence[int],
+        alpha: float | Schedule = 0.1,
+        gamma: float = 0.99,
+        epsilon: float | Schedule = 0.1,
+        initial_q: float = 0.0,
+    ) -> None:
+        if not isinstance(representation, GridRepresentation):
+            raise ValueError(
+                f"representation={representation!r} is not valid; expected a "
+                "GridRepresentation (trees batch in policies.batched_tree)"
+            )
+        seeds = list(seeds)
+        if not seeds:
+            raise ValueError("seeds=[] is not valid; expected one seed per learner")
+        # QLearner checks every argument; one per seed also gives each its own Generator
+        self._build(
+            [
+                QLearner(representation, n_actions, alpha, gamma, epsilon, seed, initial_q)
+                for seed in seeds
+            ]
+        )
+
+    def _build(self, learners: Sequence[QLearner]) -> None:
+        grid = learners[0].representation
+        assert isinstance(grid, GridRepresentation)
+        self._build_common(learners)
+        self.representation = grid
+        self.n_features = len(grid.bins)
+        # the grid's own (low, bins per unit, last bin, stride) per feature, as arrays
+        low, scale, last, strides = zip(*grid._axes, strict=True)
+        self._axes = (
+            np.array(low, dtype=np.float64),
+            np.array(scale, dtype=np.float64),
+            np.array(last, dtype=np.int64),
+            np.array(strides, dtype=np.int64),
+        )
+        self.q = np.stack([learner.table.to_array() for learner in learners])
+        self._seen = np.zeros((len(learners), grid.size), dtype=np.bool_)
+        for i, learner in enumerate(learners):
+            rep = learner.representation
+            assert isinstance(rep, GridRepresentation)
+            self._seen[i, rep.visited_states()] = True
+        self.visited = self._seen.sum(axis=1).astype(np.int64)
+
+    # -- conversion ---------------------------------------------------------------------------
+
+    @classmethod
+    def from_learners(cls, learners: Sequence[QLearner]) -> BatchedGridLearners:
+        """B ``QLearner`` s of one grid, gamma, schedules and action count as one batch (their
+        states, counters and random streams are copied; the learners are not changed)."""
+        learners = list(learners)
+        if not learners:
+            raise ValueError("learners=[] is not valid; expected at least one QLearner")
+        first = learners[0].representation
+        for i, learner in enumerate(learners):
+            rep = learner.representation
+            if not isinstance(rep, GridRepresentation) or not isinstance(first, GridRepresentation):
+                raise ValueError(f"learners[{i}] is not a grid learner; only those batch here")
+            if rep.bins != first.bins or rep.low != first.low or rep.high != first.high:
+                raise ValueError(
+                    f"learners[{i}] differs from learners[0] in its grid; a batch shares it"
+                )
+        cls._check_shared(learners, "grids")
+        batch = cls.__new__(cls)
+        batch._build(learners)
+        batch._copy_generators(learners)
+        return batch
+
+    def learner(self, b: int) -> QLearner:
+        """Learner b as an ordinary ``QLearner`` in exactly its batched state."""
+        grid = self.representation
+        rep = GridRepresentation(grid.bins, grid.low, grid.high)
+        for s in np.flatnonzero(self._seen[b]).tolist():
+            rep.observe(s, (), 0, 0.0, 0.0, QTable(1, 1))
+        learner = QLearner(
+            rep,
+            self.n_actions,
+            self.alpha_schedule,
+            self.gamma,
+            self.epsilon_schedule,
+            self.seeds[b],
+            self.initial_q,
+        )
+        learner.table = QTable.from_array(self.q[b])
+        return self._restore(b, learner)
+
+    # -- states -------------------------------------------------------------------------------
+
+    def cells(self, features: Any) -> IntArray:
+        """The grid cell (state id) of each learner's feature point, (B, k) -> (B,)."""
+        return _cells(self._features(features), *self._axes)
+
+    states = cells
+
+    def compiled_parts(self) -> tuple[Any, Any, Any, Any]:
+        """The grid's parts of the compiled lockstep loop (see :class:`BatchedQLearners`)."""
+        return _grid_route, self._axes, _grid_observe, (self.visited,)

@@ -705,6 +705,47 @@ class TreeRepresentation:
             f"depth={self._tree_depth}, n_s={self.n_s}, m_o={self.m_o})"
         )
 
+    # -- state kept elsewhere between checks (policies.batched_tree) ----------------------------
+
+    def routing(self) -> tuple[list[int], list[float], list[int], list[int]]:
+        """Copies of every node's ``dim`` (:data:`LEAF`, :data:`REMOVED` or the split
+        dimension), threshold, left and right child ids: what :meth:`index` walks."""
+        return list(self._dim), list(self._thr), list(self._left), list(self._right)
+
+    def counters(self) -> tuple[int, list[int], list[bool], int, int]:
+        """``(clock, visits, seen, visited, episodes)``: the update clock, every node's visits
+        since it became a leaf and its seen mark, the distinct leaves updated, the episodes."""
+        return self._clock, list(self._visits), list(self._seen), self._visited, self._episodes
+
+    def set_counters(
+        self, clock: int, visits: Sequence[int], seen: Sequence[bool], visited: int, episodes: int
+    ) -> None:
+        """Overwrite what :meth:`counters` returns (a batched learner that counted the visits
+        itself hands them back before a check or a conversion)."""
+        if len(visits) != len(self._dim) or len(seen) != len(self._dim):
+            raise ValueError(
+                f"visits and seen have {len(visits)} and {len(seen)} entries; expected one per "
+                f"node ({len(self._dim)})"
+            )
+        self._clock = int(clock)
+        self._visits = [int(v) for v in visits]
+        self._seen = [bool(v) for v in seen]
+        self._visited = int(visited)
+        self._episodes = int(episodes)
+
+    def buffered(self, node: int) -> bool:
+        """True if ``node`` keeps a record buffer (a leaf in use)."""
+        return self._records[node] is not None
+
+    def check(self, leaf: int, table: QTable, records: np.ndarray | None = None) -> None:
+        """Run Table I on ``leaf`` now, as :meth:`observe` does every ``n_s`` visits (a split
+        appends the children's rows to ``table``). ``records``: the leaf's records as a
+        :meth:`records` array, oldest first, in place of its own buffer (a batched learner
+        keeps them in arrays)."""
+        if not 0 <= leaf < len(self._dim) or self._dim[leaf] != LEAF:
+            raise ValueError(f"leaf={leaf!r} is not valid; expected the id of a leaf in use")
+        self._check(leaf, table, records)
+
     # -- growth (Table I) -----------------------------------------------------------------------
 
     def _new_node(
@@ -763,7 +804,7 @@ class TreeRepresentation:
         self._split(leaf, int(dim), float(threshold), None, None, table)
         return self._left[leaf], self._right[leaf]
 
-    def _check(self, leaf: int, table: QTable) -> None:
+    def _check(self, leaf: int, table: QTable, records: np.ndarray | None = None) -> None:
         self._checks += 1
         if self.merge_siblings and self._try_merge(leaf, table):
             return
@@ -772,10 +813,11 @@ class TreeRepresentation:
         if self.max_depth is not None and self._depth[leaf] >= self.max_depth:
             return
         buf = self._records[leaf]
-        if buf is None or len(buf) < 2 * self.min_records:
+        held = len(records) if records is not None else len(buf) if buf is not None else 0
+        if buf is None or held < 2 * self.min_records:
             return
         k = self.n_features
-        data = np.array(buf, dtype=np.float64)
+        data = np.array(buf, dtype=np.float64) if records is None else records
         feats = data[:, :k]
         actions = data[:, k].astype(np.intp)
         delta_q = data[:, k + 1]

@@ -1,9 +1,10 @@
 """Train B Q-learners on the B sub-envs of a herding vector env, in lockstep.
 
-The learners are either :class:`~policies.batched.BatchedGridLearners` (grid methods: one
+The learners are a batch (:class:`~policies.batched.BatchedGridLearners` for the grid
+methods, :class:`~policies.batched_tree.BatchedTreeLearners` for the decision trees: one
 compiled call acts or learns for all B) or :class:`SequentialLearners`, B ordinary
 :class:`~policies.qlearner.QLearner` s of any representation called one after another (the
-tree methods: every split is ``TreeRepresentation``'s own). Learner b acts in sub-env b only,
+tree rules a batch does not cover). Learner b acts in sub-env b only,
 so each learner's run is an ordinary single-herder training run (trial after trial, each a
 fresh start), and B of them cost one vector step and two learner calls per step. A learner
 that has done its ``trials`` stops acting and learning while the others finish (its sub-env
@@ -17,7 +18,7 @@ env's training starts but not the same ones.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -25,7 +26,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from policies.batched import BatchedGridLearners, FloatArray, IntArray, _act, _cells, _update
+from policies.batched import BatchedQLearners, FloatArray, IntArray, _act, _update
 from policies.qlearner import QLearner
 
 __all__ = ["LockstepLearners", "SequentialLearners", "TrialRecord", "train_lockstep"]
@@ -132,9 +133,20 @@ class TrialRecord:
     visited: int
 
 
-def _check(env: Any, learners: LockstepLearners, trials: int) -> None:
-    if isinstance(trials, bool) or not isinstance(trials, (int, np.integer)) or trials < 1:
-        raise ValueError(f"trials={trials!r} is not valid; expected an integer >= 1")
+def _per_learner(name: str, value: Any, b: int, least: int) -> IntArray:
+    """``value`` (an integer or one per learner) as a (B,) int64 array, each >= ``least``."""
+    array = np.asarray(value)
+    if array.dtype == np.bool_ or array.dtype.kind not in "iu" or array.ndim > 1:
+        raise ValueError(f"{name}={value!r} is not valid; expected an integer or {b} integers")
+    array = np.broadcast_to(array, (b,)).astype(np.int64) if array.ndim == 0 else array
+    if array.shape != (b,) or (array < least).any():
+        raise ValueError(
+            f"{name}={value!r} is not valid; expected an integer >= {least} or {b} of them"
+        )
+    return array.astype(np.int64)
+
+
+def _check(env: Any, learners: Any) -> None:
     if env.num_herders != 1:
         raise ValueError(
             f"the env has {env.num_herders} herders; lockstep training is single-herder"
@@ -153,22 +165,25 @@ def _check(env: Any, learners: LockstepLearners, trials: int) -> None:
 
 
 class _Trials:
-    """The trial bookkeeping of a lockstep run: counts, running steps and returns, records."""
+    """The trial bookkeeping of a lockstep run: counts, running steps and returns, records,
+    and the seeds of the next starts."""
 
     def __init__(
         self,
-        b: int,
-        trials: int,
+        trials: IntArray,
         on_trial: Callable[[TrialRecord], None] | None,
-        first_trial: int,
+        first_trial: IntArray,
+        start_seeds: Callable[[int, int], int] | None,
     ) -> None:
+        b = trials.shape[0]
         self.trials = trials
         self.on_trial = on_trial
         self.first_trial = first_trial
+        self.start_seeds = start_seeds
         self.done = np.zeros(b, dtype=np.int64)
         self.steps = np.zeros(b, dtype=np.int64)
         self.returns = np.zeros(b)
-        self.active = np.ones(b, dtype=np.bool_)
+        self.active = self.done < self.trials
 
     def end(self, ended: NDArray[np.bool_], success: Any, visited: Any) -> None:
         """Record the trials of the learners in ``ended`` and start their next ones."""
@@ -177,7 +192,7 @@ class _Trials:
                 self.on_trial(
                     TrialRecord(
                         i,
-                        self.first_trial + int(self.done[i]),
+                        int(self.first_trial[i] + self.done[i]),
                         bool(success[i]),
                         int(self.steps[i]),
                         float(self.returns[i]),
@@ -189,9 +204,20 @@ class _Trials:
         self.returns[ended] = 0.0
         self.active &= self.done < self.trials
 
+    def reset(self, env: Any, mask: NDArray[np.bool_] | None = None) -> None:
+        """Reset the sub-envs of ``mask`` (all if None), each from its next trial's seed."""
+        options: dict[str, Any] = {} if mask is None else {"mask": mask}
+        if self.start_seeds is not None:
+            trial = self.first_trial + self.done
+            options["seeds"] = np.array(
+                [self.start_seeds(i, int(t)) for i, t in enumerate(trial.tolist())],
+                dtype=np.int64,
+            )
+        env.reset(options=options)
+
 
 @numba.njit(cache=True)
-def _run_grid(
+def _run(
     kernel: Any,
     args: Any,
     actions: IntArray,
@@ -203,7 +229,10 @@ def _run_grid(
     epsilon: FloatArray,
     alpha: FloatArray,
     gamma: float,
-    grid: tuple[FloatArray, FloatArray, IntArray, IntArray],
+    route: Any,
+    where: Any,
+    observe: Any,
+    notes: Any,
     active: NDArray[np.bool_],
     uniforms: FloatArray,
     start: IntArray,
@@ -216,30 +245,34 @@ def _run_grid(
     dq: FloatArray,
     max_steps: int,
 ) -> None:  # pragma: no cover - compiled; pinned to the Python loop by a test
-    """Lockstep steps of grid learners and the vector env's step kernel, all compiled, until
-    an active learner's episode ends (or ``max_steps``): what one pass of the Python loop of
-    :func:`train_lockstep` does, step after step, without returning to Python."""
+    """Lockstep steps of a learner batch and the vector env's step kernel, all compiled, until
+    an active learner's episode ends, ``observe`` asks for Python (a tree's split check) or
+    ``max_steps``: what one pass of the Python loop of :func:`train_lockstep` does, step after
+    step, without returning to Python. ``route(features, where)`` gives the states;
+    ``observe(states, features, actions, dq, targets, active, notes)`` records the updates."""
     b = actions.shape[0]
-    low, scale, last, strides = grid
-    cells = _cells(features, low, scale, last, strides)
+    states = route(features, where)
+    before = np.empty_like(features)  # the step's starting points (features: its final ones)
     rewards = np.empty(b)  # the step's rewards (float64) and terminations, rewritten each step
     terminated = np.empty(b, dtype=np.bool_)
+    targets = np.zeros(b)
     for _ in range(max_steps):
-        acts = _act(q, cells, epsilon, False, active, uniforms, start)
+        acts = _act(q, states, epsilon, False, active, uniforms, start)
         for i in range(b):
             actions[i, 0] = acts[i]
         kernel(*args)
+        before[:] = features
         for i in range(b):
             features[i, 0] = info[0, i, 0]
             features[i, 1] = info[1, i, 0]
             features[i, 2] = info[2, i, 0]
-        following = _cells(features, low, scale, last, strides)
+        following = route(features, where)
         for i in range(b):
             rewards[i] = reward[i, 0]
             terminated[i] = flags[0, i, 0]
         _update(
             q,
-            cells,
+            states,
             acts,
             rewards,
             following,
@@ -251,7 +284,9 @@ def _run_grid(
             visited,
             td,
             dq,
+            targets,
         )
+        stop = observe(states, before, acts, dq, targets, active, notes)
         ended = False
         for i in range(b):
             if active[i]:
@@ -259,21 +294,21 @@ def _run_grid(
                 steps[i] += 1
                 returns[i] += rewards[i]
                 ended |= flags[0, i, 0] or flags[1, i, 0]
-        cells = following
-        if ended:
+        states = following
+        if ended or stop:
             return
 
 
 def _compiled(env: Any, learners: Any) -> bool:
-    """True if the run can take the compiled loop: grid learners without per-update schedules
-    on the numba backend."""
-    if not isinstance(learners, BatchedGridLearners) or env.backend != "numba":
+    """True if the run can take the compiled loop: a learner batch without per-update
+    schedules on the numba backend."""
+    if not isinstance(learners, BatchedQLearners) or env.backend != "numba":
         return False
     schedules = (learners.alpha_schedule, learners.epsilon_schedule)
     return all(s.constant or s.unit == "episode" for s in schedules)
 
 
-def _train_compiled(env: Any, learners: BatchedGridLearners, run: _Trials) -> None:
+def _train_compiled(env: Any, learners: BatchedQLearners, run: _Trials) -> None:
     kernel, args, actions, (reward, flags, success, info) = env.compiled_step()
     b = env.num_envs
     td = np.zeros(b)
@@ -281,7 +316,8 @@ def _train_compiled(env: Any, learners: BatchedGridLearners, run: _Trials) -> No
     while run.active.any():
         learners._reserve(2 * env.max_cycles)
         features = np.ascontiguousarray(env.features[:, 0])
-        _run_grid(
+        route, where, observe, notes = learners.compiled_parts()
+        _run(
             kernel,
             args,
             actions,
@@ -293,7 +329,10 @@ def _train_compiled(env: Any, learners: BatchedGridLearners, run: _Trials) -> No
             learners.epsilon,
             learners.alpha,
             learners.gamma,
-            learners._axes,
+            route,
+            where,
+            observe,
+            notes,
             run.active,
             learners._uniforms,
             learners._start,
@@ -308,33 +347,56 @@ def _train_compiled(env: Any, learners: BatchedGridLearners, run: _Trials) -> No
         )
         learners.last_td_error = np.where(run.active, td, learners.last_td_error)
         learners.last_delta_q = np.where(run.active, dq, learners.last_delta_q)
+        learners.settle()  # a tree's split checks (they come before the episode's end)
         done = flags[0, :, 0] | flags[1, :, 0]
+        flags[:] = False  # a return for a check must not read these as ended again
         ended = done & run.active
-        learners.end_episode(ended)
-        run.end(ended, success, learners.visited)
-        # every sub-env that ended restarts, the idle ones too (as the autoreset would)
-        env.reset(options={"mask": done})
+        if ended.any():
+            learners.end_episode(ended)
+            run.end(ended, success, learners.visited)
+        if done.any():
+            # every sub-env that ended restarts, the idle ones too (as the autoreset would)
+            run.reset(env, done)
 
 
 def train_lockstep(
     env: Any,
-    learners: LockstepLearners | BatchedGridLearners | SequentialLearners,
-    trials: int,
+    learners: LockstepLearners | BatchedQLearners | SequentialLearners,
+    trials: int | Sequence[int] | IntArray,
     on_trial: Callable[[TrialRecord], None] | None = None,
-    first_trial: int = 0,
+    first_trial: int | Sequence[int] | IntArray = 0,
+    start_seeds: Callable[[int, int], int] | None = None,
 ) -> None:
     """Train learner b on sub-env b of ``env`` (``herding_v0.vector_env`` with one herder and
-    the learners' discrete action type) until every learner has ``trials`` more trials.
+    the learners' discrete action type) until learner b has done ``trials`` (or
+    ``trials[b]``) more trials.
 
-    ``on_trial`` receives every finished trial as it ends (trial numbers count from
-    ``first_trial``, for a resumed run). The env is reset first. Grid learners on the numba
-    backend (without per-update schedules) run in a loop compiled with the env's step kernel
-    (:meth:`~herd_marl.vector_env.HerdingVectorEnv.compiled_step`) that returns to Python only
-    when an episode ends; it gives the same trials, bit for bit, as the Python loop.
+    Args:
+        env: the vector env, one sub-env per learner; it is reset first.
+        learners: a batch (``BatchedGridLearners``, ``BatchedTreeLearners``) or
+            ``SequentialLearners``.
+        trials: trials to run, for every learner or one count per learner (0: it idles).
+        on_trial: receives every finished trial as it ends.
+        first_trial: the number of each learner's first trial here (a resumed run's trials
+            done), for the records and the start seeds.
+        start_seeds: ``start_seeds(b, trial)`` is the reset seed of learner b's trial
+            (``reset(options={"seeds": ...})``); ``None`` leaves the starts to the sub-envs'
+            own Generators.
+
+    A batch on the numba backend (without per-update schedules) runs in a loop compiled with
+    the env's step kernel (:meth:`~herd_marl.vector_env.HerdingVectorEnv.compiled_step`) that
+    returns to Python only when an episode ends or a tree's split check is due; it gives the
+    same trials, bit for bit, as the Python loop.
     """
-    _check(env, learners, trials)
-    run = _Trials(env.num_envs, trials, on_trial, first_trial)
-    env.reset()
+    b = env.num_envs
+    _check(env, learners)
+    run = _Trials(
+        _per_learner("trials", trials, b, 0),
+        on_trial,
+        _per_learner("first_trial", first_trial, b, 0),
+        start_seeds,
+    )
+    run.reset(env)
     if _compiled(env, learners):
         _train_compiled(env, learners, run)  # type: ignore[arg-type]
         return
@@ -352,4 +414,6 @@ def train_lockstep(
         if ended.any():
             learners.end_episode(ended)
             run.end(ended, infos["success"], learners.visited)
+        if start_seeds is not None and infos["_final"].any():
+            run.reset(env, infos["_final"])  # the autoreset's starts, replaced by the seeded
         features = env.features[:, 0]

@@ -157,6 +157,38 @@ def test_masked_reset_changes_only_the_masked_sub_envs():
     assert not np.array_equal(before[0], after[0]) and not np.array_equal(before[2], after[2])
 
 
+def test_seeded_reset_makes_each_start_a_function_of_its_seed_alone():
+    env = herding_v0.vector_env(3, seed=0)
+    env.reset()
+    env.step(np.zeros((3, 1), dtype=np.int64))
+    mask = np.array([True, False, True])
+    untouched = env.sheep_positions[1]
+    env.reset(options={"mask": mask, "seeds": np.array([7, 123, 9])})
+    first = env.sheep_positions
+    assert np.array_equal(first[1], untouched)  # outside the mask: neither reset nor re-seeded
+    # the same seed gives the same start in any slot and after any history
+    other = herding_v0.vector_env(2, seed=99)
+    other.reset(options={"seeds": np.array([9, 7])})
+    assert np.array_equal(other.sheep_positions[0], first[2])
+    assert np.array_equal(other.sheep_positions[1], first[0])
+    assert np.array_equal(other.herder_positions[1], env.herder_positions[0])
+    assert not np.array_equal(first[0], first[2])
+
+
+@pytest.mark.parametrize(
+    "seeds, message",
+    [
+        (np.array([1, 2]), r"shape \(3,\)"),
+        (np.array([1.0, 2.0, 3.0]), "integers"),
+        (np.array([1, -2, 3]), ">= 0"),
+    ],
+)
+def test_seeded_reset_refuses_bad_seeds(seeds, message):
+    env = herding_v0.vector_env(3, seed=0)
+    with pytest.raises(ValueError, match=message):
+        env.reset(options={"seeds": seeds})
+
+
 def test_fixed_positions_are_placed_and_the_rest_sampled_around_them():
     env = herding_v0.vector_env(2, seed=0, start="constrained")
     env.reset()
