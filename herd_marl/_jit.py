@@ -12,6 +12,11 @@ Python sources of the package, so an edit of any of them recompiles every kernel
 The cache lives outside the package: in ``NUMBA_CACHE_DIR`` when it is set (the tests set
 it), else in numba's user-wide cache folder (``~/.cache/numba`` on Linux). Where numba's cache
 machinery is not as expected (other numba versions), kernels are compiled without a cache.
+
+Another package whose kernels call herd_marl's (``policies``: the lockstep training loop calls
+the vector env's step) registers its folder with :func:`cache_sources_of` and decorates them
+with this :func:`njit`: their entries are stamped with the sources of herd_marl and of that
+package, so an edit of either recompiles them.
 """
 
 from __future__ import annotations
@@ -20,29 +25,57 @@ import hashlib
 import os
 import tempfile
 from collections.abc import Callable
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numba
 from numba.core import caching
 
-__all__ = ["CACHED", "njit", "njit_batched", "package_digest"]
+__all__ = ["CACHED", "cache_sources_of", "njit", "njit_batched", "package_digest"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
 
-@lru_cache(maxsize=1)
+_OTHERS: list[Path] = []
+"""Folders of other packages whose kernels use this cache (:func:`cache_sources_of`)."""
+
+
+@cache
+def _digest(roots: tuple[Path, ...]) -> str:
+    digest = hashlib.sha256()
+    for root in roots:
+        for path in sorted(root.rglob("*.py")):
+            digest.update(path.relative_to(root).as_posix().encode())
+            digest.update(b"\0")
+            digest.update(path.read_bytes())
+            digest.update(b"\0")
+    return digest.hexdigest()
+
+
 def package_digest() -> str:
     """SHA-256 of every ``*.py`` file of the package (relative paths and contents): the source
     stamp of every cached kernel."""
-    digest = hashlib.sha256()
-    for path in sorted(_PACKAGE.rglob("*.py")):
-        digest.update(path.relative_to(_PACKAGE).as_posix().encode())
-        digest.update(b"\0")
-        digest.update(path.read_bytes())
-        digest.update(b"\0")
-    return digest.hexdigest()
+    return _digest((_PACKAGE,))
+
+
+def cache_sources_of(folder: str | Path) -> None:
+    """Cache the kernels defined under ``folder`` (another package, decorated with
+    :func:`njit`) here too, stamped with herd_marl's sources and the folder's."""
+    root = Path(folder).resolve()
+    if root not in _OTHERS:
+        _OTHERS.append(root)
+
+
+def _stamp(py_file: str) -> str | None:
+    """The source stamp of a kernel defined in ``py_file``; None if it is not ours."""
+    path = Path(py_file).resolve()
+    if path.is_relative_to(_PACKAGE):
+        return package_digest()
+    for root in _OTHERS:
+        if path.is_relative_to(root):
+            return _digest((_PACKAGE, root))
+    return None
 
 
 def _cache_root() -> str:
@@ -62,11 +95,12 @@ def _make_locator() -> type | None:
         return None
 
     class PackageSourcesLocator(base):  # type: ignore[misc, valid-type]
-        """Locates the cache of a herd_marl kernel outside the package and stamps it with
-        :func:`package_digest`."""
+        """Locates the cache of a herd_marl kernel (or a registered package's) outside the
+        package and stamps it with the digest of its sources."""
 
-        def __init__(self, py_func: Callable[..., Any], py_file: str) -> None:
+        def __init__(self, py_func: Callable[..., Any], py_file: str, stamp: str) -> None:
             self._lineno = py_func.__code__.co_firstlineno
+            self._stamp = stamp
             # one folder per source folder (named by its path, as numba does), so that two
             # checkouts of the package do not overwrite each other's entries
             subpath = self.get_suitable_cache_subpath(py_file)
@@ -76,16 +110,17 @@ def _make_locator() -> type | None:
             return self._cache_path
 
         def get_source_stamp(self) -> str:
-            return package_digest()
+            return self._stamp
 
         def get_disambiguator(self) -> str:
             return str(self._lineno)
 
         @classmethod
         def from_function(cls, py_func: Callable[..., Any], py_file: str) -> Any:
-            if not Path(py_file).resolve().is_relative_to(_PACKAGE):
+            stamp = _stamp(py_file)
+            if stamp is None:
                 return None  # not ours: numba's own locators decide
-            locator = cls(py_func, py_file)
+            locator = cls(py_func, py_file, stamp)
             locator.ensure_cache_path()  # the root was found writable at import
             return locator
 

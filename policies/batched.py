@@ -25,12 +25,13 @@ traces (``trace_decay > 0``).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from herd_marl._jit import cache_sources_of, njit
 from policies.qlearner import UNIFORM_BLOCK, QLearner
 from policies.representation import QTable
 from policies.schedules import Schedule
@@ -41,12 +42,16 @@ __all__ = ["BatchedGridLearners", "BatchedQLearners"]
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
+# policies' kernels call herd_marl's (the lockstep loop steps the vector env): cache them with
+# a stamp of both packages' sources, so that an edit of either recompiles them
+cache_sources_of(Path(__file__).resolve().parent)
+
 _MOST_PER_STEP = 2
 """Uniforms one learner consumes at most per act (explore test + random action, or greedy
 choice + tie break); a block is fetched when fewer remain."""
 
 
-@numba.njit(cache=True)
+@njit
 def _cells(
     features: FloatArray, low: FloatArray, scale: FloatArray, last: IntArray, strides: IntArray
 ) -> IntArray:  # pragma: no cover - compiled; pinned to GridRepresentation.index by a test
@@ -63,7 +68,7 @@ def _cells(
     return out
 
 
-@numba.njit(cache=True)
+@njit
 def _act(
     q: FloatArray,
     cells: IntArray,
@@ -113,7 +118,7 @@ def _act(
     return out
 
 
-@numba.njit(cache=True)
+@njit
 def _update(
     q: FloatArray,
     cells: IntArray,
@@ -156,27 +161,19 @@ def _update(
             visited[b] += 1
 
 
-@numba.njit(cache=True)
-def _grid_route(
-    features: FloatArray, where: tuple[FloatArray, FloatArray, IntArray, IntArray]
-) -> IntArray:  # pragma: no cover - compiled
-    """The compiled lockstep loop's state lookup for grids: :func:`_cells` on ``where``."""
-    low, scale, last, strides = where
-    return _cells(features, low, scale, last, strides)
+def no_grid() -> tuple[FloatArray, FloatArray, IntArray, IntArray]:
+    """Grid axes of the right types for a compiled loop that routes through a tree."""
+    return (np.zeros(1), np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
 
-@numba.njit(cache=True)
-def _grid_observe(
-    cells: IntArray,
-    features: FloatArray,
-    actions: IntArray,
-    dq: FloatArray,
-    targets: FloatArray,
-    active: NDArray[np.bool_],
-    notes: tuple[IntArray],
-) -> bool:  # pragma: no cover - compiled
-    """The compiled lockstep loop's after-update hook for grids: nothing to record, no stop."""
-    return False
+def no_tree() -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """Tree routing arrays and record notes of the right types for a compiled loop that routes
+    through a grid (see :meth:`BatchedQLearners.compiled_parts`)."""
+    one = np.zeros((1, 1), dtype=np.int64)
+    nodes = (one, np.zeros((1, 1)), one, one)
+    scalar = np.zeros(1, dtype=np.int64)
+    notes = (one, scalar, scalar, np.zeros((1, 1, 1, 1)), one, one, scalar, 1)
+    return nodes, notes
 
 
 class BatchedQLearners:
@@ -302,11 +299,12 @@ class BatchedQLearners:
             raise ValueError("features contains NaN or inf; expected finite feature points")
         return array
 
-    def compiled_parts(self) -> tuple[Any, Any, Any, Any]:
-        """``(route, where, observe, notes)`` for the compiled lockstep loop
-        (:mod:`policies.lockstep`): ``route(features, where)`` gives the states,
-        ``observe(states, features, actions, dq, targets, active, notes)`` records the step's
-        updates and returns True when Python must act (:meth:`settle`) before the next step."""
+    def compiled_parts(self) -> tuple[bool, tuple[Any, ...], tuple[Any, ...], tuple[Any, ...]]:
+        """``(tree, grid, nodes, notes)`` for the compiled lockstep loop (:mod:`policies.lockstep`):
+        whether states are a tree's leaves, the grid axes (``_cells``), the trees' routing
+        arrays (``_leaves``) and their record notes (``_record``); the unused kind is filled
+        with :func:`no_grid` / :func:`no_tree`, so the loop has one type signature (and one
+        cache entry) for both."""
         raise NotImplementedError
 
     def settle(self) -> None:
@@ -559,6 +557,7 @@ class BatchedGridLearners(BatchedQLearners):
 
     states = cells
 
-    def compiled_parts(self) -> tuple[Any, Any, Any, Any]:
+    def compiled_parts(self) -> tuple[bool, tuple[Any, ...], tuple[Any, ...], tuple[Any, ...]]:
         """The grid's parts of the compiled lockstep loop (see :class:`BatchedQLearners`)."""
-        return _grid_route, self._axes, _grid_observe, (self.visited,)
+        nodes, notes = no_tree()
+        return False, self._axes, nodes, notes

@@ -30,11 +30,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from policies.batched import BatchedQLearners, FloatArray, IntArray
+from herd_marl._jit import njit
+from policies.batched import BatchedQLearners, FloatArray, IntArray, no_grid
 from policies.dtb import TreeRepresentation
 from policies.qlearner import QLearner
 from policies.representation import QTable
@@ -47,7 +47,7 @@ _FIRST_SLOTS = 16
 """Record buffers per learner to start with (doubled when the leaves outgrow them)."""
 
 
-@numba.njit(cache=True)
+@njit
 def _leaves(
     features: FloatArray, dim: IntArray, thr: FloatArray, left: IntArray, right: IntArray
 ) -> IntArray:  # pragma: no cover - compiled; pinned to TreeRepresentation.index by a test
@@ -64,16 +64,7 @@ def _leaves(
     return out
 
 
-@numba.njit(cache=True)
-def _tree_route(
-    features: FloatArray, where: tuple[IntArray, FloatArray, IntArray, IntArray]
-) -> IntArray:  # pragma: no cover - compiled
-    """The compiled lockstep loop's state lookup for trees: :func:`_leaves` on ``where``."""
-    dim, thr, left, right = where
-    return _leaves(features, dim, thr, left, right)
-
-
-@numba.njit(cache=True)
+@njit
 def _record(
     leaves: IntArray,
     features: FloatArray,
@@ -363,15 +354,11 @@ class BatchedTreeLearners(BatchedQLearners):
             self._n_s,
         )
 
-    def compiled_parts(self) -> tuple[Any, Any, Any, Any]:
+    def compiled_parts(self) -> tuple[bool, tuple[Any, ...], tuple[Any, ...], tuple[Any, ...]]:
         """The trees' parts of the compiled lockstep loop (see ``BatchedQLearners``); the
         arrays change when a tree grows, so ask again after :meth:`settle`."""
-        return (
-            _tree_route,
-            (self._dim, self._thr, self._left, self._right),
-            _record,
-            self._notes(),
-        )
+        nodes = (self._dim, self._thr, self._left, self._right)
+        return True, no_grid(), nodes, self._notes()
 
     def _observed(
         self,

@@ -22,11 +22,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from policies.batched import BatchedQLearners, FloatArray, IntArray, _act, _update
+from herd_marl import vector_env
+from herd_marl._jit import njit
+from policies.batched import BatchedQLearners, FloatArray, IntArray, _act, _cells, _update
+from policies.batched_tree import _leaves, _record
 from policies.qlearner import QLearner
 
 __all__ = ["LockstepLearners", "SequentialLearners", "TrialRecord", "train_lockstep"]
@@ -216,9 +218,19 @@ class _Trials:
         env.reset(options=options)
 
 
-@numba.njit(cache=True)
+@njit
+def _states(
+    features: FloatArray, tree: bool, grid: tuple[Any, ...], nodes: tuple[Any, ...]
+) -> IntArray:  # pragma: no cover - compiled
+    """The state of every row of ``features``: its tree leaf, or its grid cell."""
+    if tree:
+        return _leaves(features, *nodes)
+    return _cells(features, *grid)
+
+
+@njit
 def _run(
-    kernel: Any,
+    parallel: bool,
     args: Any,
     actions: IntArray,
     reward: NDArray[np.float32],
@@ -229,10 +241,10 @@ def _run(
     epsilon: FloatArray,
     alpha: FloatArray,
     gamma: float,
-    route: Any,
-    where: Any,
-    observe: Any,
-    notes: Any,
+    tree: bool,
+    grid: tuple[Any, ...],
+    nodes: tuple[Any, ...],
+    notes: tuple[Any, ...],
     active: NDArray[np.bool_],
     uniforms: FloatArray,
     start: IntArray,
@@ -245,13 +257,15 @@ def _run(
     dq: FloatArray,
     max_steps: int,
 ) -> None:  # pragma: no cover - compiled; pinned to the Python loop by a test
-    """Lockstep steps of a learner batch and the vector env's step kernel, all compiled, until
-    an active learner's episode ends, ``observe`` asks for Python (a tree's split check) or
+    """Lockstep steps of a learner batch and the vector env's step kernel (its serial or
+    parallel build, ``args`` from :meth:`~herd_marl.vector_env.HerdingVectorEnv.compiled_step`),
+    all compiled, until an active learner's episode ends, a tree's split check is due or
     ``max_steps``: what one pass of the Python loop of :func:`train_lockstep` does, step after
-    step, without returning to Python. ``route(features, where)`` gives the states;
-    ``observe(states, features, actions, dq, targets, active, notes)`` records the updates."""
+    step, without returning to Python. The parts of both state kinds are passed (see
+    :meth:`~policies.batched.BatchedQLearners.compiled_parts`), so that one build, cached,
+    serves grids and trees."""
     b = actions.shape[0]
-    states = route(features, where)
+    states = _states(features, tree, grid, nodes)
     before = np.empty_like(features)  # the step's starting points (features: its final ones)
     rewards = np.empty(b)  # the step's rewards (float64) and terminations, rewritten each step
     terminated = np.empty(b, dtype=np.bool_)
@@ -260,13 +274,16 @@ def _run(
         acts = _act(q, states, epsilon, False, active, uniforms, start)
         for i in range(b):
             actions[i, 0] = acts[i]
-        kernel(*args)
+        if parallel:
+            vector_env._step_parallel(*args)
+        else:
+            vector_env._step_serial(*args)
         before[:] = features
         for i in range(b):
             features[i, 0] = info[0, i, 0]
             features[i, 1] = info[1, i, 0]
             features[i, 2] = info[2, i, 0]
-        following = route(features, where)
+        following = _states(features, tree, grid, nodes)
         for i in range(b):
             rewards[i] = reward[i, 0]
             terminated[i] = flags[0, i, 0]
@@ -286,7 +303,7 @@ def _run(
             dq,
             targets,
         )
-        stop = observe(states, before, acts, dq, targets, active, notes)
+        stop = tree and _record(states, before, acts, dq, targets, active, notes)
         ended = False
         for i in range(b):
             if active[i]:
@@ -310,15 +327,18 @@ def _compiled(env: Any, learners: Any) -> bool:
 
 def _train_compiled(env: Any, learners: BatchedQLearners, run: _Trials) -> None:
     kernel, args, actions, (reward, flags, success, info) = env.compiled_step()
+    if kernel not in (vector_env._step_serial, vector_env._step_parallel):
+        raise RuntimeError(f"compiled_step() returned an unknown kernel {kernel!r}")
+    parallel = kernel is vector_env._step_parallel
     b = env.num_envs
     td = np.zeros(b)
     dq = np.zeros(b)
     while run.active.any():
         learners._reserve(2 * env.max_cycles)
         features = np.ascontiguousarray(env.features[:, 0])
-        route, where, observe, notes = learners.compiled_parts()
+        tree, grid, nodes, notes = learners.compiled_parts()
         _run(
-            kernel,
+            parallel,
             args,
             actions,
             reward,
@@ -329,9 +349,9 @@ def _train_compiled(env: Any, learners: BatchedQLearners, run: _Trials) -> None:
             learners.epsilon,
             learners.alpha,
             learners.gamma,
-            route,
-            where,
-            observe,
+            tree,
+            grid,
+            nodes,
             notes,
             run.active,
             learners._uniforms,

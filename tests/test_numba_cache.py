@@ -54,3 +54,15 @@ def test_kernels_are_cached_outside_the_package_and_stamped_with_every_source():
     assert _jit.CACHED
     assert not Path(locator.get_cache_path()).resolve().is_relative_to(package)
     assert locator.get_source_stamp() == _jit.package_digest()
+
+
+def test_policies_kernels_are_stamped_with_both_packages_sources():
+    """The lockstep loop calls the vector env's step kernel: an edit of herd_marl must
+    recompile it as an edit of policies does."""
+    import policies
+    from policies.lockstep import _run
+
+    locator = _run._cache._impl.locator
+    roots = (Path(herd_marl.__file__).resolve().parent, Path(policies.__file__).resolve().parent)
+    assert locator.get_source_stamp() == _jit._digest(roots)
+    assert locator.get_source_stamp() != _jit.package_digest()

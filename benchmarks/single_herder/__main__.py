@@ -1,10 +1,12 @@
 """``python -m benchmarks.single_herder``: the paper's single-herder benchmark, end to end.
 
-Trains every method x seed job (local process pool, or Ray with ``--ray-address``), evaluates
-the learned policies greedily, and writes into the run folder ``--out``: ``config.json``,
-``trials.csv``, ``summary.json``, ``summary.md``, ``policies/*.npz`` and the figures
-``fig3_learning.png``, ``fig4_colorwheel.png`` (+ ``fig4_snapshots.png``, every split),
-``fig5_trajectories.png``, ``fig6_state_trajectories.png``, and two GIFs of the greedy AA+DTB
+Trains every method x seed job (local process pool, or Ray with ``--ray-address``; with
+``--backend vector`` each method's seeds train together in lockstep on one vector env,
+:mod:`.lockstep_jobs`), evaluates the learned policies greedily on the pymunk env, and writes
+into the run folder ``--out``: ``config.json``, ``trials.csv``, ``summary.json``,
+``summary.md``, ``policies/*.npz`` and the figures ``fig3_learning.png``,
+``fig4_colorwheel.png`` (+ ``fig4_snapshots.png``, every split), ``fig5_trajectories.png``,
+``fig6_state_trajectories.png``, and two GIFs of the greedy AA+DTB
 policy, ``episode_case1.gif`` and ``episode_unconstrained.gif`` (``videos.py``). Jobs
 checkpoint every 500 trials; rerunning with the same ``--out`` resumes where a killed run
 stopped and ends with identical results.
@@ -20,6 +22,7 @@ import platform
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from datetime import datetime, timezone
 from importlib import metadata
@@ -62,6 +65,14 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a parameter (env, learner alpha/gamma/epsilon, grid_*, tree_*, "
         "eval_episodes, checkpoint_every, eval_set=held_out|validation)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("pymunk", "vector"),
+        default="pymunk",
+        help="train on the PettingZoo env, job after job (pymunk, the reference), or each "
+        "method's seeds in lockstep on one vector env (vector, numba); the greedy evaluation "
+        "runs on the pymunk env either way (default: pymunk)",
     )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     return p
@@ -129,6 +140,7 @@ def _write_config(out: Path, args: argparse.Namespace, settings: dict[str, Any])
         "methods": args.methods,
         "trials": args.trials,
         "seeds": args.seeds,
+        "backend": args.backend,
         "settings": settings,
         "versions": _versions(),
         "git_commit": _git_commit(),
@@ -137,9 +149,10 @@ def _write_config(out: Path, args: argparse.Namespace, settings: dict[str, Any])
     path = out / "config.json"
     if path.exists():
         previous = read_json(path, ("methods", "trials", "seeds", "settings"))
-        # run folders from before the eval_set option evaluated on the held-out starts
+        # run folders from before the eval_set and backend options: held-out starts, pymunk
         previous["settings"].setdefault("eval_set", "held_out")
-        keys = ("methods", "trials", "seeds", "settings")
+        previous.setdefault("backend", "pymunk")
+        keys = ("methods", "trials", "seeds", "backend", "settings")
         # compare as JSON would store them (tuples become lists)
         current = json.loads(json.dumps({k: config[k] for k in keys}))
         if any(previous[k] != current[k] for k in keys):
@@ -151,7 +164,10 @@ def _write_config(out: Path, args: argparse.Namespace, settings: dict[str, Any])
     path.write_text(json.dumps(config, indent=2))
 
 
-def _run_jobs(specs: list[JobSpec], workers: int, ray_address: str | None) -> list[dict[str, Any]]:
+def _run_all(
+    work: Callable[[Any], Any], specs: list[Any], workers: int, ray_address: str | None
+) -> list[Any]:
+    """``work(spec)`` for every spec: on a Ray cluster, in a local process pool, or here."""
     if ray_address is not None:
         try:
             import ray
@@ -163,7 +179,7 @@ def _run_jobs(specs: list[JobSpec], workers: int, ray_address: str | None) -> li
         if started_here:
             ray.init(address=ray_address)
         try:
-            remote = ray.remote(run_job)
+            remote = ray.remote(work)
             return ray.get([remote.remote(spec) for spec in specs])
         finally:
             if started_here:
@@ -171,13 +187,51 @@ def _run_jobs(specs: list[JobSpec], workers: int, ray_address: str | None) -> li
     if not specs:
         return []
     if workers == 1 or len(specs) == 1:
-        return [run_job(spec) for spec in specs]
+        return [work(spec) for spec in specs]
     with ProcessPoolExecutor(
         max_workers=min(workers, len(specs)),
         initializer=end_with_parent,
         initargs=(os.getpid(),),
     ) as pool:
-        return list(pool.map(run_job, specs))
+        return list(pool.map(work, specs))
+
+
+def _train_vector(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any]) -> float:
+    """``--backend vector``: train every method's seeds in lockstep (one vector env per
+    method, the methods in parallel); returns the wall time of this training, in seconds."""
+    from .lockstep_jobs import GroupSpec, train_group
+
+    groups = [
+        GroupSpec(
+            m.name,
+            tuple(args.seeds),
+            args.trials,
+            settings,
+            str(args.out),
+            position=k,
+            progress=not args.no_progress,
+        )
+        for k, m in enumerate(m for m in methods if m.teacher is None)
+    ]
+    # the slowest groups first, so that a pool of two is not left waiting on one of them
+    groups.sort(key=lambda g: METHODS[g.method].representation != "tree")
+    started = time.perf_counter()
+    _run_all(train_group, groups, args.workers, args.ray_address)
+    return time.perf_counter() - started
+
+
+def _add_training_time(out: Path, seconds: float) -> dict[str, Any]:
+    """Add this invocation's training wall time to the run folder's (``training.json``: the
+    sum over the invocations that trained, so a resumed run reports its whole training)."""
+    path = out / "training.json"
+    training = {"backend": "vector", "training_wall_seconds": 0.0}
+    if path.exists():
+        training = read_json(path, ("backend", "training_wall_seconds"))
+    training["training_wall_seconds"] += seconds
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(training, indent=1))
+    os.replace(tmp, path)
+    return training
 
 
 def _merge_trials(out: Path, specs: list[JobSpec]) -> None:
@@ -233,6 +287,10 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
         (job_dir(args.out, spec.method, spec.seed) / "result.json").exists() for spec in specs
     )
     started = time.perf_counter()
+    training = None
+    if args.backend == "vector":
+        training = _add_training_time(args.out, _train_vector(args, methods, settings))
+    ras = args.ray_address
     # distilled methods reuse their teacher's job, so they run once every other job has ended
     # (never beside the teacher's job, which would write the same folder)
     first = [s for s in specs if METHODS[s.method].teacher is None]
@@ -240,7 +298,7 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
     done = {
         (s.method, s.seed): r
         for phase in (first, second)
-        for s, r in zip(phase, _run_jobs(phase, args.workers, args.ray_address), strict=True)
+        for s, r in zip(phase, _run_all(run_job, phase, args.workers, ras), strict=True)
     }
     results = [done[(s.method, s.seed)] for s in specs]
     elapsed = time.perf_counter() - started
@@ -250,7 +308,7 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
     from .trees import export_trees, smallest_tree_markdown
     from .videos import write_episode_gifs
 
-    summary = write_summary(args.out, results, elapsed, len(specs) - finished_before)
+    summary = write_summary(args.out, results, elapsed, len(specs) - finished_before, training)
     make_figures(args.out, results)
     write_episode_gifs(args.out, results, settings)
     trees = export_trees(args.out, results)

@@ -17,14 +17,15 @@ from matplotlib.patches import Wedge
 
 from .report import eval_set
 
-__all__ = ["make_figures"]
+__all__ = ["make_figures", "moving_mean", "read_trials"]
 
 WINDOW = 500
 D2_MAX = 6.4
 GOAL = (0.0, -2.8)
 
 
-def _moving_mean(x: np.ndarray, window: int) -> np.ndarray:
+def moving_mean(x: np.ndarray, window: int) -> np.ndarray:
+    """The mean of the last ``window`` values at every position (fewer at the start)."""
     c = np.cumsum(np.insert(x, 0, 0.0))
     out = np.empty(len(x))
     for i in range(len(x)):
@@ -33,7 +34,8 @@ def _moving_mean(x: np.ndarray, window: int) -> np.ndarray:
     return out
 
 
-def _read_trials(out: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
+def read_trials(out: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
+    """A run folder's trials.csv as ``{method: {seed: {"success", "states": array}}}``."""
     data: dict[str, dict[int, dict[str, list[float]]]] = defaultdict(
         lambda: defaultdict(lambda: defaultdict(list))
     )
@@ -50,11 +52,11 @@ def _read_trials(out: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
 
 def fig3(out: Path, results: list[dict[str, Any]]) -> None:
     """Success rate (moving 500-trial window) and distinct states vs trials, 95% band over seeds."""
-    data = _read_trials(out)
+    data = read_trials(out)
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
     for k, (method, seeds) in enumerate(data.items()):
         colour = f"C{k}"
-        success = np.array([_moving_mean(s["success"], WINDOW) for s in seeds.values()])
+        success = np.array([moving_mean(s["success"], WINDOW) for s in seeds.values()])
         states = np.array([s["states"] for s in seeds.values()])
         x = np.arange(1, success.shape[1] + 1)
         for values, ax in ((success, ax1), (states, ax2)):
@@ -66,7 +68,7 @@ def fig3(out: Path, results: list[dict[str, Any]]) -> None:
         first = next((r for r in results if r["method"] == method and r["split_trials"]), None)
         if first is not None:
             t = np.asarray(first["split_trials"])
-            curve = _moving_mean(seeds[first["seed"]]["success"], WINDOW)
+            curve = moving_mean(seeds[first["seed"]]["success"], WINDOW)
             ax1.plot(
                 t + 1,
                 curve[t],

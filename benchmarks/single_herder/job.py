@@ -42,6 +42,10 @@ __all__ = [
     "policy_path",
     "read_json",
     "run_job",
+    "start_job",
+    "tree_of",
+    "trial_row",
+    "write_checkpoint",
 ]
 
 DISTILL_SIZES = (2, 3, 4, 6, 8, 11, 16, 24, 32)
@@ -150,6 +154,79 @@ def _truncate_trials(path: Path, rows: int) -> None:
         f.writelines(lines[: rows + 1])
 
 
+def start_job(
+    folder: Path, method: Method, seed: int, settings: dict[str, Any]
+) -> tuple[QLearner, dict[str, Any]]:
+    """The job's learner and bookkeeping: from its checkpoint (``trials.csv`` cut back to the
+    checkpointed trials), or fresh (``trials.csv`` with its header only)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    trials_path = folder / "trials.csv"
+    resumed = _resume(folder)
+    if resumed is None:
+        with trials_path.open("w", newline="") as f:
+            csv.writer(f).writerow(TRIAL_COLUMNS)
+        state = {"trials": 0, "split_trials": [], "snapshots": [], "seconds": 0.0}
+        return _new_learner(method, seed, settings), state
+    learner, state = resumed
+    _truncate_trials(trials_path, state["trials"])
+    return learner, state
+
+
+def tree_of(learner: QLearner) -> TreeRepresentation | None:
+    """The learner's tree, or None for a grid learner."""
+    rep = learner.representation
+    return rep if isinstance(rep, TreeRepresentation) else None
+
+
+def trial_row(
+    method: str,
+    seed: int,
+    trial: int,
+    outcome: tuple[bool, int, float, int],
+    tree: TreeRepresentation | None,
+    state: dict[str, Any],
+) -> tuple[Any, ...]:
+    """The ``trials.csv`` row of a finished trial (``outcome``: success, steps, return,
+    distinct states); a tree that split during the trial is noted in ``state`` (the trial
+    and a snapshot of its leaves, for Fig. 4)."""
+    success, steps, returns, visited = outcome
+    leaves = nodes = depth = ""
+    if tree is not None:
+        leaves, nodes, depth = tree.leaves, tree.nodes_created, tree.depth
+        if tree.stats()["splits"] != state.setdefault("_splits_seen", 0):
+            state["_splits_seen"] = tree.stats()["splits"]
+            state["split_trials"].append(trial)
+            state["snapshots"].append({"trial": trial, "leaves": _tree_snapshot(tree)})
+    return (
+        method,
+        seed,
+        trial,
+        int(success),
+        steps,
+        round(returns, 6),
+        visited,
+        leaves,
+        nodes,
+        depth,
+    )
+
+
+def write_checkpoint(
+    folder: Path, learner: QLearner, state: dict[str, Any], done: int, seconds: float
+) -> None:
+    """Save ``learner`` after ``done`` trials and point ``checkpoint.json`` at it (atomically,
+    after the archive is written), adding ``seconds`` of training to the job's time."""
+    archive = f"checkpoint_{done}.npz"
+    save(learner, folder / archive)
+    previous = state.get("archive")
+    state["trials"] = done
+    state["archive"] = archive
+    state["seconds"] += seconds
+    _write_json_atomic(folder / "checkpoint.json", {k: v for k, v in state.items() if k[0] != "_"})
+    if previous and previous != archive:
+        (folder / previous).unlink(missing_ok=True)
+
+
 def run_job(spec: JobSpec) -> dict[str, Any]:
     """Train (or resume, or just read) the job; return its result dict."""
     folder = job_dir(spec.out, spec.method, spec.seed)
@@ -162,19 +239,10 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
         return _run_distilled(spec, method, folder)
     settings = spec.settings
     env = _make_env(method, settings)
-    trials_path = folder / "trials.csv"
-    resumed = _resume(folder)
-    if resumed is None:
-        learner = _new_learner(method, spec.seed, settings)
-        state: dict[str, Any] = {"trials": 0, "split_trials": [], "snapshots": [], "seconds": 0.0}
-        with trials_path.open("w", newline="") as f:
-            csv.writer(f).writerow(TRIAL_COLUMNS)
-    else:
-        learner, state = resumed
-        _truncate_trials(trials_path, state["trials"])
-    tree = (
-        learner.representation if isinstance(learner.representation, TreeRepresentation) else None
-    )
+    learner, state = start_job(folder, method, spec.seed, settings)
+    tree = tree_of(learner)
+    if tree is not None:
+        state["_splits_seen"] = len(tree.splits)
     every = int(settings["checkpoint_every"])
     recent: deque[bool] = deque(maxlen=500)
     started = time.perf_counter()
@@ -187,33 +255,13 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
         disable=not spec.progress,
         unit="trial",
     )
-    splits_seen = len(tree.splits) if tree is not None else 0
-    with trials_path.open("a", newline="") as f:
+    with (folder / "trials.csv").open("a", newline="") as f:
         writer = csv.writer(f)
         for trial in range(state["trials"], spec.trials):
             outcome = run_episode(env, learner, seed=training_seed(spec.seed, trial))
             recent.append(outcome.success)
-            leaves = nodes = depth = ""
-            if tree is not None:
-                leaves, nodes, depth = tree.leaves, tree.nodes_created, tree.depth
-                if len(tree.splits) != splits_seen:
-                    splits_seen = len(tree.splits)
-                    state["split_trials"].append(trial)
-                    state["snapshots"].append({"trial": trial, "leaves": _tree_snapshot(tree)})
-            writer.writerow(
-                (
-                    spec.method,
-                    spec.seed,
-                    trial,
-                    int(outcome.success),
-                    outcome.steps,
-                    round(outcome.returns["herder_0"], 6),
-                    learner.visited,
-                    leaves,
-                    nodes,
-                    depth,
-                )
-            )
+            result = (outcome.success, outcome.steps, outcome.returns["herder_0"], learner.visited)
+            writer.writerow(trial_row(spec.method, spec.seed, trial, result, tree, state))
             bar.update()
             if trial % 50 == 0:
                 bar.set_postfix(success=f"{sum(recent) / len(recent):.2f}")
@@ -221,16 +269,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
             if done % every == 0 or done == spec.trials:
                 f.flush()
                 os.fsync(f.fileno())
-                archive = f"checkpoint_{done}.npz"
-                save(learner, folder / archive)
-                previous = state.get("archive")
-                state["trials"] = done
-                state["archive"] = archive
-                state["seconds"] += time.perf_counter() - started
+                write_checkpoint(folder, learner, state, done, time.perf_counter() - started)
                 started = time.perf_counter()
-                _write_json_atomic(folder / "checkpoint.json", state)
-                if previous and previous != archive:
-                    (folder / previous).unlink(missing_ok=True)
     bar.close()
     return _finish(spec, method, env, learner, state, folder)
 

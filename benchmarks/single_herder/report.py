@@ -66,10 +66,15 @@ def _range(values: list[float | None]) -> dict[str, float] | None:
 
 
 def summarise(
-    out: Path, results: list[dict[str, Any]], elapsed: float, jobs_run: int
+    out: Path,
+    results: list[dict[str, Any]],
+    elapsed: float,
+    jobs_run: int,
+    training: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Per method: seed ranges of every reported quantity (greedy success on the start set
-    the jobs were evaluated on: held-out, or validation)."""
+    the jobs were evaluated on: held-out, or validation). ``training``: the ``--backend
+    vector`` run's backend and training wall time, kept in the summary."""
     trials = _per_job_trials(out)
     which = eval_set(results)
     by_method: dict[str, list[dict[str, Any]]] = defaultdict(list)
@@ -132,7 +137,7 @@ def summarise(
         methods[name]["iqm"] = {
             key: None if values is None else iqm_ci(values) for key, values in per_seed.items()
         }
-    summary: dict[str, Any] = {"wall_seconds": elapsed, "jobs_run": jobs_run}
+    summary: dict[str, Any] = {"wall_seconds": elapsed, "jobs_run": jobs_run, **(training or {})}
     if which != "held_out":  # summaries of held-out runs keep their original keys
         summary["eval_set"] = which
     summary["methods"] = methods
@@ -245,12 +250,25 @@ def to_markdown(summary: dict[str, Any]) -> str:
             f"This invocation trained {summary['jobs_run']} job(s) in {summary['wall_seconds']:.0f}"
             " s of wall time (jobs finished by an earlier invocation are loaded, not rerun).",
         ]
+    if summary.get("training_wall_seconds"):
+        lines += [
+            "",
+            f"Training (backend {summary['backend']}: each method's seeds in lockstep on one "
+            f"vector env) took {summary['training_wall_seconds']:.1f} s of wall time; the "
+            "greedy evaluation ran on the pymunk env.",
+        ]
     return "\n".join(lines) + "\n"
 
 
-def write_summary(out: Path, results: list[dict[str, Any]], elapsed: float, jobs_run: int) -> str:
+def write_summary(
+    out: Path,
+    results: list[dict[str, Any]],
+    elapsed: float,
+    jobs_run: int,
+    training: dict[str, Any] | None = None,
+) -> str:
     """Write summary.json and summary.md; return the Markdown."""
-    summary = summarise(out, results, elapsed, jobs_run)
+    summary = summarise(out, results, elapsed, jobs_run, training)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     markdown = to_markdown(summary)
     (out / "summary.md").write_text(markdown)

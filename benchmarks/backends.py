@@ -1,0 +1,254 @@
+"""The single-herder benchmark on both backends: do ``--backend vector`` and ``--backend pymunk``
+learn alike, and how much faster is the vector one?
+
+Runs ``python -m benchmarks.single_herder`` twice with the same methods, seeds, trials and
+settings, into ``<out>/vector`` and ``<out>/pymunk`` (each resumable: a rerun with the same
+``--out`` finishes what a killed one left), then compares, per method and over the seeds:
+
+* the training success over the ``--window`` trials before each of the ``--at`` trial counts
+  (default 2,000 and 5,000) and over the last ``--window`` trials;
+* the greedy success on the held-out constrained and unconstrained starts, which both backends
+  evaluate on the pymunk env.
+
+Each is a mean over seeds with a 95% Student-t interval; the backends *agree* on a quantity
+when their intervals overlap. The trials on the two backends are not the same episodes (the
+vector env samples its starts with its own sampler, and its contact solver is not pymunk's), so
+agreement is in distribution, not trial by trial.
+
+Timing, from the same invocation: the vector run's training wall time (every method's seeds in
+lockstep, the methods in parallel over ``--workers``), and the pymunk run's training seconds
+summed over its jobs and divided by the workers (its jobs train and evaluate in one pass, so
+training alone has no wall clock of its own; this is the wall time of a perfect split). Both
+are summed over the invocations that trained (a resumed run reports its whole training).
+
+    python -m benchmarks.backends --docs docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from benchmarks.outputs import unusable_folder
+from benchmarks.single_herder.__main__ import main as single_herder
+from benchmarks.single_herder.figures import moving_mean, read_trials
+from benchmarks.single_herder.job import job_dir
+
+__all__ = ["compare", "main", "student_ci"]
+
+BACKENDS = ("pymunk", "vector")
+HELD_OUT = ("held_out_constrained", "held_out_unconstrained")
+
+
+def student_ci(values: Sequence[float]) -> tuple[float, float, float]:
+    """Mean and 95% Student-t interval of the mean of ``values`` (NaN interval below 2),
+    clipped to [0, 1]: the values are success rates."""
+    from scipy import stats
+
+    x = np.asarray(values, dtype=np.float64)
+    mean = float(x.mean())
+    if x.size < 2:
+        return (mean, math.nan, math.nan)
+    half = float(stats.t.ppf(0.975, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
+    return (mean, max(0.0, mean - half), min(1.0, mean + half))
+
+
+def _per_seed(
+    out: Path, methods: Sequence[str], seeds: Sequence[int], at: Sequence[int], window: int
+) -> dict[str, dict[str, list[float]]]:
+    """``{method: {quantity: one value per seed}}`` of a finished run folder."""
+    trials = read_trials(out)
+    table: dict[str, dict[str, list[float]]] = {}
+    for method in methods:
+        rows: dict[str, list[float]] = {}
+        for seed in seeds:
+            success = trials[method][seed]["success"]
+            for end in at:
+                rows.setdefault(f"train success @{end}", []).append(
+                    float(success[max(0, end - window) : end].mean())
+                )
+            rows.setdefault(f"last {window} trials", []).append(float(success[-window:].mean()))
+            result = json.loads((job_dir(out, method, seed) / "result.json").read_text())
+            for name in HELD_OUT:
+                label = "greedy " + name.replace("held_out_", "held-out ")
+                rows.setdefault(label, []).append(result["evaluation"][name]["success_rate"])
+        table[method] = rows
+    return table
+
+
+def compare(
+    out: Path, methods: Sequence[str], seeds: Sequence[int], at: Sequence[int], window: int
+) -> list[dict[str, Any]]:
+    """One row per method and quantity: both backends' mean and CI, and whether they overlap."""
+    values = {b: _per_seed(out / b, methods, seeds, at, window) for b in BACKENDS}
+    rows = []
+    for method in methods:
+        for quantity in values["pymunk"][method]:
+            row: dict[str, Any] = {"method": method, "quantity": quantity}
+            for backend in BACKENDS:
+                row[backend] = student_ci(values[backend][method][quantity])
+                row[f"{backend}_seeds"] = values[backend][method][quantity]
+            (_, lo_p, hi_p), (_, lo_v, hi_v) = row["pymunk"], row["vector"]
+            row["agree"] = bool(max(lo_p, lo_v) <= min(hi_p, hi_v))
+            rows.append(row)
+    return rows
+
+
+def timing(out: Path, workers: int) -> dict[str, Any]:
+    """Training and whole-run seconds of both runs (see the module docstring)."""
+    vector = json.loads((out / "vector" / "summary.json").read_text())
+    config = json.loads((out / "pymunk" / "config.json").read_text())
+    jobs = [
+        json.loads((job_dir(out / "pymunk", m, s) / "result.json").read_text())
+        for m in config["methods"]
+        for s in config["seeds"]
+    ]
+    pymunk_training = sum(j["train_seconds"] for j in jobs) / min(workers, len(jobs))
+    vector_training = vector["training_wall_seconds"]
+    return {
+        "workers": workers,
+        "trials": len(jobs) * config["trials"],
+        "pymunk_training_seconds": pymunk_training,
+        "vector_training_seconds": vector_training,
+        "training_speedup": pymunk_training / vector_training,
+    }
+
+
+def _fmt(ci: Sequence[float]) -> str:
+    mean, low, high = ci
+    return f"{mean:.3f} [{low:.3f}, {high:.3f}]"
+
+
+def to_markdown(result: dict[str, Any]) -> str:
+    """The agreement table and the timing, with the command that regenerates them."""
+    t = result["timing"]
+    lines = [
+        "| method | quantity | pymunk [95% CI] | vector [95% CI] | CIs overlap |",
+        "|---|---|---|---|---|",
+    ]
+    for row in result["rows"]:
+        lines.append(
+            f"| {row['method']} | {row['quantity']} | {_fmt(row['pymunk'])} | "
+            f"{_fmt(row['vector'])} | {'yes' if row['agree'] else '**no**'} |"
+        )
+    agree = sum(r["agree"] for r in result["rows"])
+    lines += [
+        "",
+        f"{len(result['seeds'])} seeds x {result['trials']} trials per method; mean over seeds "
+        f"with a 95% Student-t interval; {agree} of {len(result['rows'])} quantities overlap. "
+        "Greedy success is measured on the pymunk env for both backends.",
+        "",
+        f"Training time of all {t['trials']:,} trials ({t['workers']} workers): "
+        f"vector {t['vector_training_seconds']:.1f} s (wall), pymunk "
+        f"{t['pymunk_training_seconds']:.1f} s (the jobs' training seconds / workers), "
+        f"{t['training_speedup']:.1f}x (both summed over the invocations that trained).",
+        "",
+        f"Regenerate: `{result['command']}` (figure: backends.png).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def plot(out: Path, methods: Sequence[str], window: int, path: Path) -> None:
+    """Training success (moving mean over ``window`` trials, mean and range over seeds) of
+    both backends, one panel per method."""
+    fig, axes = plt.subplots(1, len(methods), figsize=(4.2 * len(methods), 3.2), squeeze=False)
+    for backend, colour in zip(BACKENDS, ("tab:blue", "tab:orange"), strict=True):
+        trials = read_trials(out / backend)
+        for ax, method in zip(axes[0], methods, strict=True):
+            curves = np.array([moving_mean(j["success"], window) for j in trials[method].values()])
+            x = np.arange(1, curves.shape[1] + 1)
+            ax.plot(x, curves.mean(axis=0), color=colour, label=backend)
+            ax.fill_between(x, curves.min(axis=0), curves.max(axis=0), color=colour, alpha=0.2)
+            ax.set_title(method)
+            ax.set_xlabel("trial")
+            ax.set_ylim(0, 1)
+    axes[0][0].set_ylabel(f"training success ({window}-trial mean)")
+    axes[0][0].legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command that regenerates this result into docs/."""
+    words = ["python -m benchmarks.backends", "--methods", *args.methods]
+    words += ["--seeds", *map(str, args.seeds), "--trials", str(args.trials)]
+    words += ["--at", *map(str, args.at), "--window", str(args.window)]
+    words += ["--eval-episodes", str(args.eval_episodes), "--docs docs"]
+    return " ".join(words)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    parser.add_argument("--methods", nargs="+", default=["CA", "AA", "AA+DTB"])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    parser.add_argument("--trials", type=int, default=15_000)
+    parser.add_argument("--at", nargs="+", type=int, default=[2000, 5000])
+    parser.add_argument("--window", type=int, default=500)
+    parser.add_argument("--eval-episodes", type=int, default=500)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("results/backends"))
+    parser.add_argument("--docs", type=Path, default=None, help="folder for backends.md/.png")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    if not 1 <= args.window <= args.trials or any(
+        not args.window <= a <= args.trials for a in args.at
+    ):
+        parser.error(
+            f"--window {args.window} and --at {args.at} must satisfy 1 <= window <= at <= "
+            f"trials ({args.trials})"
+        )
+    for folder in (args.out, args.docs):
+        problem = None if folder is None else unusable_folder(folder)
+        if problem is not None:
+            parser.error(f"{folder} is not usable: {problem}")
+    common = [
+        "--methods",
+        *args.methods,
+        "--seeds",
+        *map(str, args.seeds),
+        "--trials",
+        str(args.trials),
+        "--set",
+        f"eval_episodes={args.eval_episodes}",
+        "--workers",
+        str(args.workers),
+        *(["--no-progress"] if args.no_progress else []),
+    ]
+    # the vector run first: it is short, and a long pymunk run after it cannot slow it down
+    for backend in ("vector", "pymunk"):
+        code = single_herder([*common, "--backend", backend, "--out", str(args.out / backend)])
+        if code != 0:
+            return code
+    result = {
+        "command": _command(args),
+        "methods": args.methods,
+        "seeds": args.seeds,
+        "trials": args.trials,
+        "rows": compare(args.out, args.methods, args.seeds, args.at, args.window),
+        "timing": timing(args.out, args.workers),
+    }
+    (args.out / "backends.json").write_text(json.dumps(result, indent=2))
+    text = to_markdown(result)
+    (args.out / "backends.md").write_text(text)
+    plot(args.out, args.methods, args.window, args.out / "backends.png")
+    if args.docs is not None:
+        args.docs.mkdir(parents=True, exist_ok=True)
+        (args.docs / "backends.md").write_text(text)
+        plot(args.out, args.methods, args.window, args.docs / "backends.png")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
