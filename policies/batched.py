@@ -24,6 +24,7 @@ traces (``trace_decay > 0``).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -31,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from herd_marl._jit import cache_sources_of, njit
+from policies._jit import njit
 from policies.qlearner import UNIFORM_BLOCK, QLearner
 from policies.representation import QTable
 from policies.schedules import Schedule
@@ -41,10 +42,6 @@ __all__ = ["BatchedGridLearners", "BatchedQLearners"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-# policies' kernels call herd_marl's (the lockstep loop steps the vector env): cache them with
-# a stamp of both packages' sources, so that an edit of either recompiles them
-cache_sources_of(Path(__file__).resolve().parent)
 
 _MOST_PER_STEP = 2
 """Uniforms one learner consumes at most per act (explore test + random action, or greedy
@@ -280,6 +277,12 @@ class BatchedQLearners:
         """B ordinary ``QLearner`` s in exactly this batch's state (tables, counters, schedule
         values, Generators and unconsumed uniforms): each continues as its batched self would."""
         return [self.learner(b) for b in range(self.num_learners)]
+
+    def save(self, b: int, path: str | os.PathLike[str], compress: bool = True) -> Path:
+        """Write learner b to ``path`` as ``policies.save(self.learner(b), path)`` would (the
+        same file content), without building Python copies of its table and records first:
+        what a training run's checkpoints need."""
+        raise NotImplementedError
 
     # -- states -------------------------------------------------------------------------------
 
@@ -533,6 +536,18 @@ class BatchedGridLearners(BatchedQLearners):
 
     def learner(self, b: int) -> QLearner:
         """Learner b as an ordinary ``QLearner`` in exactly its batched state."""
+        learner = self._bare(b)
+        learner.table = QTable.from_array(self.q[b])
+        return learner
+
+    def save(self, b: int, path: str | os.PathLike[str], compress: bool = True) -> Path:
+        """Write learner b to ``path`` (see :meth:`BatchedQLearners.save`)."""
+        from policies.io import save
+
+        return save(self._bare(b), path, compress, q=self.q[b])
+
+    def _bare(self, b: int) -> QLearner:
+        """Learner b without its Q values (its table a placeholder)."""
         grid = self.representation
         rep = GridRepresentation(grid.bins, grid.low, grid.high)
         for s in np.flatnonzero(self._seen[b]).tolist():
@@ -546,7 +561,6 @@ class BatchedGridLearners(BatchedQLearners):
             self.seeds[b],
             self.initial_q,
         )
-        learner.table = QTable.from_array(self.q[b])
         return self._restore(b, learner)
 
     # -- states -------------------------------------------------------------------------------

@@ -27,13 +27,15 @@ which join returns or transitions after the update, and eligibility traces.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from herd_marl._jit import njit
+from policies._jit import njit
 from policies.batched import BatchedQLearners, FloatArray, IntArray, no_grid
 from policies.dtb import TreeRepresentation
 from policies.qlearner import QLearner
@@ -315,12 +317,26 @@ class BatchedTreeLearners(BatchedQLearners):
         """Learner b as an ordinary ``QLearner`` in exactly its batched state (tree with its
         records, Q table, counters, schedule values, Generators and unconsumed uniforms)."""
         tree = self._sync_tree(b)
-        n = tree.nodes_created
         width = self.n_features + 4
         records = [
             self._records(b, node) if self._slot[b, node] >= 0 else np.zeros((0, width))
-            for node in range(n)
+            for node in range(tree.nodes_created)
         ]
+        return self._learner(b, records)
+
+    def save(self, b: int, path: str | os.PathLike[str], compress: bool = True) -> Path:
+        """Write learner b to ``path`` (see ``BatchedQLearners.save``): its tree without
+        buffers, and the records straight from the rings."""
+        from policies.io import save
+
+        tree = self._sync_tree(b)
+        records = {n: self._records(b, n) for n in tree.leaf_ids() if self._slot[b, n] >= 0}
+        learner = self._learner(b, None)
+        return save(learner, path, compress, q=self.q[b, : tree.nodes_created], records=records)
+
+    def _learner(self, b: int, records: list[np.ndarray] | None) -> QLearner:
+        """Learner b over a copy of its tree holding ``records`` (None: empty buffers)."""
+        tree = self._trees[b]
         rep = TreeRepresentation.from_dict(tree.to_dict(), records, tree.rng_state)
         learner = QLearner(
             rep,
@@ -331,7 +347,7 @@ class BatchedTreeLearners(BatchedQLearners):
             self.seeds[b],
             self.initial_q,
         )
-        learner.table = QTable.from_array(self.q[b, :n])
+        learner.table = QTable.from_array(self.q[b, : tree.nodes_created])
         return self._restore(b, learner)
 
     # -- states -------------------------------------------------------------------------------

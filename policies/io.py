@@ -1,8 +1,9 @@
 """Saving and loading learners: one versioned ``.npz`` file holding JSON plus arrays.
 
 **File format** (``FORMAT_NAME = "herd_marl.policies"``, ``FORMAT_VERSION = 1``).
-A NumPy ``.npz`` archive (a zip, written with ``numpy.savez_compressed``; read with
-``allow_pickle=False``), whatever the file name. Its members:
+A NumPy ``.npz`` archive (a zip, written with ``numpy.savez_compressed``, or ``numpy.savez``
+with ``save(..., compress=False)``; read with ``allow_pickle=False``), whatever the file name.
+Its members:
 
 ``meta``
     UTF-8 JSON as a ``uint8`` array (read it with ``bytes(np.load(path)["meta"]).decode()``)::
@@ -40,6 +41,7 @@ import io
 import json
 import os
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -66,7 +68,13 @@ class PolicyVersionError(PolicyFileError):
     """A policy file was written in a format version this code does not read."""
 
 
-def _learner_entry(learner: QLearner, key: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+def _learner_entry(
+    learner: QLearner,
+    key: str,
+    arrays: dict[str, np.ndarray],
+    q: np.ndarray | None = None,
+    records: Mapping[int, np.ndarray] | None = None,
+) -> dict[str, Any]:
     rep = learner.representation
     if not isinstance(rep, (GridRepresentation, TreeRepresentation)):
         raise ValueError(
@@ -86,28 +94,43 @@ def _learner_entry(learner: QLearner, key: str, arrays: dict[str, np.ndarray]) -
     }
     rng_state, uniforms = learner.random_state()
     entry["rng_state"] = rng_state
-    arrays[f"{key}/q"] = learner.table.to_array()
+    arrays[f"{key}/q"] = learner.table.to_array() if q is None else np.asarray(q, np.float64)
     arrays[f"{key}/uniforms"] = np.array(uniforms, dtype=np.float64)
     if isinstance(rep, TreeRepresentation):
         entry["tree_rng_state"] = rep.rng_state
         for node in rep.leaf_ids():
-            recs = rep.records(node)
+            recs = rep.records(node) if records is None else records[node]
             if len(recs):
                 arrays[f"{key}/records/{node}"] = recs
     return entry
 
 
-def save(learner: QLearner | IndependentLearners, path: str | os.PathLike[str]) -> Path:
+def save(
+    learner: QLearner | IndependentLearners,
+    path: str | os.PathLike[str],
+    compress: bool = True,
+    q: np.ndarray | None = None,
+    records: Mapping[int, np.ndarray] | None = None,
+) -> Path:
     """Write a learner (or independent learners) to ``path``; returns the path.
 
     Everything needed to continue exactly is written: parameters, Q values, the representation
     (the whole tree with its buffers), counters and Generator states. Missing parent folders
     are created, so a long training run never dies at its last step for want of a folder.
+    ``compress=False`` writes the same members uncompressed: several times larger, but a tree
+    with full record buffers saves in a tenth of the time (training checkpoints).
+
+    ``q`` and ``records`` (a single ``QLearner`` only) are written in place of the learner's
+    Q table and its tree's buffered records (``{leaf: array}`` as :meth:`TreeRepresentation.records`
+    gives them): a batched learner, which keeps both in arrays, saves learner b without
+    building Python copies of them first (``BatchedQLearners.save``).
     """
+    if (q is not None or records is not None) and not isinstance(learner, QLearner):
+        raise ValueError("q and records replace a single QLearner's; got IndependentLearners")
     arrays: dict[str, np.ndarray] = {}
     if isinstance(learner, QLearner):
         kind = "QLearner"
-        entries = {"learner": _learner_entry(learner, "learner", arrays)}
+        entries = {"learner": _learner_entry(learner, "learner", arrays, q, records)}
     elif isinstance(learner, IndependentLearners):
         kind = "IndependentLearners"
         entries = {}
@@ -126,7 +149,7 @@ def save(learner: QLearner | IndependentLearners, path: str | os.PathLike[str]) 
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.with_name(target.name + ".tmp")
     with open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+        (np.savez_compressed if compress else np.savez)(fh, **arrays)  # type: ignore[operator]
     os.replace(tmp, target)
     return target
 

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from herd_marl import vector_env
-from herd_marl._jit import njit
+from policies._jit import njit
 from policies.batched import BatchedQLearners, FloatArray, IntArray, _act, _cells, _update
 from policies.batched_tree import _leaves, _record
 from policies.qlearner import QLearner
@@ -230,7 +230,6 @@ def _states(
 
 @njit
 def _run(
-    parallel: bool,
     args: Any,
     actions: IntArray,
     reward: NDArray[np.float32],
@@ -257,13 +256,18 @@ def _run(
     dq: FloatArray,
     max_steps: int,
 ) -> None:  # pragma: no cover - compiled; pinned to the Python loop by a test
-    """Lockstep steps of a learner batch and the vector env's step kernel (its serial or
-    parallel build, ``args`` from :meth:`~herd_marl.vector_env.HerdingVectorEnv.compiled_step`),
-    all compiled, until an active learner's episode ends, a tree's split check is due or
-    ``max_steps``: what one pass of the Python loop of :func:`train_lockstep` does, step after
-    step, without returning to Python. The parts of both state kinds are passed (see
+    """Lockstep steps of a learner batch and the vector env's step kernel (``args`` from
+    :meth:`~herd_marl.vector_env.HerdingVectorEnv.compiled_step`), all compiled, until an
+    active learner's episode ends, a tree's split check is due or ``max_steps``: what one pass
+    of the Python loop of :func:`train_lockstep` does, step after step, without returning to
+    Python. The parts of both state kinds are passed (see
     :meth:`~policies.batched.BatchedQLearners.compiled_parts`), so that one build, cached,
-    serves grids and trees."""
+    serves grids and trees.
+
+    The env is stepped by the serial build of its kernel, whatever B: a cached function that
+    calls numba's parallel build as loaded from its own cache is saved without it and crashes
+    when loaded in a later process (numba 0.6x), and a lockstep batch is a handful of learners
+    anyway."""
     b = actions.shape[0]
     states = _states(features, tree, grid, nodes)
     before = np.empty_like(features)  # the step's starting points (features: its final ones)
@@ -274,10 +278,7 @@ def _run(
         acts = _act(q, states, epsilon, False, active, uniforms, start)
         for i in range(b):
             actions[i, 0] = acts[i]
-        if parallel:
-            vector_env._step_parallel(*args)
-        else:
-            vector_env._step_serial(*args)
+        vector_env._step_serial(*args)
         before[:] = features
         for i in range(b):
             features[i, 0] = info[0, i, 0]
@@ -329,7 +330,6 @@ def _train_compiled(env: Any, learners: BatchedQLearners, run: _Trials) -> None:
     kernel, args, actions, (reward, flags, success, info) = env.compiled_step()
     if kernel not in (vector_env._step_serial, vector_env._step_parallel):
         raise RuntimeError(f"compiled_step() returned an unknown kernel {kernel!r}")
-    parallel = kernel is vector_env._step_parallel
     b = env.num_envs
     td = np.zeros(b)
     dq = np.zeros(b)
@@ -338,7 +338,6 @@ def _train_compiled(env: Any, learners: BatchedQLearners, run: _Trials) -> None:
         features = np.ascontiguousarray(env.features[:, 0])
         tree, grid, nodes, notes = learners.compiled_parts()
         _run(
-            parallel,
             args,
             actions,
             reward,

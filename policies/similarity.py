@@ -14,11 +14,17 @@ edges::
 ``M = 1`` for identical histograms and ``M = 0`` for disjoint ones. The edges are
 ``bins`` equal bins over the pooled range ``[min(D1 u D2), max(D1 u D2)]``; when that range is
 empty (all values equal) both samples fall in one bin and ``M = 1``.
+
+The samples come from one numpy permutation per candidate; drawing D1 and D2 from it and
+binning them is a compiled loop (:func:`_similarities`), which halves the cost of a check.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
+
+from policies._jit import njit
 
 
 def histogram_intersection(d1: np.ndarray, d2: np.ndarray, bins: int) -> float:
@@ -77,27 +83,80 @@ def candidate_similarity(
     if not valid.any():
         return result
     side_v = side[valid]
-    m = np.minimum(sample_size, np.minimum(n_below[valid], n_above[valid]))[:, None]
+    m = np.minimum(sample_size, np.minimum(n_below[valid], n_above[valid]))
     rows = side_v.shape[0]
     # One independent uniform permutation of the records per candidate; the first m records of
     # each side in that order are a uniform sample of size m without replacement (D1, D2).
     perm = rng.permuted(np.tile(np.arange(n), (rows, 1)), axis=1)
-    below = np.take_along_axis(side_v, perm, axis=1)
-    above = ~below
-    sel1 = below & (np.cumsum(below, axis=1) <= m)
-    sel2 = above & (np.cumsum(above, axis=1) <= m)
-    vals = values[perm]
-    chosen = sel1 | sel2
-    lo = np.where(chosen, vals, np.inf).min(axis=1, keepdims=True)
-    hi = np.where(chosen, vals, -np.inf).max(axis=1, keepdims=True)
-    span = hi - lo
-    scale = np.divide(bins, span, out=np.zeros_like(span), where=span > 0)
-    offset = (np.arange(rows) * bins)[:, None]
-    b = np.clip(((vals - lo) * scale).astype(np.intp), 0, bins - 1) + offset
-    c1 = np.bincount(b[sel1], minlength=rows * bins).reshape(rows, bins)
-    c2 = np.bincount(b[sel2], minlength=rows * bins).reshape(rows, bins)
-    result[valid] = np.minimum(c1, c2).sum(axis=1) / m[:, 0]
+    result[valid] = _similarities(side_v, perm, np.asarray(values, dtype=np.float64), m, bins)
     return result
+
+
+@njit
+def _similarities(
+    side: NDArray[np.bool_],
+    perm: NDArray[np.int64],
+    values: NDArray[np.float64],
+    m: NDArray[np.int64],
+    bins: int,
+) -> NDArray[np.float64]:  # pragma: no cover - compiled; pinned by tests
+    """Eq. 8 of each row: D1 (D2) = the first ``m[r]`` records below (above) the threshold in
+    the order ``perm[r]``, binned into ``bins`` equal bins over their pooled range (bin
+    ``int((v - lo) * bins / (hi - lo))``, the last bin closed; one bin if ``hi == lo``)."""
+    rows, n = perm.shape
+    out = np.empty(rows)
+    below = np.zeros(bins, dtype=np.int64)
+    above = np.zeros(bins, dtype=np.int64)
+    for r in range(rows):
+        size = m[r]
+        lo = np.inf
+        hi = -np.inf
+        k1 = 0
+        k2 = 0
+        for j in range(n):
+            i = perm[r, j]
+            if side[r, i]:
+                if k1 == size:
+                    continue
+                k1 += 1
+            else:
+                if k2 == size:
+                    continue
+                k2 += 1
+            lo = min(lo, values[i])
+            hi = max(hi, values[i])
+            if k1 == size and k2 == size:
+                break
+        span = hi - lo
+        scale = bins / span if span > 0 else 0.0
+        below[:] = 0
+        above[:] = 0
+        k1 = 0
+        k2 = 0
+        for j in range(n):
+            i = perm[r, j]
+            low_side = side[r, i]
+            if low_side:
+                if k1 == size:
+                    continue
+                k1 += 1
+            else:
+                if k2 == size:
+                    continue
+                k2 += 1
+            b = int((values[i] - lo) * scale)
+            b = 0 if b < 0 else (bins - 1 if b > bins - 1 else b)
+            if low_side:
+                below[b] += 1
+            else:
+                above[b] += 1
+            if k1 == size and k2 == size:
+                break
+        shared = 0
+        for b in range(bins):
+            shared += min(below[b], above[b])
+        out[r] = shared / size
+    return out
 
 
 def min_similarity_over_actions(

@@ -195,3 +195,28 @@ def test_seeded_starts_make_a_learners_trials_independent_of_when_they_run():
     key = lambda r: (r.learner, r.trial)  # noqa: E731
     assert sorted(first_records + rest, key=key) == sorted(whole_records, key=key)
     _assert_same(again, whole.to_learners())
+
+
+def _same_files(a, b) -> None:
+    with np.load(a) as x, np.load(b) as y:
+        assert sorted(x.files) == sorted(y.files)
+        for key in x.files:
+            assert np.array_equal(x[key], y[key]), key
+
+
+@pytest.mark.parametrize("compress", [True, False])
+def test_a_batch_saves_learner_b_as_the_learner_itself_would_be_saved(tmp_path, compress):
+    from policies import GridRepresentation
+    from policies.batched import BatchedGridLearners
+
+    trees = BatchedTreeLearners(_learners(SEEDS[:2], epsilon=0.3))
+    _drive(trees, _learners(SEEDS[:2], epsilon=0.3), steps=1200, seed=8)
+    grids = BatchedGridLearners(GridRepresentation(), 6, SEEDS[:2], epsilon=0.3)
+    _drive(
+        grids, [QLearner(GridRepresentation(), 6, seed=s, epsilon=0.3) for s in SEEDS[:2]], 300, 9
+    )
+    for name, batch in (("tree", trees), ("grid", grids)):
+        for b in range(2):
+            direct = batch.save(b, tmp_path / f"{name}{b}.npz", compress)
+            via = save(batch.learner(b), tmp_path / f"{name}{b}_via.npz", compress)
+            _same_files(direct, via)

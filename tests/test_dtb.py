@@ -69,6 +69,46 @@ def test_vectorised_similarity_equals_the_reference_when_no_sampling_is_needed()
     assert candidate_similarity(side, values, 50, 30, 10, rng)[0] == math.inf
 
 
+def _similarity_by_hand(side, values, sample_size, min_records, bins, rng) -> list[float]:
+    """Eq. 8 per candidate as the docstring states it, one record at a time: the same
+    permutation per candidate, the first m records of each side in it, equal bins over their
+    pooled range."""
+    n_cand, n = side.shape
+    counts = side.sum(axis=1)
+    valid = [min(c, n - c) >= min_records for c in counts]
+    perm = rng.permuted(np.tile(np.arange(n), (sum(valid), 1)), axis=1)
+    out, row = [], 0
+    for c in range(n_cand):
+        if not valid[c]:
+            out.append(math.inf)
+            continue
+        m = min(sample_size, counts[c], n - counts[c])
+        order = perm[row].tolist()
+        row += 1
+        d1 = [values[i] for i in order if side[c, i]][:m]
+        d2 = [values[i] for i in order if not side[c, i]][:m]
+        lo, hi = min(d1 + d2), max(d1 + d2)
+        scale = bins / (hi - lo) if hi > lo else 0.0
+        h1, h2 = [0] * bins, [0] * bins
+        for d, h in ((d1, h1), (d2, h2)):
+            for v in d:
+                h[min(max(int((v - lo) * scale), 0), bins - 1)] += 1
+        out.append(sum(min(a, b) for a, b in zip(h1, h2, strict=True)) / m)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_similarity_equals_the_rule_computed_by_hand(seed) -> None:
+    rng = np.random.default_rng(seed)
+    n, candidates = 300, 40
+    side = rng.random((candidates, n)) < np.linspace(0.02, 0.98, candidates)[:, None]
+    values = np.round(rng.normal(size=n), 1) if seed % 2 else rng.normal(size=n)  # ties too
+    args = (side, values, 50, 30, 10)
+    got = candidate_similarity(*args, np.random.default_rng(seed + 100))
+    assert got.tolist() == _similarity_by_hand(*args, np.random.default_rng(seed + 100))
+    assert np.isinf(got).any() and np.isfinite(got).any()
+
+
 def test_policy_gate_passes_only_significant_opposite_preferences() -> None:
     rng = np.random.default_rng(1)
     n = 400

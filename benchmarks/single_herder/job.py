@@ -21,6 +21,7 @@ import json
 import os
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,7 @@ __all__ = [
     "start_job",
     "tree_of",
     "trial_row",
+    "uncompressed",
     "write_checkpoint",
 ]
 
@@ -211,13 +213,23 @@ def trial_row(
     )
 
 
+def uncompressed(learner: QLearner) -> Callable[[Path], Any]:
+    """``save_to`` of :func:`write_checkpoint` for an ordinary learner."""
+    return lambda path: save(learner, path, compress=False)
+
+
 def write_checkpoint(
-    folder: Path, learner: QLearner, state: dict[str, Any], done: int, seconds: float
+    folder: Path,
+    save_to: Callable[[Path], Any],
+    state: dict[str, Any],
+    done: int,
+    seconds: float,
 ) -> None:
-    """Save ``learner`` after ``done`` trials and point ``checkpoint.json`` at it (atomically,
-    after the archive is written), adding ``seconds`` of training to the job's time."""
+    """Save the learner after ``done`` trials (``save_to(path)`` writes it, uncompressed: it
+    is replaced soon) and point ``checkpoint.json`` at it (atomically, after the archive is
+    written), adding ``seconds`` of training to the job's time."""
     archive = f"checkpoint_{done}.npz"
-    save(learner, folder / archive)
+    save_to(folder / archive)
     previous = state.get("archive")
     state["trials"] = done
     state["archive"] = archive
@@ -269,7 +281,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
             if done % every == 0 or done == spec.trials:
                 f.flush()
                 os.fsync(f.fileno())
-                write_checkpoint(folder, learner, state, done, time.perf_counter() - started)
+                seconds = time.perf_counter() - started
+                write_checkpoint(folder, uncompressed(learner), state, done, seconds)
                 started = time.perf_counter()
     bar.close()
     return _finish(spec, method, env, learner, state, folder)

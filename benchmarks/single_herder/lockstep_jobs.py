@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -34,7 +35,15 @@ from policies.batched_tree import BatchedTreeLearners
 from policies.lockstep import SequentialLearners, TrialRecord, train_lockstep
 
 from .cases import training_seed
-from .job import job_dir, read_json, start_job, tree_of, trial_row, write_checkpoint
+from .job import (
+    job_dir,
+    read_json,
+    start_job,
+    tree_of,
+    trial_row,
+    uncompressed,
+    write_checkpoint,
+)
 from .methods import METHODS
 
 __all__ = ["GroupSpec", "batch_of", "train_group", "trained"]
@@ -64,10 +73,11 @@ def batch_of(learners: list[QLearner]) -> BatchedQLearners | SequentialLearners:
         return SequentialLearners(learners)
 
 
-def _learner(batch: BatchedQLearners | SequentialLearners, b: int) -> QLearner:
+def _saver(batch: BatchedQLearners | SequentialLearners, b: int) -> Callable[[Path], Any]:
+    """How learner b's checkpoint is written (a batch writes it from its arrays)."""
     if isinstance(batch, SequentialLearners):
-        return batch.learners[b]
-    return batch.learner(b)
+        return uncompressed(batch.learners[b])
+    return lambda path: batch.save(b, path, compress=False)
 
 
 def _tree(batch: BatchedQLearners | SequentialLearners, b: int) -> TreeRepresentation | None:
@@ -142,7 +152,7 @@ def train_group(spec: GroupSpec) -> float:
             files[b].flush()
             os.fsync(files[b].fileno())
             now = time.perf_counter()
-            write_checkpoint(folders[b], _learner(batch, b), state, done, now - since[b])
+            write_checkpoint(folders[b], _saver(batch, b), state, done, now - since[b])
             since[b] = now
 
     try:
