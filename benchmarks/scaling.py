@@ -6,14 +6,21 @@ each policy:
 
 * ``random``: uniform random continuous actions (one seeded Generator per cell);
 * ``drive-from-behind``: :class:`policies.heuristic.DriveFromBehind`;
-* ``strombom``: :class:`policies.heuristic.Strombom`, Strömbom et al.'s collect-and-drive.
+* ``strombom``: :class:`policies.heuristic.Strombom`, Strömbom et al.'s collect-and-drive;
+* ``aa-independent`` (learned): one AA Q-learner per herder (the paper's grid and abstract
+  actions, the single-herder benchmark's learner parameters), each on its own herder's
+  ``(d1, d2, theta)`` and the team reward, trained in lockstep on ``herding_v0.vector_env``
+  for ``--learn-trials`` trials per seed (``--learn-seeds``), then run greedily; only in the
+  cells of ``--learn-herders`` x ``--learn-sheep`` (others: ``-``).
 
 on ``herding_v0.parallel_env`` (the reference pymunk dynamics, constrained starts, continuous
-actions, episodes of at most ``--max-cycles`` steps). It reports each cell's success rate with
-its 95% Wilson interval and the mean time to goal of the successful episodes with a 95% normal
-interval, as a table (``scaling.md``) and one success heat map per policy (``scaling.png``).
-Cells are written to ``cells.jsonl`` as they finish; a rerun with the same settings continues
-after the last finished cell (a run with other settings into the same ``--out`` is refused).
+actions for the scripted herders and abstract ones for AA, episodes of at most
+``--max-cycles`` steps). A learned row pools its seeds' episodes (``--episodes`` per seed). It
+reports each cell's success rate with its 95% Wilson interval and the mean time to goal of the
+successful episodes with a 95% normal interval, as a table (``scaling.md``) and one success
+heat map per policy (``scaling.png``). Cells are written to ``cells.jsonl`` as they finish; a
+rerun with the same settings continues after the last finished cell (a run with other settings
+into the same ``--out`` is refused; a learned cell killed while training is trained again).
 
     python -m benchmarks.scaling --docs docs
 """
@@ -30,48 +37,134 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.single_herder.settings import Settings
 from benchmarks.vector_fidelity import mean_ci, wilson
 from herd_marl.envs import herding_v0
+from policies import GridRepresentation, QLearner, info_features
+from policies.batched import BatchedGridLearners
 from policies.heuristic import DriveFromBehind, Strombom
+from policies.lockstep import TrialRecord, train_lockstep
 
-__all__ = ["POLICIES", "evaluate_cell", "main", "run"]
+__all__ = ["LEARNED", "POLICIES", "evaluate_cell", "main", "run", "train_independent_aa"]
 
-POLICIES = ("random", "drive-from-behind", "strombom")
-Policy = Callable[[Any], dict[str, Any]]
+POLICIES = ("random", "drive-from-behind", "strombom", "aa-independent")
+LEARNED = ("aa-independent",)
+Policy = Callable[[Any, dict[str, Any]], dict[str, Any]]
+TRAINING_SEED = 50_000_000
+"""Training trial t of seed s in a cell resets from ``TRAINING_SEED + 100_000 s + t``: far from
+the held-out seeds (``--seed`` on)."""
 
 
 def _policy(name: str, seed: int) -> Policy:
-    """The (env -> actions) policy called ``name``; ``random`` draws from ``seed``."""
-    if name == "drive-from-behind":
-        return DriveFromBehind()
-    if name == "strombom":
-        return Strombom()
+    """The (env, infos -> actions) policy called ``name``; ``random`` draws from ``seed``."""
+    if name in ("drive-from-behind", "strombom"):
+        heuristic = DriveFromBehind() if name == "drive-from-behind" else Strombom()
+        return lambda env, infos: heuristic(env)
     rng = np.random.default_rng(seed)
-    return lambda env: {a: rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in env.agents}
+    return lambda env, infos: {a: rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in env.agents}
 
 
-def evaluate_cell(
-    policy: str, m: int, n: int, episodes: int, seed: int, max_cycles: int
-) -> dict[str, Any]:
-    """Success and time to goal of ``policy`` over ``episodes`` starts of an (M, N) cell."""
-    env = herding_v0.parallel_env(
-        num_herders=m, num_sheep=n, action_type="continuous", max_cycles=max_cycles
+def train_independent_aa(
+    m: int, n: int, seeds: Sequence[int], trials: int, max_cycles: int
+) -> tuple[list[dict[str, QLearner]], int]:
+    """One AA learner per herder for each seed, trained in lockstep on the vector env (one
+    sub-env per seed); returns ``[{agent: learner}]`` per seed and the env steps taken."""
+    settings = Settings().to_dict()
+    env = herding_v0.vector_env(
+        len(seeds),
+        num_herders=m,
+        num_sheep=n,
+        action_type="abstract",
+        backend="numba",
+        seed=0,
+        max_cycles=max_cycles,
     )
-    act = _policy(policy, seed + 1_000_003 * m + 7_919 * n)
+    learners = [
+        QLearner(GridRepresentation(), 6, seed=1_000 * s + h, **settings["learner"])
+        for s in seeds
+        for h in range(m)
+    ]
+    batch = BatchedGridLearners.from_learners(learners)
+    steps = [0]
+
+    def count(record: TrialRecord) -> None:
+        if record.learner % m == 0:
+            steps[0] += record.steps
+
+    train_lockstep(
+        env,
+        batch,
+        trials,
+        count,
+        start_seeds=lambda b, t: TRAINING_SEED + 100_000 * seeds[b] + t,
+    )
+    env.close()
+    trained = batch.to_learners()
+    teams = [{f"herder_{h}": trained[i * m + h] for h in range(m)} for i in range(len(seeds))]
+    return teams, steps[0]
+
+
+def _greedy(team: dict[str, QLearner]) -> Policy:
+    """The learners' greedy actions, each on its herder's features in the env's infos."""
+    return lambda env, infos: {
+        a: team[a].act(info_features(infos[a]), greedy=True) for a in env.agents
+    }
+
+
+def _episodes(env: Any, act: Policy, episodes: int, seed: int) -> tuple[int, list[float]]:
+    """Successes and times to goal of ``act`` over the starts ``seed`` .. ``seed + episodes``."""
     dt = env.unwrapped.task.world_params.dt
     successes = 0
     times: list[float] = []
     for e in range(episodes):
-        env.reset(seed=seed + e)
+        _, infos = env.reset(seed=seed + e)
         steps = 0
         success = False
         while env.agents:
-            *_, infos = env.step(act(env))
+            *_, infos = env.step(act(env, infos))
             steps += 1
             success = bool(next(iter(infos.values()))["success"]) if infos else success
         successes += success
         if success:
             times.append(steps * dt)
+    return successes, times
+
+
+def evaluate_cell(
+    policy: str,
+    m: int,
+    n: int,
+    episodes: int,
+    seed: int,
+    max_cycles: int,
+    learn: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Success and time to goal of ``policy`` over ``episodes`` starts of an (M, N) cell
+    (a learned policy: trained first as ``learn`` says, its seeds' episodes pooled)."""
+    learned = policy in LEARNED
+    env = herding_v0.parallel_env(
+        num_herders=m,
+        num_sheep=n,
+        action_type="abstract" if learned else "continuous",
+        max_cycles=max_cycles,
+    )
+    extra: dict[str, Any] = {}
+    if learned:
+        assert learn is not None
+        teams, env_steps = train_independent_aa(m, n, learn["seeds"], learn["trials"], max_cycles)
+        results = [_episodes(env, _greedy(team), episodes, seed) for team in teams]
+        successes = sum(k for k, _ in results)
+        times = [t for _, ts in results for t in ts]
+        extra = {
+            "seeds": list(learn["seeds"]),
+            "trials": learn["trials"],
+            "training_env_steps": env_steps,
+            "seed_success_rates": [k / episodes for k, _ in results],
+        }
+        episodes *= len(teams)
+    else:
+        act = _policy(policy, seed + 1_000_003 * m + 7_919 * n)
+        successes, times = _episodes(env, act, episodes, seed)
     env.close()
     low, high = wilson(successes, episodes)
     t_low, t_high = mean_ci(np.asarray(times)) if times else (math.nan, math.nan)
@@ -84,6 +177,7 @@ def evaluate_cell(
         "success_ci": [low, high],
         "time_to_goal_s": float(np.mean(times)) if times else math.nan,
         "time_ci": [t_low, t_high],
+        **extra,
     }
 
 
@@ -95,7 +189,22 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
         "episodes": args.episodes,
         "seed": args.seed,
         "max_cycles": args.max_cycles,
+        **(
+            {
+                "learn_herders": list(args.learn_herders),
+                "learn_sheep": list(args.learn_sheep),
+                "learn_seeds": list(args.learn_seeds),
+                "learn_trials": args.learn_trials,
+            }
+            if any(p in LEARNED for p in args.policies)
+            else {}
+        ),
     }
+
+
+def _runs(policy: str, m: int, n: int, args: argparse.Namespace) -> bool:
+    """True if the cell (M, N) has a row for ``policy`` (learned ones: their cells only)."""
+    return policy not in LEARNED or (m in args.learn_herders and n in args.learn_sheep)
 
 
 def run(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -116,13 +225,20 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
             if line.strip():
                 row = json.loads(line)
                 done[(row["policy"], row["num_herders"], row["num_sheep"])] = row
-    keys = [(p, m, n) for m in args.herders for n in args.sheep for p in args.policies]
+    keys = [
+        (p, m, n)
+        for m in args.herders
+        for n in args.sheep
+        for p in args.policies
+        if _runs(p, m, n, args)
+    ]
+    learn = {"seeds": list(args.learn_seeds), "trials": args.learn_trials}
     with cells.open("a") as f, tqdm(total=len(keys), initial=len(done), unit="cell") as bar:
         for key in keys:
             if key in done:
                 continue
             bar.set_description(f"{key[0]} M={key[1]} N={key[2]}")
-            row = evaluate_cell(*key, args.episodes, args.seed, args.max_cycles)
+            row = evaluate_cell(*key, args.episodes, args.seed, args.max_cycles, learn)
             f.write(json.dumps(row) + "\n")
             f.flush()
             done[key] = row
@@ -148,7 +264,7 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
     by_key = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in rows}
     for m in args.herders:
         for n in args.sheep:
-            cells = [_cell(by_key[(p, m, n)]) for p in policies]
+            cells = [_cell(by_key[(p, m, n)]) if (p, m, n) in by_key else "-" for p in policies]
             lines.append(f"| {m} | {n} | " + " | ".join(cells) + " |")
     herders = " ".join(str(m) for m in args.herders)
     sheep = " ".join(str(n) for n in args.sheep)
@@ -159,11 +275,31 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
         f"{args.seed + args.episodes - 1}, the same for every policy), herding_v0 on the pymunk "
         f"world, constrained starts, continuous actions, episodes of at most {args.max_cycles} "
         f"steps.",
-        "",
-        f"Regenerate: `python -m benchmarks.scaling --herders {herders} --sheep {sheep} "
-        f"--episodes {args.episodes} --seed {args.seed} --max-cycles {args.max_cycles} "
-        f"--docs docs`.",
     ]
+    command = (
+        f"python -m benchmarks.scaling --herders {herders} --sheep {sheep} "
+        f"--episodes {args.episodes} --seed {args.seed} --max-cycles {args.max_cycles}"
+    )
+    if any(p in LEARNED for p in policies):
+        learned = [r for r in rows if r["policy"] in LEARNED]
+        steps = sorted({r["training_env_steps"] for r in learned})
+        lines += [
+            "",
+            f"aa-independent: M independent AA learners, {args.learn_trials} training trials "
+            f"per seed on the vector env (seeds {' '.join(map(str, args.learn_seeds))}; "
+            f"{steps[0]:,} to {steps[-1]:,} env steps per seed over the cells), greedy on the "
+            f"same starts, {len(args.learn_seeds)} x {args.episodes} episodes pooled; run in "
+            "the cells M in "
+            f"{{{', '.join(map(str, args.learn_herders))}}} x N in "
+            f"{{{', '.join(map(str, args.learn_sheep))}}} only.",
+        ]
+        command += (
+            f" --policies {' '.join(policies)} --learn-herders "
+            f"{' '.join(map(str, args.learn_herders))} --learn-sheep "
+            f"{' '.join(map(str, args.learn_sheep))} --learn-seeds "
+            f"{' '.join(map(str, args.learn_seeds))} --learn-trials {args.learn_trials}"
+        )
+    lines += ["", f"Regenerate: `{command} --docs docs`."]
     return "\n".join(lines) + "\n"
 
 
@@ -181,12 +317,21 @@ def plot(rows: list[dict[str, Any]], args: argparse.Namespace, path: Path) -> No
     )
     for ax, policy in zip(axes[0], policies, strict=True):
         grid = np.array(
-            [[by_key[(policy, m, n)]["success_rate"] for n in args.sheep] for m in args.herders]
+            [
+                [
+                    by_key[(policy, m, n)]["success_rate"] if (policy, m, n) in by_key else np.nan
+                    for n in args.sheep
+                ]
+                for m in args.herders
+            ]
         )
-        ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="viridis", origin="upper")
+        cmap = plt.get_cmap("viridis").with_extremes(bad="lightgrey")
+        ax.imshow(np.ma.masked_invalid(grid), vmin=0.0, vmax=1.0, cmap=cmap, origin="upper")
         for i in range(len(args.herders)):
             for j in range(len(args.sheep)):
                 value = grid[i, j]
+                if np.isnan(value):
+                    continue
                 ax.text(
                     j,
                     i,
@@ -211,13 +356,23 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--herders", type=int, nargs="+", default=[1, 2, 3, 5])
     parser.add_argument("--sheep", type=int, nargs="+", default=[5, 10, 30, 100])
-    parser.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
+    parser.add_argument(
+        "--policies", nargs="+", default=[p for p in POLICIES if p not in LEARNED], choices=POLICIES
+    )
     parser.add_argument("--episodes", type=int, default=50, help="held-out starts per cell")
     parser.add_argument("--seed", type=int, default=30_000, help="first reset seed")
     parser.add_argument("--max-cycles", type=int, default=400, help="steps per episode at most")
     parser.add_argument("--out", default="results/scaling", help="output folder")
     parser.add_argument("--docs", default=None, help="also write scaling.md and scaling.png here")
+    parser.add_argument("--learn-herders", type=int, nargs="+", default=[2, 3])
+    parser.add_argument("--learn-sheep", type=int, nargs="+", default=[5, 10, 30])
+    parser.add_argument("--learn-seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--learn-trials", type=int, default=5000, help="training trials per seed")
     args = parser.parse_args(argv)
+    if args.learn_trials < 1 or any(s < 0 for s in args.learn_seeds):
+        parser.error("--learn-trials must be >= 1 and --learn-seeds non-negative")
+    if len(set(args.learn_seeds)) != len(args.learn_seeds):
+        parser.error(f"--learn-seeds {args.learn_seeds} repeats a seed")
     for name in ("herders", "sheep"):
         bad = [v for v in getattr(args, name) if v < 1]
         if bad:

@@ -550,8 +550,9 @@ class BatchedGridLearners(BatchedQLearners):
         """Learner b without its Q values (its table a placeholder)."""
         grid = self.representation
         rep = GridRepresentation(grid.bins, grid.low, grid.high)
+        unused = QTable(1, 1)  # a grid's observe only marks the cell as visited
         for s in np.flatnonzero(self._seen[b]).tolist():
-            rep.observe(s, (), 0, 0.0, 0.0, QTable(1, 1))
+            rep.observe(s, (), 0, 0.0, 0.0, unused)
         learner = QLearner(
             rep,
             self.n_actions,

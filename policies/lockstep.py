@@ -4,11 +4,13 @@ The learners are a batch (:class:`~policies.batched.BatchedGridLearners` for the
 methods, :class:`~policies.batched_tree.BatchedTreeLearners` for the decision trees: one
 compiled call acts or learns for all B) or :class:`SequentialLearners`, B ordinary
 :class:`~policies.qlearner.QLearner` s of any representation called one after another (the
-tree rules a batch does not cover). Learner b acts in sub-env b only,
-so each learner's run is an ordinary single-herder training run (trial after trial, each a
-fresh start), and B of them cost one vector step and two learner calls per step. A learner
-that has done its ``trials`` stops acting and learning while the others finish (its sub-env
-idles with action 0).
+tree rules a batch does not cover). With one herder per sub-env, learner b acts in sub-env b
+only, so each learner's run is an ordinary single-herder training run (trial after trial, each
+a fresh start), and B of them cost one vector step and two learner calls per step. With M
+herders, learner ``b * M + h`` is herder h of sub-env b: independent learners, each on its own
+herder's features and reward (the team reward of herding_v0), ending their trials together. A
+learner that has done its ``trials`` stops acting and learning while the others finish (its
+herder idles with action 0).
 
 The learning is :class:`~policies.qlearner.QLearner`'s, transition for transition (eq. 5 on
 the step's final point, no bootstrap on success, bootstrap on truncation); the starts are the
@@ -149,14 +151,11 @@ def _per_learner(name: str, value: Any, b: int, least: int) -> IntArray:
 
 
 def _check(env: Any, learners: Any) -> None:
-    if env.num_herders != 1:
+    expected = env.num_envs * env.num_herders
+    if learners.num_learners != expected:
         raise ValueError(
-            f"the env has {env.num_herders} herders; lockstep training is single-herder"
-        )
-    if env.num_envs != learners.num_learners:
-        raise ValueError(
-            f"the env has {env.num_envs} sub-envs but there are {learners.num_learners} "
-            "learners; expected one sub-env per learner"
+            f"the env has {env.num_envs} sub-envs of {env.num_herders} herder(s) but there "
+            f"are {learners.num_learners} learners; expected one per herder ({expected})"
         )
     n = getattr(env.single_action_space, "n", None)
     if n != learners.n_actions:
@@ -176,8 +175,10 @@ class _Trials:
         on_trial: Callable[[TrialRecord], None] | None,
         first_trial: IntArray,
         start_seeds: Callable[[int, int], int] | None,
+        herders: int,
     ) -> None:
         b = trials.shape[0]
+        self.herders = herders
         self.trials = trials
         self.on_trial = on_trial
         self.first_trial = first_trial
@@ -206,11 +207,16 @@ class _Trials:
         self.returns[ended] = 0.0
         self.active &= self.done < self.trials
 
+    def learners(self, per_env: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """A per-sub-env array as a per-learner one (every herder of the sub-env)."""
+        return np.repeat(per_env, self.herders)
+
     def reset(self, env: Any, mask: NDArray[np.bool_] | None = None) -> None:
-        """Reset the sub-envs of ``mask`` (all if None), each from its next trial's seed."""
+        """Reset the sub-envs of ``mask`` (all if None), each from its next trial's seed (that
+        of its first herder's learner: the herders of a sub-env end their trials together)."""
         options: dict[str, Any] = {} if mask is None else {"mask": mask}
         if self.start_seeds is not None:
-            trial = self.first_trial + self.done
+            trial = (self.first_trial + self.done)[:: self.herders]
             options["seeds"] = np.array(
                 [self.start_seeds(i, int(t)) for i, t in enumerate(trial.tolist())],
                 dtype=np.int64,
@@ -268,7 +274,8 @@ def _run(
     calls numba's parallel build as loaded from its own cache is saved without it and crashes
     when loaded in a later process (numba 0.6x), and a lockstep batch is a handful of learners
     anyway."""
-    b = actions.shape[0]
+    m = actions.shape[1]
+    b = features.shape[0]  # learners: herder h of sub-env e is learner e * m + h
     states = _states(features, tree, grid, nodes)
     before = np.empty_like(features)  # the step's starting points (features: its final ones)
     rewards = np.empty(b)  # the step's rewards (float64) and terminations, rewritten each step
@@ -277,17 +284,17 @@ def _run(
     for _ in range(max_steps):
         acts = _act(q, states, epsilon, False, active, uniforms, start)
         for i in range(b):
-            actions[i, 0] = acts[i]
+            actions[i // m, i % m] = acts[i]
         vector_env._step_serial(*args)
         before[:] = features
         for i in range(b):
-            features[i, 0] = info[0, i, 0]
-            features[i, 1] = info[1, i, 0]
-            features[i, 2] = info[2, i, 0]
+            e, h = i // m, i % m
+            features[i, 0] = info[0, e, h]
+            features[i, 1] = info[1, e, h]
+            features[i, 2] = info[2, e, h]
+            rewards[i] = reward[e, h]
+            terminated[i] = flags[0, e, h]
         following = _states(features, tree, grid, nodes)
-        for i in range(b):
-            rewards[i] = reward[i, 0]
-            terminated[i] = flags[0, i, 0]
         _update(
             q,
             states,
@@ -311,7 +318,7 @@ def _run(
                 updates[i] += 1
                 steps[i] += 1
                 returns[i] += rewards[i]
-                ended |= flags[0, i, 0] or flags[1, i, 0]
+                ended |= flags[0, i // m, i % m] or flags[1, i // m, i % m]
         states = following
         if ended or stop:
             return
@@ -330,12 +337,12 @@ def _train_compiled(env: Any, learners: BatchedQLearners, run: _Trials) -> None:
     kernel, args, actions, (reward, flags, success, info) = env.compiled_step()
     if kernel not in (vector_env._step_serial, vector_env._step_parallel):
         raise RuntimeError(f"compiled_step() returned an unknown kernel {kernel!r}")
-    b = env.num_envs
-    td = np.zeros(b)
-    dq = np.zeros(b)
+    n = learners.num_learners
+    td = np.zeros(n)
+    dq = np.zeros(n)
     while run.active.any():
         learners._reserve(2 * env.max_cycles)
-        features = np.ascontiguousarray(env.features[:, 0])
+        features = np.ascontiguousarray(env.features.reshape(n, 3))
         tree, grid, nodes, notes = learners.compiled_parts()
         _run(
             args,
@@ -367,12 +374,12 @@ def _train_compiled(env: Any, learners: BatchedQLearners, run: _Trials) -> None:
         learners.last_td_error = np.where(run.active, td, learners.last_td_error)
         learners.last_delta_q = np.where(run.active, dq, learners.last_delta_q)
         learners.settle()  # a tree's split checks (they come before the episode's end)
-        done = flags[0, :, 0] | flags[1, :, 0]
+        done = flags[0, :, 0] | flags[1, :, 0]  # the herders of a sub-env end together
         flags[:] = False  # a return for a check must not read these as ended again
-        ended = done & run.active
+        ended = run.learners(done) & run.active
         if ended.any():
             learners.end_episode(ended)
-            run.end(ended, success, learners.visited)
+            run.end(ended, run.learners(success), learners.visited)
         if done.any():
             # every sub-env that ended restarts, the idle ones too (as the autoreset would)
             run.reset(env, done)
@@ -386,19 +393,20 @@ def train_lockstep(
     first_trial: int | Sequence[int] | IntArray = 0,
     start_seeds: Callable[[int, int], int] | None = None,
 ) -> None:
-    """Train learner b on sub-env b of ``env`` (``herding_v0.vector_env`` with one herder and
-    the learners' discrete action type) until learner b has done ``trials`` (or
-    ``trials[b]``) more trials.
+    """Train learner b on sub-env b of ``env`` (``herding_v0.vector_env`` with the learners'
+    discrete action type) until learner b has done ``trials`` (or ``trials[b]``) more trials;
+    with M herders per sub-env, learner ``b * M + h`` is herder h of sub-env b.
 
     Args:
-        env: the vector env, one sub-env per learner; it is reset first.
+        env: the vector env, one sub-env per learner (M per sub-env with M herders); it is
+            reset first.
         learners: a batch (``BatchedGridLearners``, ``BatchedTreeLearners``) or
             ``SequentialLearners``.
         trials: trials to run, for every learner or one count per learner (0: it idles).
         on_trial: receives every finished trial as it ends.
         first_trial: the number of each learner's first trial here (a resumed run's trials
             done), for the records and the start seeds.
-        start_seeds: ``start_seeds(b, trial)`` is the reset seed of learner b's trial
+        start_seeds: ``start_seeds(b, trial)`` is the reset seed of sub-env b's trial
             (``reset(options={"seeds": ...})``); ``None`` leaves the starts to the sub-envs'
             own Generators.
 
@@ -407,32 +415,33 @@ def train_lockstep(
     returns to Python only when an episode ends or a tree's split check is due; it gives the
     same trials, bit for bit, as the Python loop.
     """
-    b = env.num_envs
     _check(env, learners)
+    n, m = learners.num_learners, env.num_herders
     run = _Trials(
-        _per_learner("trials", trials, b, 0),
+        _per_learner("trials", trials, n, 0),
         on_trial,
-        _per_learner("first_trial", first_trial, b, 0),
+        _per_learner("first_trial", first_trial, n, 0),
         start_seeds,
+        m,
     )
     run.reset(env)
     if _compiled(env, learners):
         _train_compiled(env, learners, run)  # type: ignore[arg-type]
         return
-    features = env.features[:, 0]
+    features = env.features.reshape(n, 3)
     while run.active.any():
         active = run.active
         actions = learners.act(features, active=active)
-        _, rewards, terminations, _, infos = env.step(actions[:, None])
-        final = np.column_stack((infos["d1"][:, 0], infos["d2"][:, 0], infos["theta"][:, 0]))
-        reward = rewards[:, 0]
-        learners.update(features, actions, reward, final, terminations[:, 0], active=active)
+        _, rewards, terminations, _, infos = env.step(actions.reshape(-1, m))
+        final = np.stack([infos[k].reshape(n) for k in ("d1", "d2", "theta")], axis=1)
+        reward = rewards.reshape(n)
+        learners.update(features, actions, reward, final, terminations.reshape(n), active=active)
         run.steps += active
         run.returns += np.where(active, reward.astype(np.float64), 0.0)
-        ended = infos["_final"] & active
+        ended = run.learners(infos["_final"]) & active
         if ended.any():
             learners.end_episode(ended)
-            run.end(ended, infos["success"], learners.visited)
+            run.end(ended, run.learners(infos["success"]), learners.visited)
         if start_seeds is not None and infos["_final"].any():
             run.reset(env, infos["_final"])  # the autoreset's starts, replaced by the seeded
-        features = env.features[:, 0]
+        features = env.features.reshape(n, 3)

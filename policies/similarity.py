@@ -107,12 +107,14 @@ def _similarities(
     out = np.empty(rows)
     below = np.zeros(bins, dtype=np.int64)
     above = np.zeros(bins, dtype=np.int64)
+    chosen = np.empty(n, dtype=np.int64)  # the records of D1 and D2, in permutation order
     for r in range(rows):
         size = m[r]
         lo = np.inf
         hi = -np.inf
         k1 = 0
         k2 = 0
+        count = 0
         for j in range(n):
             i = perm[r, j]
             if side[r, i]:
@@ -123,6 +125,8 @@ def _similarities(
                 if k2 == size:
                     continue
                 k2 += 1
+            chosen[count] = i
+            count += 1
             lo = min(lo, values[i])
             hi = max(hi, values[i])
             if k1 == size and k2 == size:
@@ -131,27 +135,14 @@ def _similarities(
         scale = bins / span if span > 0 else 0.0
         below[:] = 0
         above[:] = 0
-        k1 = 0
-        k2 = 0
-        for j in range(n):
-            i = perm[r, j]
-            low_side = side[r, i]
-            if low_side:
-                if k1 == size:
-                    continue
-                k1 += 1
-            else:
-                if k2 == size:
-                    continue
-                k2 += 1
+        for c in range(count):
+            i = chosen[c]
             b = int((values[i] - lo) * scale)
             b = 0 if b < 0 else (bins - 1 if b > bins - 1 else b)
-            if low_side:
+            if side[r, i]:
                 below[b] += 1
             else:
                 above[b] += 1
-            if k1 == size and k2 == size:
-                break
         shared = 0
         for b in range(bins):
             shared += min(below[b], above[b])

@@ -206,3 +206,29 @@ def test_tree_learners_train_in_lockstep_through_their_own_representation():
     for b, lr in enumerate(learners.learners):
         assert lr.updates == sum(r.steps for r in records if r.learner == b)
         assert lr.episodes == 6 and trees[b].clock == lr.updates
+
+
+def test_several_herders_per_sub_env_train_as_independent_learners():
+    """With M herders, learner e * M + h is herder h of sub-env e: the compiled loop equals
+    the Python loop over QLearners, and a sub-env's herders end their trials together."""
+    from herd_marl.envs import herding_v0
+    from policies.lockstep import SequentialLearners, train_lockstep
+
+    def run(make):
+        env = herding_v0.vector_env(2, num_herders=3, num_sheep=5, seed=4, max_cycles=80)
+        learners = make([QLearner(GridRepresentation(), 6, seed=s, epsilon=0.3) for s in range(6)])
+        records = []
+        train_lockstep(env, learners, 4, records.append, start_seeds=lambda b, t: 10 * b + t)
+        return learners, records
+
+    batch, batch_records = run(BatchedGridLearners.from_learners)
+    seq, seq_records = run(SequentialLearners)
+    assert batch_records == seq_records
+    for b, lr in enumerate(seq.learners):
+        assert np.array_equal(batch.q[b], lr.table.to_array())
+    by = {(r.learner, r.trial): r for r in batch_records}
+    for e in range(2):
+        for t in range(4):
+            team = [by[(3 * e + h, t)] for h in range(3)]
+            assert len({(r.success, r.steps, r.returns) for r in team}) == 1
+    assert not np.array_equal(batch.q[0], batch.q[1])  # each herder learns on its own

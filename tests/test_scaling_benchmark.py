@@ -42,3 +42,25 @@ def test_bad_arguments_are_refused_before_any_work(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--herders", "0", "--out", str(tmp_path)])
     assert "--herders [0] is not valid" in capsys.readouterr().err
+
+
+def test_independent_aa_learners_train_and_run_only_in_their_cells(tmp_path):
+    out = tmp_path / "run"
+    flags = ["--herders", "1", "2", "--sheep", "5", "--episodes", "3", "--out", str(out)]
+    flags += ["--policies", "drive-from-behind", "aa-independent", "--learn-herders", "2"]
+    flags += ["--learn-sheep", "5", "--learn-seeds", "0", "1", "--learn-trials", "4"]
+    main(flags)
+    rows = [json.loads(line) for line in (out / "cells.jsonl").read_text().splitlines()]
+    learned = [r for r in rows if r["policy"] == "aa-independent"]
+    assert [(r["num_herders"], r["num_sheep"]) for r in learned] == [(2, 5)]
+    (row,) = learned
+    assert row["episodes"] == 2 * 3 and row["seeds"] == [0, 1] and row["trials"] == 4
+    assert len(row["seed_success_rates"]) == 2
+    assert row["success_rate"] == pytest.approx(sum(row["seed_success_rates"]) / 2)
+    assert 4 * 1 <= row["training_env_steps"] <= 4 * 2 * 400  # both seeds' trials, env steps
+    text = (out / "scaling.md").read_text()
+    assert "| 1 | 5 | " in text and text.split("| 1 | 5 | ")[1].split("\n")[0].endswith("| - |")
+    assert "--learn-trials 4" in text
+    # the same seeds train the same learners: the row is reproduced exactly
+    again = evaluate_cell("aa-independent", 2, 5, 3, 30_000, 400, {"seeds": [0, 1], "trials": 4})
+    assert again == row

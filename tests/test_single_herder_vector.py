@@ -49,6 +49,7 @@ class _Crash(RuntimeError):
     pass
 
 
+@pytest.mark.run_once
 def test_a_crashed_vector_run_resumes_to_identical_results(tmp_path, monkeypatch):
     straight = tmp_path / "straight"
     assert main([*ARGS, "--out", str(straight)]) == 0
@@ -86,6 +87,7 @@ def test_a_crashed_vector_run_resumes_to_identical_results(tmp_path, monkeypatch
     assert main([*ARGS[2:], "--out", str(crashed)]) == 2
 
 
+@pytest.mark.run_once
 def test_vector_jobs_are_evaluated_on_the_pymunk_env(tmp_path):
     out = tmp_path / "run"
     args = [*ARGS]
