@@ -144,7 +144,7 @@ def to_markdown(result: dict[str, Any]) -> str:
     agree = sum(r["agree"] for r in result["rows"])
     lines += [
         "",
-        f"{len(result['seeds'])} seeds x {result['trials']} trials per method; mean over seeds "
+        f"{len(result['seeds'])} seeds x {result['trials']:,} trials per method; mean over seeds "
         f"with a 95% Student-t interval; {agree} of {len(result['rows'])} quantities overlap. "
         "Greedy success is measured on the pymunk env for both backends.",
         "",

@@ -287,11 +287,17 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
             "",
             f"aa-independent: M independent AA learners, {args.learn_trials} training trials "
             f"per seed on the vector env (seeds {' '.join(map(str, args.learn_seeds))}; "
-            f"{steps[0]:,} to {steps[-1]:,} env steps per seed over the cells), greedy on the "
+            f"{steps[0]:,} to {steps[-1]:,} env steps per cell, its seeds together), greedy on the "
             f"same starts, {len(args.learn_seeds)} x {args.episodes} episodes pooled; run in "
             "the cells M in "
             f"{{{', '.join(map(str, args.learn_herders))}}} x N in "
-            f"{{{', '.join(map(str, args.learn_sheep))}}} only.",
+            f"{{{', '.join(map(str, args.learn_sheep))}}} only. Success by seed: "
+            + "; ".join(
+                f"M = {r['num_herders']}, N = {r['num_sheep']}: "
+                + " ".join(f"{v:.2f}" for v in r["seed_success_rates"])
+                for r in learned
+            )
+            + ".",
         ]
         command += (
             f" --policies {' '.join(policies)} --learn-herders "

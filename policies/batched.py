@@ -306,7 +306,7 @@ class BatchedQLearners:
         """``(tree, grid, nodes, notes)`` for the compiled lockstep loop (:mod:`policies.lockstep`):
         whether states are a tree's leaves, the grid axes (``_cells``), the trees' routing
         arrays (``_leaves``) and their record notes (``_record``); the unused kind is filled
-        with :func:`no_grid` / :func:`no_tree`, so the loop has one type signature (and one
+        with ``no_grid()`` / ``no_tree()``, so the loop has one type signature (and one
         cache entry) for both."""
         raise NotImplementedError
 

@@ -37,7 +37,8 @@ __all__ = ["LockstepLearners", "SequentialLearners", "TrialRecord", "train_locks
 
 
 class LockstepLearners(Protocol):
-    """What :func:`train_lockstep` needs of B learners (as :class:`BatchedGridLearners`)."""
+    """What :func:`train_lockstep` needs of B learners (as
+    :class:`~policies.batched.BatchedGridLearners` has it)."""
 
     num_learners: int
     n_actions: int

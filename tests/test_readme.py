@@ -109,6 +109,17 @@ def test_vectorised_herding_section_states_measured_numbers_and_links_its_site_p
     assert page.startswith("# Vectorised herding\n") and "herding_v0.vector_env" in page
 
 
+def test_vector_backend_section_states_its_measured_times_and_agreement():
+    section = _section("The single-herder benchmark in a minute")
+    assert "--backend vector" in section and "BatchedTreeLearners" in section
+    items = [b.split("\n\n")[0] for b in re.split(r"\n- ", section)[1:]]
+    bullets = [b for b in items if "docs/" in b]
+    assert len(bullets) == 2  # the training times, the agreement
+    for bullet in bullets:
+        _check_bullet_numbers(bullet)
+    assert (ROOT / "docs" / "backends.png").exists()
+
+
 def test_readme_keeps_no_copy_of_generated_text():
     """Tables and the env specification live in their files; the README links them."""
     assert "### Observation Space" not in README and "| index | observation" not in README
