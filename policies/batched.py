@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from policies._jit import njit
 from policies.qlearner import UNIFORM_BLOCK, QLearner
-from policies.representation import QTable
+from policies.representation import QTable, StateRepresentation
 from policies.schedules import Schedule
 from policies.tabular import GridRepresentation
 
@@ -256,6 +256,20 @@ class BatchedQLearners:
             rng = np.random.default_rng()
             rng.bit_generator.state = learner._rng.bit_generator.state
             self._rngs[i] = rng
+
+    def _as_learner(self, b: int, representation: StateRepresentation) -> QLearner:
+        """Learner b as a ``QLearner`` over ``representation``: the batch's parameters, b's
+        seed, counters, schedule values and random stream (its table still to be set)."""
+        learner = QLearner(
+            representation,
+            self.n_actions,
+            self.alpha_schedule,
+            self.gamma,
+            self.epsilon_schedule,
+            self.seeds[b],
+            self.initial_q,
+        )
+        return self._restore(b, learner)
 
     def _restore(self, b: int, learner: QLearner) -> QLearner:
         """Write learner b's counters, schedule values and random stream into ``learner``."""
@@ -553,16 +567,7 @@ class BatchedGridLearners(BatchedQLearners):
         unused = QTable(1, 1)  # a grid's observe only marks the cell as visited
         for s in np.flatnonzero(self._seen[b]).tolist():
             rep.observe(s, (), 0, 0.0, 0.0, unused)
-        learner = QLearner(
-            rep,
-            self.n_actions,
-            self.alpha_schedule,
-            self.gamma,
-            self.epsilon_schedule,
-            self.seeds[b],
-            self.initial_q,
-        )
-        return self._restore(b, learner)
+        return self._as_learner(b, rep)
 
     # -- states -------------------------------------------------------------------------------
 

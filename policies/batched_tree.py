@@ -338,17 +338,9 @@ class BatchedTreeLearners(BatchedQLearners):
         """Learner b over a copy of its tree holding ``records`` (None: empty buffers)."""
         tree = self._trees[b]
         rep = TreeRepresentation.from_dict(tree.to_dict(), records, tree.rng_state)
-        learner = QLearner(
-            rep,
-            self.n_actions,
-            self.alpha_schedule,
-            self.gamma,
-            self.epsilon_schedule,
-            self.seeds[b],
-            self.initial_q,
-        )
+        learner = self._as_learner(b, rep)
         learner.table = QTable.from_array(self.q[b, : tree.nodes_created])
-        return self._restore(b, learner)
+        return learner
 
     # -- states -------------------------------------------------------------------------------
 
