@@ -19,6 +19,7 @@ import sys
 import textwrap
 import warnings
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -244,7 +245,16 @@ def test_a_task_written_as_two_files_passes_pettingzoo_suite(reach_v0):
         api_test(parallel_to_aec(reach_v0.parallel_env(action_type=action_type)), num_cycles=100)
         parallel_api_test(reach_v0.parallel_env(action_type=action_type), num_cycles=100)
         parallel_seed_test(functools.partial(reach_v0.parallel_env, action_type=action_type))
-    max_cycles_test(reach_v0)
+    # PettingZoo's max_cycles test resets without a seed and counts every agent's steps: a
+    # random start within the reach radius of the goal would end an agent's episode before
+    # max_cycles (a flaky failure), so the goal is made unreachable in its 4 steps
+    unreachable = {"reach_radius": 1e-9}
+    max_cycles_test(
+        SimpleNamespace(
+            parallel_env=functools.partial(reach_v0.parallel_env, **unreachable),
+            env=functools.partial(reach_v0.env, **unreachable),
+        )
+    )
 
 
 def test_the_all_env_checks_cover_it_and_pass(reach_v0):

@@ -175,6 +175,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.run_once
 def test_killed_multi_worker_run_resumes_to_identical_results(tmp_path):
     """SIGKILL of a two-worker run: its workers end with it, and the restart finishes with
     every job's trials.csv byte-identical to an uninterrupted run (no row twice, one line
@@ -313,6 +314,7 @@ def test_validation_set_is_a_third_set_of_starts(tmp_path):
     assert main(["--set", "eval_set=test", "--out", str(tmp_path / "bad"), *TINY]) == 2
 
 
+@pytest.mark.run_once
 def test_run_folders_from_before_eval_set_resume(tmp_path):
     """A config.json written before the eval_set option (held-out evaluation) still resumes."""
     out = tmp_path / "run"
