@@ -25,6 +25,7 @@ traces (``trace_decay > 0``).
 from __future__ import annotations
 
 import os
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -173,7 +174,7 @@ def no_tree() -> tuple[tuple[Any, ...], tuple[Any, ...]]:
     return nodes, notes
 
 
-class BatchedQLearners:
+class BatchedQLearners(ABC):
     """What every batch of B tabular Q-learners shares: the epsilon-greedy choice, the eq. 5
     update, the schedules, the counters and the random streams, each learner's as
     :class:`~policies.qlearner.QLearner` keeps them.
@@ -283,26 +284,26 @@ class BatchedQLearners:
         learner.set_random_state(self._rngs[b].bit_generator.state, pending[::-1].tolist())
         return learner
 
+    @abstractmethod
     def learner(self, b: int) -> QLearner:
         """Learner b as an ordinary ``QLearner`` in exactly its batched state."""
-        raise NotImplementedError
 
     def to_learners(self) -> list[QLearner]:
         """B ordinary ``QLearner`` s in exactly this batch's state (tables, counters, schedule
         values, Generators and unconsumed uniforms): each continues as its batched self would."""
         return [self.learner(b) for b in range(self.num_learners)]
 
+    @abstractmethod
     def save(self, b: int, path: str | os.PathLike[str], compress: bool = True) -> Path:
         """Write learner b to ``path`` as ``policies.save(self.learner(b), path)`` would (the
         same file content), without building Python copies of its table and records first:
         what a training run's checkpoints need."""
-        raise NotImplementedError
 
     # -- states -------------------------------------------------------------------------------
 
+    @abstractmethod
     def states(self, features: Any) -> IntArray:
         """The state id of each learner's feature point, (B, k) -> (B,)."""
-        raise NotImplementedError
 
     def _features(self, features: Any) -> FloatArray:
         array = np.asarray(features, dtype=np.float64)
@@ -316,16 +317,17 @@ class BatchedQLearners:
             raise ValueError("features contains NaN or inf; expected finite feature points")
         return array
 
+    @abstractmethod
     def compiled_parts(self) -> tuple[bool, tuple[Any, ...], tuple[Any, ...], tuple[Any, ...]]:
         """``(tree, grid, nodes, notes)`` for the compiled lockstep loop (:mod:`policies.lockstep`):
         whether states are a tree's leaves, the grid axes (``_cells``), the trees' routing
         arrays (``_leaves``) and their record notes (``_record``); the unused kind is filled
         with ``no_grid()`` / ``no_tree()``, so the loop has one type signature (and one
         cache entry) for both."""
-        raise NotImplementedError
 
     def settle(self) -> None:
         """Do what the compiled loop left to Python (a tree's split checks); grids: nothing."""
+        return None
 
     def _observed(
         self,
@@ -337,6 +339,7 @@ class BatchedQLearners:
         mask: NDArray[np.bool_],
     ) -> None:
         """After an update: what the representation records (a tree's records); grids: none."""
+        return None
 
     # -- uniforms -----------------------------------------------------------------------------
 
@@ -561,7 +564,9 @@ class BatchedGridLearners(BatchedQLearners):
         return save(self._bare(b), path, compress, q=self.q[b])
 
     def _bare(self, b: int) -> QLearner:
-        """Learner b without its Q values (its table a placeholder)."""
+        """Learner b with the grid's visited marks, counters and random stream; its table is
+        the constructor's fresh one, not the batch's Q values (``self.q[b]``), which the caller
+        sets or writes."""
         grid = self.representation
         rep = GridRepresentation(grid.bins, grid.low, grid.high)
         unused = QTable(1, 1)  # a grid's observe only marks the cell as visited

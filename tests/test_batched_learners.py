@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from _batched import drive
 
 from policies import GridRepresentation, QLearner, load, save
 from policies.batched import BatchedGridLearners
@@ -26,27 +27,16 @@ def _learners(seeds, **kwargs) -> list[QLearner]:
 def _drive(batch, learners, steps: int, seed: int, greedy_every: int = 0):
     """The same random transitions for the batch and for each learner one by one; every
     action, TD error and episode end compared as it happens."""
-    rng = np.random.default_rng(seed)
-    b = len(learners)
-    feats = _points(rng, b)
-    for t in range(steps):
-        greedy = bool(greedy_every) and t % greedy_every == 0
-        actions = batch.act(feats, greedy=greedy)
-        expected = [lr.act(tuple(f), greedy=greedy) for lr, f in zip(learners, feats, strict=True)]
-        assert actions.tolist() == expected
-        rewards = rng.normal(size=b).astype(np.float32)  # the env's rewards are float32
-        terminated = rng.random(b) < 0.05
-        nxt = _points(rng, b)
-        td = batch.update(feats, actions, rewards, nxt, terminated)
-        for i, lr in enumerate(learners):
-            assert td[i] == lr.update(
-                tuple(feats[i]), int(actions[i]), rewards[i], tuple(nxt[i]), bool(terminated[i])
-            )
-        ended = terminated | (rng.random(b) < 0.02)
-        batch.end_episode(ended)
-        for i in np.flatnonzero(ended):
-            learners[i].end_episode()
-        feats = np.where(ended[:, None], _points(rng, b), nxt)
+
+    def transition(rng, feats, actions):
+        rewards = rng.normal(size=len(feats)).astype(np.float32)  # the env's are float32
+        terminated = rng.random(len(feats)) < 0.05
+        return rewards, terminated, _points(rng, len(feats))
+
+    def greedy(t: int) -> bool:
+        return bool(greedy_every) and t % greedy_every == 0
+
+    drive(batch, learners, steps, np.random.default_rng(seed), _points, transition, greedy)
 
 
 def _assert_same(batch: BatchedGridLearners, learners: list[QLearner]) -> None:

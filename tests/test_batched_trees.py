@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from _batched import drive
 
 from policies import QLearner, TreeRepresentation, load, save
 from policies.batched_tree import BatchedTreeLearners
@@ -28,29 +29,17 @@ def _points(rng: np.random.Generator, b: int) -> np.ndarray:
 def _drive(batch, learners, steps: int, seed: int, noise: float = 1.0) -> None:
     """The same random transitions for the batch and the learners; every action and TD error
     compared as it happens (both see the trees as they are split)."""
-    rng = np.random.default_rng(seed)
-    b = len(learners)
-    feats = _points(rng, b)
-    for t in range(steps):
-        greedy = t % 11 == 0
-        actions = batch.act(feats, greedy=greedy)
-        expected = [lr.act(tuple(f), greedy=greedy) for lr, f in zip(learners, feats, strict=True)]
-        assert actions.tolist() == expected
+
+    def transition(rng, feats, actions):
         # rewards that depend on the point and the action: a structure worth splitting on
+        b = len(feats)
         rewards = np.sign(feats[:, 2]) * (actions - 2.5) + noise * rng.normal(size=b)
-        rewards = rewards.astype(np.float32)
         terminated = rng.random(b) < 0.03
         nxt = np.clip(feats + rng.normal(scale=0.2, size=(b, 3)), [0, 0, -np.pi], [6.4, 6.4, np.pi])
-        td = batch.update(feats, actions, rewards, nxt, terminated)
-        for i, lr in enumerate(learners):
-            assert td[i] == lr.update(
-                tuple(feats[i]), int(actions[i]), rewards[i], tuple(nxt[i]), bool(terminated[i])
-            )
-        ended = terminated | (rng.random(b) < 0.02)
-        batch.end_episode(ended)
-        for i in np.flatnonzero(ended):
-            learners[i].end_episode()
-        feats = np.where(ended[:, None], _points(rng, b), nxt)
+        return rewards.astype(np.float32), terminated, nxt
+
+    rng = np.random.default_rng(seed)
+    drive(batch, learners, steps, rng, _points, transition, lambda t: t % 11 == 0)
 
 
 def _assert_same(batch: BatchedTreeLearners, learners: list[QLearner]) -> None:

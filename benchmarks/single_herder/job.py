@@ -195,8 +195,9 @@ def trial_row(
     leaves = nodes = depth = ""
     if tree is not None:
         leaves, nodes, depth = tree.leaves, tree.nodes_created, tree.depth
-        if tree.stats()["splits"] != state.setdefault("_splits_seen", 0):
-            state["_splits_seen"] = tree.stats()["splits"]
+        splits = tree.stats()["splits"]
+        if splits != state.setdefault("_splits_seen", 0):
+            state["_splits_seen"] = splits
             state["split_trials"].append(trial)
             state["snapshots"].append({"trial": trial, "leaves": _tree_snapshot(tree)})
     return (
