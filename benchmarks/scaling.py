@@ -11,7 +11,14 @@ each policy:
   actions, the single-herder benchmark's learner parameters), each on its own herder's
   ``(d1, d2, theta)`` and the team reward, trained in lockstep on ``herding_v0.vector_env``
   for ``--learn-trials`` trials per seed (``--learn-seeds``), then run greedily; only in the
-  cells of ``--learn-herders`` x ``--learn-sheep`` (others: ``-``).
+  cells of ``--learn-herders`` x ``--learn-sheep`` (others: ``-``);
+* ``ippo-benchmarl``, ``mappo-benchmarl``, ``ippo-cleanrl`` (learned, deep):
+  BenchMARL's IPPO and MAPPO (centralised critic on the env's global state) and the
+  CleanRL-style IPPO of :mod:`policies.ippo_vector`, trained on the vector env with continuous
+  actions for ``--deep-steps`` env steps per seed (``--learn-seeds``), then run with their
+  deterministic (mean) actions; only in the cells of ``--deep-herders`` x ``--deep-sheep``
+  (:mod:`benchmarks.deep_learners` gives their settings). Each seed's result is written to
+  ``deep/`` as it finishes, so a killed cell resumes at its next seed.
 
 on ``herding_v0.parallel_env`` (the reference pymunk dynamics, constrained starts, continuous
 actions for the scripted herders and abstract ones for AA, episodes of at most
@@ -19,8 +26,11 @@ actions for the scripted herders and abstract ones for AA, episodes of at most
 reports each cell's success rate with its 95% Wilson interval and the mean time to goal of the
 successful episodes with a 95% normal interval, as a table (``scaling.md``) and one success
 heat map per policy (``scaling.png``). Cells are written to ``cells.jsonl`` as they finish; a
-rerun with the same settings continues after the last finished cell (a run with other settings
+rerun with the same settings continues after the last finished cell (a row with other settings
 into the same ``--out`` is refused; a learned cell killed while training is trained again).
+Each row keeps the settings it ran with (starts, episode length; a learned row also its seeds
+and trials), so a later invocation into the same ``--out`` may ask for more policies or cells
+and reuses the rows it shares, but a row run with other settings is refused.
 
     python -m benchmarks.scaling --docs docs
 """
@@ -37,6 +47,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.deep_learners import DEEP, deep_settings, train_deep
 from benchmarks.single_herder.settings import Settings
 from benchmarks.vector_fidelity import mean_ci, wilson
 from herd_marl.envs import herding_v0
@@ -47,21 +58,24 @@ from policies.lockstep import TrialRecord, train_lockstep
 
 __all__ = ["LEARNED", "POLICIES", "evaluate_cell", "main", "run", "train_independent_aa"]
 
-POLICIES = ("random", "drive-from-behind", "strombom", "aa-independent")
-LEARNED = ("aa-independent",)
-Policy = Callable[[Any, dict[str, Any]], dict[str, Any]]
+POLICIES = ("random", "drive-from-behind", "strombom", "aa-independent", *DEEP)
+LEARNED = ("aa-independent", *DEEP)
+Policy = Callable[[Any, dict[str, Any], dict[str, Any]], dict[str, Any]]
+"""(env, observations, infos) -> the actions of every live herder."""
 TRAINING_SEED = 50_000_000
 """Training trial t of seed s in a cell resets from ``TRAINING_SEED + 100_000 s + t``: far from
 the held-out seeds (``--seed`` on)."""
 
 
 def _policy(name: str, seed: int) -> Policy:
-    """The (env, infos -> actions) policy called ``name``; ``random`` draws from ``seed``."""
+    """The scripted policy called ``name``; ``random`` draws from ``seed``."""
     if name in ("drive-from-behind", "strombom"):
         heuristic = DriveFromBehind() if name == "drive-from-behind" else Strombom()
-        return lambda env, infos: heuristic(env)
+        return lambda env, observations, infos: heuristic(env)
     rng = np.random.default_rng(seed)
-    return lambda env, infos: {a: rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in env.agents}
+    return lambda env, observations, infos: {
+        a: rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in env.agents
+    }
 
 
 def train_independent_aa(
@@ -106,7 +120,7 @@ def train_independent_aa(
 
 def _greedy(team: dict[str, QLearner]) -> Policy:
     """The learners' greedy actions, each on its herder's features in the env's infos."""
-    return lambda env, infos: {
+    return lambda env, observations, infos: {
         a: team[a].act(info_features(infos[a]), greedy=True) for a in env.agents
     }
 
@@ -117,17 +131,56 @@ def _episodes(env: Any, act: Policy, episodes: int, seed: int) -> tuple[int, lis
     successes = 0
     times: list[float] = []
     for e in range(episodes):
-        _, infos = env.reset(seed=seed + e)
+        observations, infos = env.reset(seed=seed + e)
         steps = 0
         success = False
         while env.agents:
-            *_, infos = env.step(act(env, infos))
+            observations, *_, infos = env.step(act(env, observations, infos))
             steps += 1
             success = bool(next(iter(infos.values()))["success"]) if infos else success
         successes += success
         if success:
             times.append(steps * dt)
     return successes, times
+
+
+def _deep_seed(
+    policy: str,
+    m: int,
+    n: int,
+    seed: int,
+    episodes: int,
+    start: int,
+    max_cycles: int,
+    learn: dict[str, Any],
+    folder: Path,
+) -> dict[str, Any]:
+    """One deep learner's seed in cell (M, N): trained and run on the held-out starts, or read
+    back from ``folder/deep`` if an earlier invocation finished it with the same settings."""
+    path = folder / "deep" / f"{policy}_M{m}_N{n}_seed{seed}.json"
+    settings = {
+        "deep_steps": learn["deep_steps"],
+        "episodes": episodes,
+        "start": start,
+        "max_cycles": max_cycles,
+        "hyperparameters": deep_settings(policy),
+    }
+    if path.exists():
+        saved = json.loads(path.read_text())
+        if saved["settings"] == settings:
+            return saved
+    act, info = train_deep(
+        policy, m, n, seed, learn["deep_steps"], max_cycles, folder / "benchmarl"
+    )
+    env = herding_v0.parallel_env(
+        num_herders=m, num_sheep=n, action_type="continuous", max_cycles=max_cycles
+    )
+    successes, times = _episodes(env, act, episodes, start)
+    env.close()
+    result = {"settings": settings, "successes": successes, "times": times, **info}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=2))
+    return result
 
 
 def evaluate_cell(
@@ -138,42 +191,60 @@ def evaluate_cell(
     seed: int,
     max_cycles: int,
     learn: dict[str, Any] | None = None,
+    folder: Path | None = None,
 ) -> dict[str, Any]:
     """Success and time to goal of ``policy`` over ``episodes`` starts of an (M, N) cell
-    (a learned policy: trained first as ``learn`` says, its seeds' episodes pooled)."""
-    learned = policy in LEARNED
-    env = herding_v0.parallel_env(
-        num_herders=m,
-        num_sheep=n,
-        action_type="abstract" if learned else "continuous",
-        max_cycles=max_cycles,
-    )
+    (a learned policy: trained first as ``learn`` says, its seeds' episodes pooled; a deep one
+    keeps each seed's result in ``folder``)."""
     extra: dict[str, Any] = {}
-    if learned:
-        assert learn is not None
+    if policy in DEEP:
+        if learn is None or folder is None:
+            raise ValueError(f"policy={policy!r} needs learn= and folder=")
+        runs = [
+            _deep_seed(policy, m, n, s, episodes, seed, max_cycles, learn, folder)
+            for s in learn["seeds"]
+        ]
+        results = [(r["successes"], r["times"]) for r in runs]
+        extra = {
+            "seeds": list(learn["seeds"]),
+            "deep_steps": learn["deep_steps"],
+            "training_env_steps": sum(r["env_steps"] for r in runs),
+            "train_seconds": [r["train_seconds"] for r in runs],
+        }
+    elif policy in LEARNED:
+        if learn is None:
+            raise ValueError(f"policy={policy!r} needs learn=")
         teams, env_steps = train_independent_aa(m, n, learn["seeds"], learn["trials"], max_cycles)
+        env = herding_v0.parallel_env(
+            num_herders=m, num_sheep=n, action_type="abstract", max_cycles=max_cycles
+        )
         results = [_episodes(env, _greedy(team), episodes, seed) for team in teams]
-        successes = sum(k for k, _ in results)
-        times = [t for _, ts in results for t in ts]
+        env.close()
         extra = {
             "seeds": list(learn["seeds"]),
             "trials": learn["trials"],
             "training_env_steps": env_steps,
-            "seed_success_rates": [k / episodes for k, _ in results],
         }
-        episodes *= len(teams)
     else:
+        env = herding_v0.parallel_env(
+            num_herders=m, num_sheep=n, action_type="continuous", max_cycles=max_cycles
+        )
         act = _policy(policy, seed + 1_000_003 * m + 7_919 * n)
-        successes, times = _episodes(env, act, episodes, seed)
-    env.close()
-    low, high = wilson(successes, episodes)
+        results = [_episodes(env, act, episodes, seed)]
+        env.close()
+    if policy in LEARNED:
+        extra["seed_success_rates"] = [k / episodes for k, _ in results]
+    successes = sum(k for k, _ in results)
+    times = [t for _, ts in results for t in ts]
+    total = episodes * len(results)
+    low, high = wilson(successes, total)
     t_low, t_high = mean_ci(np.asarray(times)) if times else (math.nan, math.nan)
     return {
         "policy": policy,
         "num_herders": m,
         "num_sheep": n,
-        "episodes": episodes,
-        "success_rate": successes / episodes,
+        "episodes": total,
+        "success_rate": successes / total,
         "success_ci": [low, high],
         "time_to_goal_s": float(np.mean(times)) if times else math.nan,
         "time_ci": [t_low, t_high],
@@ -181,29 +252,29 @@ def evaluate_cell(
     }
 
 
-def _settings(args: argparse.Namespace) -> dict[str, Any]:
-    return {
-        "herders": list(args.herders),
-        "sheep": list(args.sheep),
-        "policies": list(args.policies),
+def _row_settings(policy: str, args: argparse.Namespace) -> dict[str, Any]:
+    """What a row of ``policy`` depends on besides its (M, N): the starts and episode length,
+    and for a learned policy its seeds and training trials."""
+    settings: dict[str, Any] = {
         "episodes": args.episodes,
         "seed": args.seed,
         "max_cycles": args.max_cycles,
-        **(
-            {
-                "learn_herders": list(args.learn_herders),
-                "learn_sheep": list(args.learn_sheep),
-                "learn_seeds": list(args.learn_seeds),
-                "learn_trials": args.learn_trials,
-            }
-            if any(p in LEARNED for p in args.policies)
-            else {}
-        ),
     }
+    if policy in DEEP:
+        settings |= {
+            "learn_seeds": list(args.learn_seeds),
+            "deep_steps": args.deep_steps,
+            "hyperparameters": deep_settings(policy),
+        }
+    elif policy in LEARNED:
+        settings |= {"learn_seeds": list(args.learn_seeds), "learn_trials": args.learn_trials}
+    return settings
 
 
 def _runs(policy: str, m: int, n: int, args: argparse.Namespace) -> bool:
     """True if the cell (M, N) has a row for ``policy`` (learned ones: their cells only)."""
+    if policy in DEEP:
+        return m in args.deep_herders and n in args.deep_sheep
     return policy not in LEARNED or (m in args.learn_herders and n in args.learn_sheep)
 
 
@@ -211,20 +282,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Every cell (reading the finished ones from ``--out``); the rows in cell order."""
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    config = out / "config.json"
-    settings = _settings(args)
-    if config.exists() and json.loads(config.read_text()) != settings:
-        raise SystemExit(
-            f"{out} holds a run with other settings ({config}); give another --out or remove it"
-        )
-    config.write_text(json.dumps(settings, indent=2))
     cells = out / "cells.jsonl"
-    done = {}
-    if cells.exists():
-        for line in cells.read_text().splitlines():
-            if line.strip():
-                row = json.loads(line)
-                done[(row["policy"], row["num_herders"], row["num_sheep"])] = row
     keys = [
         (p, m, n)
         for m in args.herders
@@ -232,13 +290,31 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
         for p in args.policies
         if _runs(p, m, n, args)
     ]
-    learn = {"seeds": list(args.learn_seeds), "trials": args.learn_trials}
-    with cells.open("a") as f, tqdm(total=len(keys), initial=len(done), unit="cell") as bar:
+    done = {}
+    if cells.exists():
+        for line in cells.read_text().splitlines():
+            if line.strip():
+                row = json.loads(line)
+                done[(row["policy"], row["num_herders"], row["num_sheep"])] = row
+    for key in keys:
+        if key in done and done[key].get("settings") != _row_settings(key[0], args):
+            raise SystemExit(
+                f"{cells} holds the cell {key} run with other settings "
+                f"({done[key].get('settings')}); give another --out or remove it"
+            )
+    learn = {
+        "seeds": list(args.learn_seeds),
+        "trials": args.learn_trials,
+        "deep_steps": args.deep_steps,
+    }
+    finished = sum(key in done for key in keys)
+    with cells.open("a") as f, tqdm(total=len(keys), initial=finished, unit="cell") as bar:
         for key in keys:
             if key in done:
                 continue
             bar.set_description(f"{key[0]} M={key[1]} N={key[2]}")
-            row = evaluate_cell(*key, args.episodes, args.seed, args.max_cycles, learn)
+            row = evaluate_cell(*key, args.episodes, args.seed, args.max_cycles, learn, out)
+            row["settings"] = _row_settings(key[0], args)
             f.write(json.dumps(row) + "\n")
             f.flush()
             done[key] = row
@@ -252,6 +328,47 @@ def _cell(row: dict[str, Any]) -> str:
     if not math.isnan(row["time_to_goal_s"]):
         text += f", {row['time_to_goal_s']:.1f} s"
     return text
+
+
+def _ints(values: Sequence[int]) -> str:
+    return " ".join(map(str, values))
+
+
+_LEARNED_TEXT = {
+    "aa-independent": "M independent AA learners, {trials} training trials per seed",
+    "ippo-benchmarl": "BenchMARL's IPPO (shared actor and critic), {budget}",
+    "mappo-benchmarl": "BenchMARL's MAPPO (critic on the global state), {budget}",
+    "ippo-cleanrl": "the CleanRL-style IPPO (policies.ippo_vector), {budget}",
+}
+"""What each learned row is, for the table's notes."""
+
+
+def _learned_note(rows: list[dict[str, Any]], policy: str, args: argparse.Namespace) -> str:
+    """The note under the table on a learned row: what trained, its budget, its cells and its
+    success by seed."""
+    mine = [r for r in rows if r["policy"] == policy]
+    deep = policy in DEEP
+    herders, sheep = (
+        (args.deep_herders, args.deep_sheep) if deep else (args.learn_herders, args.learn_sheep)
+    )
+    what = _LEARNED_TEXT[policy].format(
+        trials=args.learn_trials,
+        budget=f"a budget of {args.deep_steps:,} env steps per seed (whole batches)",
+    )
+    steps = sorted(r["training_env_steps"] for r in mine)
+    budget = f"{steps[0]:,} to {steps[-1]:,} env steps per cell, its seeds together" if mine else ""
+    acting = "deterministic (mean) actions" if deep else "greedy"
+    seeds = "; ".join(
+        f"M = {r['num_herders']}, N = {r['num_sheep']}: "
+        + " ".join(f"{v:.2f}" for v in r["seed_success_rates"])
+        for r in mine
+    )
+    return (
+        f"{policy}: {what} on the vector env (seeds {_ints(args.learn_seeds)}; {budget}), "
+        f"{acting} on the same starts, {len(args.learn_seeds)} x {args.episodes} episodes "
+        f"pooled; run in the cells M in {{{', '.join(map(str, herders))}}} x N in "
+        f"{{{', '.join(map(str, sheep))}}} only. Success by seed: {seeds}."
+    )
 
 
 def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
@@ -281,29 +398,18 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
         f"--episodes {args.episodes} --seed {args.seed} --max-cycles {args.max_cycles}"
     )
     if any(p in LEARNED for p in policies):
-        learned = [r for r in rows if r["policy"] in LEARNED]
-        steps = sorted({r["training_env_steps"] for r in learned})
-        lines += [
-            "",
-            f"aa-independent: M independent AA learners, {args.learn_trials} training trials "
-            f"per seed on the vector env (seeds {' '.join(map(str, args.learn_seeds))}; "
-            f"{steps[0]:,} to {steps[-1]:,} env steps per cell, its seeds together), greedy on the "
-            f"same starts, {len(args.learn_seeds)} x {args.episodes} episodes pooled; run in "
-            "the cells M in "
-            f"{{{', '.join(map(str, args.learn_herders))}}} x N in "
-            f"{{{', '.join(map(str, args.learn_sheep))}}} only. Success by seed: "
-            + "; ".join(
-                f"M = {r['num_herders']}, N = {r['num_sheep']}: "
-                + " ".join(f"{v:.2f}" for v in r["seed_success_rates"])
-                for r in learned
-            )
-            + ".",
-        ]
+        command += f" --policies {' '.join(policies)} --learn-seeds {_ints(args.learn_seeds)}"
+    if "aa-independent" in policies:
+        lines += ["", _learned_note(rows, "aa-independent", args)]
         command += (
-            f" --policies {' '.join(policies)} --learn-herders "
-            f"{' '.join(map(str, args.learn_herders))} --learn-sheep "
-            f"{' '.join(map(str, args.learn_sheep))} --learn-seeds "
-            f"{' '.join(map(str, args.learn_seeds))} --learn-trials {args.learn_trials}"
+            f" --learn-herders {_ints(args.learn_herders)} --learn-sheep "
+            f"{_ints(args.learn_sheep)} --learn-trials {args.learn_trials}"
+        )
+    if any(p in DEEP for p in policies):
+        lines += ["", *(_learned_note(rows, p, args) for p in policies if p in DEEP)]
+        command += (
+            f" --deep-herders {_ints(args.deep_herders)} --deep-sheep "
+            f"{_ints(args.deep_sheep)} --deep-steps {args.deep_steps}"
         )
     lines += ["", f"Regenerate: `{command} --docs docs`."]
     return "\n".join(lines) + "\n"
@@ -374,15 +480,23 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--learn-sheep", type=int, nargs="+", default=[5, 10, 30])
     parser.add_argument("--learn-seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--learn-trials", type=int, default=5000, help="training trials per seed")
+    parser.add_argument("--deep-herders", type=int, nargs="+", default=[2, 3])
+    parser.add_argument("--deep-sheep", type=int, nargs="+", default=[30])
+    parser.add_argument(
+        "--deep-steps", type=int, default=200_000, help="env steps per seed of a deep learner"
+    )
     args = parser.parse_args(argv)
     if args.learn_trials < 1 or any(s < 0 for s in args.learn_seeds):
         parser.error("--learn-trials must be >= 1 and --learn-seeds non-negative")
+    if args.deep_steps < 4096:
+        parser.error(f"--deep-steps {args.deep_steps} is not valid; expected >= 4096 (a batch)")
     if len(set(args.learn_seeds)) != len(args.learn_seeds):
         parser.error(f"--learn-seeds {args.learn_seeds} repeats a seed")
-    for name in ("herders", "sheep"):
+    for name in ("herders", "sheep", "learn_herders", "learn_sheep", "deep_herders", "deep_sheep"):
         bad = [v for v in getattr(args, name) if v < 1]
         if bad:
-            parser.error(f"--{name} {bad} is not valid; expected integers >= 1")
+            flag = name.replace("_", "-")
+            parser.error(f"--{flag} {bad} is not valid; expected integers >= 1")
     if args.episodes < 1 or args.max_cycles < 1:
         parser.error("--episodes and --max-cycles must be >= 1")
     return args

@@ -17,6 +17,7 @@ EXTRAS: dict[str, str] = {
     "rllib": "RLlib with torch",
     "torchrl": "TorchRL and tensordict with torch",
     "sb3": "Stable-Baselines3 and SuperSuit with torch",
+    "benchmarl": "BenchMARL's IPPO and MAPPO with TorchRL and torch",
 }
 """Every optional extra of pyproject.toml that a script can ask for, with what it brings."""
 

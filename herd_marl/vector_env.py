@@ -14,7 +14,8 @@ PettingZoo env runs with a batch of one, so the two differ only in the backend:
 
 Sub-envs that end (success or ``max_cycles``) are reset in the same step, as Gymnasium's
 same-step autoreset: the step returns their new first observation in ``obs``, their last one in
-``infos["final_obs"]`` and a mask in ``infos["_final"]``. Every sub-env owns a
+``infos["final_obs"]`` and a mask in ``infos["_final"]`` (with ``record_final_state`` set, their
+last global state too, in ``infos["final_state"]``). Every sub-env owns a
 ``numpy.random.Generator``; sub-env i of ``seed=s`` is seeded by
 ``SeedSequence(s, spawn_key=(i,))``, so its episodes are the same whatever the batch size.
 """
@@ -275,7 +276,15 @@ class HerdingVectorEnv:
         backend: one of ``BACKENDS`` ("numba", "pymunk").
         seed: seeds every sub-env's Generator (None: fresh entropy).
         max_cycles: steps after which a sub-env is truncated.
+
+    Attributes:
+        record_final_state: when True (default False), every step's infos also hold
+            ``final_state`` (B, S) float32, the :meth:`state` at the step's end before any
+            autoreset (the rows of the ``_final`` sub-envs are their last states), for
+            centralised critics that bootstrap from the state of a truncated episode.
     """
+
+    record_final_state: bool = False
 
     def __init__(
         self,
@@ -553,7 +562,8 @@ class HerdingVectorEnv:
             ``obs`` (B, M, D) float32, ``rewards`` (B, M) float32 (the team reward of each
             sub-env, per herder), ``terminations`` and ``truncations`` (B, M) bool, ``infos``
             (arrays: ``d1``, ``d2``, ``theta`` (B, M) of the step taken, ``success`` and
-            ``escapes`` (B,), ``final_obs`` (B, M, D) and ``_final`` (B,)).
+            ``escapes`` (B,), ``final_obs`` (B, M, D) and ``_final`` (B,); ``final_state``
+            (B, S) when :attr:`record_final_state` is set).
 
         Raises:
             ValueError: ``actions`` of the wrong shape, dtype or range, or NaN; raised before
@@ -579,6 +589,8 @@ class HerdingVectorEnv:
             "final_obs": self._obs32.copy(),
             "_final": done,
         }
+        if self.record_final_state:
+            infos["final_state"] = self.state()
         if done.any():
             self._reset_envs(np.flatnonzero(done).astype(np.intp), {})
         return self._obs32.copy(), rewards, flags[0], flags[1], infos

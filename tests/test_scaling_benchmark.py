@@ -18,7 +18,7 @@ def test_a_cell_counts_successes_and_times_with_their_intervals():
     assert again == row  # the same starts, the same outcome
 
 
-def test_the_benchmark_resumes_from_its_finished_cells_and_refuses_other_settings(tmp_path):
+def test_the_benchmark_resumes_grows_and_refuses_rows_of_other_settings(tmp_path):
     out = tmp_path / "run"
     flags = ["--herders", "1", "--sheep", "5", "--episodes", "2", "--out", str(out)]
     flags += ["--policies", "random", "drive-from-behind"]
@@ -36,6 +36,14 @@ def test_the_benchmark_resumes_from_its_finished_cells_and_refuses_other_setting
     assert "python -m benchmarks.scaling" in (tmp_path / "docs" / "scaling.md").read_text()
     with pytest.raises(SystemExit, match="other settings"):
         main([*flags, "--max-cycles", "50"])
+    # more policies into the same folder: the finished rows are reused, the new one is added
+    main([*flags, "strombom"])
+    rows = [json.loads(line) for line in (out / "cells.jsonl").read_text().splitlines()]
+    assert [r["policy"] for r in rows] == ["random", "drive-from-behind", "strombom"]
+    assert (
+        "0.12 [" in (out / "scaling.md").read_text()
+        and "| strombom |" in (out / "scaling.md").read_text()
+    )
 
 
 def test_bad_arguments_are_refused_before_any_work(tmp_path, capsys):
@@ -63,4 +71,39 @@ def test_independent_aa_learners_train_and_run_only_in_their_cells(tmp_path):
     assert "--learn-trials 4" in text
     # the same seeds train the same learners: the row is reproduced exactly
     again = evaluate_cell("aa-independent", 2, 5, 3, 30_000, 400, {"seeds": [0, 1], "trials": 4})
-    assert again == row
+    assert again == {k: v for k, v in row.items() if k != "settings"}
+    assert row["settings"] == {
+        "episodes": 3,
+        "seed": 30_000,
+        "max_cycles": 400,
+        "learn_seeds": [0, 1],
+        "learn_trials": 4,
+    }
+
+
+def test_the_cleanrl_ippo_row_trains_on_the_vector_env_and_resumes(tmp_path, monkeypatch):
+    pytest.importorskip("torch", reason="extra 'torch' not installed: pip install -e '.[torch]'")
+    learn = {"seeds": [3], "deep_steps": 2048}
+    row = evaluate_cell("ippo-cleanrl", 2, 5, 2, 30_000, 40, learn, tmp_path)
+    assert row["training_env_steps"] == 2048  # two updates of 8 envs x 128 steps
+    assert row["episodes"] == 2 and row["seeds"] == [3] and len(row["train_seconds"]) == 1
+    saved = json.loads((tmp_path / "deep" / "ippo-cleanrl_M2_N5_seed3.json").read_text())
+    assert saved["settings"]["hyperparameters"]["num_envs"] == 8
+    assert row["success_rate"] == saved["successes"] / 2
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a finished seed was trained again")
+
+    monkeypatch.setattr("benchmarks.scaling.train_deep", refuse)
+    assert evaluate_cell("ippo-cleanrl", 2, 5, 2, 30_000, 40, learn, tmp_path) == row
+    with pytest.raises(ValueError, match="needs learn= and folder="):
+        evaluate_cell("ippo-cleanrl", 2, 5, 2, 30_000, 40, learn)
+
+
+def test_deep_flags_are_checked_before_any_work(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["--deep-steps", "100", "--out", str(tmp_path)])
+    assert "--deep-steps 100 is not valid" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--deep-herders", "0", "--out", str(tmp_path)])
+    assert "--deep-herders [0] is not valid" in capsys.readouterr().err

@@ -105,6 +105,36 @@ def test_episode_end_returns_the_last_observation_and_reset_the_next_start():
     assert not torch.equal(starts[0], starts[1]) and not torch.equal(starts[1], starts[2])
 
 
+def test_state_key_is_the_global_state_and_the_last_one_at_an_episode_end():
+    b, m, cycles = 3, 2, 4
+    kwargs = {"num_herders": m, "num_sheep": 5, "action_type": "continuous", "seed": 7}
+    env = herding_v0.torchrl_env(num_envs=b, state=True, max_cycles=cycles, **kwargs)
+    check_env_specs(env)
+    # a twin whose episodes run longer: after `cycles` steps it still holds the ended states
+    twin = herding_v0.vector_env(b, max_cycles=cycles + 5, **kwargs)
+    twin.reset(seed=3)
+    env.set_seed(3)
+    td = env.reset()
+    assert torch.equal(td["state"], torch.as_tensor(twin.state()))
+    assert td["state"].shape == (b, twin.task.state_space().shape[0])
+    for t in range(cycles):
+        action = torch.full((b, m, 2), 0.3 * (t % 2) - 0.1)
+        td["herder", "action"] = action
+        td = env.step(td)
+        twin.step(action.numpy())
+        assert torch.equal(td["next", "state"], torch.as_tensor(twin.state()))
+        td = step_mdp(td)
+    assert bool(td["done"].all())  # truncated at max_cycles, every sub-env
+    # the next reset hands out the fresh starts the vector env drew: their state now
+    td = env.reset(td.set("_reset", td["done"].clone()))
+    assert torch.equal(td["state"], torch.as_tensor(env.vector_env.state()))
+    assert not torch.equal(td["state"], torch.as_tensor(twin.state()))
+    plain = herding_v0.torchrl_env(num_envs=b, **kwargs)
+    assert "state" not in plain.reset().keys() and not plain.vector_env.record_final_state
+    env.close()
+    plain.close()
+
+
 def test_partial_reset_of_a_running_sub_env_resets_only_it():
     env = herding_v0.torchrl_env(num_envs=3, num_herders=1, num_sheep=5, max_cycles=6, seed=1)
     td = env.reset()

@@ -55,13 +55,16 @@ nitpick_ignore_regex = [
     (
         r"py:.*",
         r"(numpy|np|numpy\.typing|gymnasium|pettingzoo|matplotlib|pymunk|numba|sklearn|torch"
-        r"|tensordict|torchrl|ray|supersuit|PIL|imageio|collections|typing|pathlib|os|random"
+        r"|tensordict|torchrl|benchmarl|ray|supersuit|PIL|imageio|collections|typing|pathlib|os"
+        r"|random"
         r"|dataclasses|abc|enum|concurrent|types|csv|io|argparse)(\..*)?",
     ),
     (r"py:.*", r"(numbers|inspect|functools|itertools|math|json|re|warnings)(\..*)?"),
     # aliases and type variables of annotations, generic parameters of PettingZoo's classes
     (r"py:.*", r"(.*\.)?(NDArray|FloatArray|IntArray|BoolArray|Frame|EnvPolicy|ArrayLike|T)"),
     (r"py:.*", r"(ObsType|ActType|AgentID)"),
+    # torchrl's and BenchMARL's classes in annotations, by their short names
+    (r"py:class", r"(EnvBase|Composite|Transform|TaskClass)"),
     # an instance attribute (set in __init__), which autodoc cannot see
     ("py:attr", r"World\.escapes"),
     # private names are not documented by design; docstrings may still point to them
@@ -72,8 +75,8 @@ templates_path = ["_templates"]  # packages list their submodules; modules docum
 autosummary_generate = True
 autodoc_default_options = {"members": True, "undoc-members": True, "show-inheritance": True}
 autodoc_inherit_docstrings = False  # a method without a docstring does not get PettingZoo's
-# the torch and torchrl extras: needed only to run
-autodoc_mock_imports = ["torch", "torchrl", "tensordict"]
+# the torch, torchrl and benchmarl extras: needed only to run
+autodoc_mock_imports = ["torch", "torchrl", "tensordict", "benchmarl"]
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 autodoc_typehints_format = "short"

@@ -176,8 +176,13 @@ benchmark's flock sizes and several herders. No ``TaskBenchmark``: herding has b
 own (``benchmarks.single_herder``, ``benchmarks.multi_herder``)."""
 
 
-def torchrl_env(num_envs: int, device: str = "cpu", **vector_env_kwargs: Any) -> Any:
+def torchrl_env(
+    num_envs: int, device: str = "cpu", state: bool = False, **vector_env_kwargs: Any
+) -> Any:
     """The vector env as a TorchRL ``EnvBase``: batch size [num_envs], agent group "herder".
+
+    ``state=True`` also gives every sub-env's global state under the root key ``"state"`` (the
+    input of a centralised critic).
 
     ``vector_env_kwargs`` go to :func:`vector_env` (``num_herders``, ``num_sheep``,
     ``action_type``, ``backend``, ``seed``, ...); the layout of the tensordicts is documented in
@@ -192,4 +197,4 @@ def torchrl_env(num_envs: int, device: str = "cpu", **vector_env_kwargs: Any) ->
         raise ModuleNotFoundError(
             missing_extra(error, "torchrl", "herding_v0.torchrl_env"), name=error.name
         ) from error
-    return HerdingTorchRLEnv(vector_env(num_envs, **vector_env_kwargs), device=device)
+    return HerdingTorchRLEnv(vector_env(num_envs, **vector_env_kwargs), device=device, state=state)

@@ -17,6 +17,7 @@ key                                                   shape                     
 ``("herder", "info", k)``, k = d1, d2, theta,         [B, M]                         float32
 success, escapes
 ``"done"`` / ``"terminated"`` / ``"truncated"``       [B, 1]                         bool
+``"state"`` (only with ``state=True``)                [B, S]                         float32
 ====================================================  =============================  ==========
 
 The team reward is the same for every herder, and all herders of a sub-env end together, so
@@ -25,6 +26,11 @@ parallel envs). ``group_map`` is ``{"herder": ["herder_0", ..., "herder_{M-1}"]}
 float32, as ``PettingZooWrapper`` and ``VmasEnv`` store them; at a reset ``d1``, ``d2`` and
 ``theta`` are read from the observation (indices 9, 10, 11 of herding_v0's observation table),
 ``success`` and ``escapes`` are 0.
+
+``state=True`` adds the global state of every sub-env (laid out as
+``herding_v0.parallel_env(...).state()``) at the root, as ``VmasEnv`` and ``PettingZooWrapper``
+put theirs: the input of a centralised critic (MAPPO). Under ``"next"`` of a step that ends a
+sub-env it is that sub-env's last state, not the state of the start that replaced it.
 
 Partial resets: the vector env resets a sub-env in the step that ends it (Gymnasium's same-step
 autoreset). The step returns its last observation under ``"next"``; TorchRL then calls
@@ -77,12 +83,17 @@ class HerdingTorchRLEnv(EnvBase):
     Args:
         vector_env: the vector env to wrap (it is closed with this env).
         device: where the tensordicts live; the simulation runs on the CPU either way.
+        state: also give the global state under the root key ``"state"``.
     """
 
-    def __init__(self, vector_env: Any, device: str | torch.device = "cpu") -> None:
+    def __init__(
+        self, vector_env: Any, device: str | torch.device = "cpu", state: bool = False
+    ) -> None:
         batch = int(vector_env.num_envs)
         super().__init__(device=device, batch_size=torch.Size([batch]))
         self._env = vector_env
+        self._with_state = bool(state)
+        vector_env.record_final_state = self._with_state
         self.num_envs = batch
         self.num_herders = int(vector_env.num_herders)
         self.group_map: dict[str, list[str]] = {
@@ -113,7 +124,11 @@ class HerdingTorchRLEnv(EnvBase):
         group_obs = Composite(
             {"observation": _box_spec(obs_space, (m, d), device), "info": info}, shape=(m,)
         )
-        self.full_observation_spec_unbatched = Composite({GROUP: group_obs})
+        observations: dict[str, Any] = {GROUP: group_obs}
+        if self._with_state:
+            space = self._env.task.state_space()
+            observations["state"] = _box_spec(space, space.shape, device)
+        self.full_observation_spec_unbatched = Composite(observations)
         if isinstance(act_space, spaces.Discrete):
             action = Categorical(int(act_space.n), shape=(m,), dtype=torch.int64, device=device)
         elif isinstance(act_space, spaces.Box):
@@ -192,6 +207,8 @@ class HerdingTorchRLEnv(EnvBase):
         out = TensorDict(
             {GROUP: self._group(self._obs, info)}, batch_size=self.batch_size, device=self.device
         )
+        if self._with_state:
+            out["state"] = self._tensor(self._env.state(), torch.float32)
         self._add_dones(out, np.zeros((self.num_envs, self.num_herders), dtype=bool), None)
         return out
 
@@ -205,6 +222,9 @@ class HerdingTorchRLEnv(EnvBase):
         group = self._group(next_obs, infos)
         group["reward"] = self._tensor(np.asarray(rewards)[..., None], torch.float32)
         out = TensorDict({GROUP: group}, batch_size=self.batch_size, device=self.device)
+        if self._with_state:
+            state = np.where(final[:, None], infos["final_state"], self._env.state())
+            out["state"] = self._tensor(state, torch.float32)
         self._add_dones(out, np.asarray(terminations, bool), np.asarray(truncations, bool))
         return out
 

@@ -1,0 +1,153 @@
+"""herding_v0's vector env as a BenchMARL task, for BenchMARL's library-maintained learners.
+
+BenchMARL (Bettini et al., 2024) builds an experiment from a *task*: a ``benchmarl.environments.common.TaskClass`` that
+makes TorchRL envs and names their specs. :class:`HerdingTaskClass` makes
+``herding_v0.torchrl_env`` (:mod:`herd_marl.wrappers.torchrl_vector`): one batched vector env of
+``num_envs`` sub-envs, one agent group ``"herder"``, continuous actions (BenchMARL's
+``prefer_continuous_actions``) or the 6 abstract actions, and, with ``state=True`` in the config,
+the global state at the root, which BenchMARL's MAPPO gives its centralised critic (without it,
+MAPPO's critic reads every herder's observation)::
+
+    from benchmarl.algorithms import MappoConfig
+    from benchmarl.experiment import Experiment, ExperimentConfig
+    from benchmarl.models.mlp import MlpConfig
+    from herd_marl.wrappers.benchmarl_task import herding_task
+
+    task = herding_task(num_herders=2, num_sheep=10, state=True)
+    experiment = Experiment(
+        task=task,
+        algorithm_config=MappoConfig.get_from_yaml(),
+        model_config=MlpConfig.get_from_yaml(),
+        critic_model_config=MlpConfig.get_from_yaml(),
+        seed=0,
+        config=ExperimentConfig.get_from_yaml(),
+    )
+    experiment.run()
+
+The config holds ``herding_v0.vector_env``'s keyword arguments (``num_herders``, ``num_sheep``,
+``max_cycles``, ``backend``, ...), ``state`` and ``reward_scale`` (a factor on the rewards the
+learners see, through TorchRL's ``RewardScaling``; default 1); ``num_envs``, the action type and
+the seed come from BenchMARL. BenchMARL's evaluation rollouts run on the same vector env
+(``evaluation_episodes`` sub-envs), its ``create_json`` output is marl-eval's format.
+
+Needs the ``benchmarl`` extra: ``pip install -e '.[benchmarl]'``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from benchmarl.environments.common import Task, TaskClass
+from torchrl.data import Composite
+from torchrl.envs import EnvBase, RewardScaling, Transform
+
+from herd_marl.envs import herding_v0
+from herd_marl.wrappers.torchrl_vector import GROUP
+
+__all__ = ["HerdMarlTask", "HerdingTaskClass", "herding_task"]
+
+_RESERVED = ("num_envs", "action_type", "seed", "device")
+"""Vector-env arguments BenchMARL sets itself, refused in a task config."""
+_OWN = ("state", "reward_scale")
+"""Config keys of the task itself (the rest go to ``herding_v0.vector_env``)."""
+
+
+class HerdingTaskClass(TaskClass):
+    """BenchMARL's view of ``herding_v0.torchrl_env`` (module docstring)."""
+
+    def __init__(self, name: str, config: dict[str, Any] | None) -> None:
+        config = dict(config or {})
+        clash = sorted(set(config) & set(_RESERVED))
+        if clash:
+            raise ValueError(
+                f"config keys {clash} are set by BenchMARL (num_envs, continuous actions, "
+                "seed, device); leave them out of the task config"
+            )
+        scale = config.get("reward_scale", 1.0)
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not scale > 0:
+            raise ValueError(f"reward_scale={scale!r} is not valid; expected a number > 0")
+        super().__init__(name, config)
+
+    def get_env_fun(
+        self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any
+    ) -> Callable[[], EnvBase]:
+        config = {k: v for k, v in self.config.items() if k not in _OWN}
+        state = bool(self.config.get("state", False))
+        action_type = "continuous" if continuous_actions else "abstract"
+        return lambda: herding_v0.torchrl_env(
+            num_envs=num_envs,
+            device=device,
+            state=state,
+            action_type=action_type,
+            seed=seed,
+            **config,
+        )
+
+    def get_env_transforms(self, env: EnvBase) -> list[Transform]:
+        scale = float(self.config.get("reward_scale", 1.0))
+        if scale == 1.0:
+            return []
+        return [RewardScaling(loc=0.0, scale=scale, in_keys=[(GROUP, "reward")])]
+
+    def supports_continuous_actions(self) -> bool:
+        return True
+
+    def supports_discrete_actions(self) -> bool:
+        return True
+
+    def max_steps(self, env: EnvBase) -> int:
+        return int(self.config.get("max_cycles", 400))
+
+    def has_render(self, env: EnvBase) -> bool:
+        return False
+
+    def group_map(self, env: EnvBase) -> dict[str, list[str]]:
+        return dict(env.group_map)
+
+    def observation_spec(self, env: EnvBase) -> Composite:
+        spec = env.full_observation_spec_unbatched.clone()
+        del spec[(GROUP, "info")]
+        if "state" in spec.keys():
+            del spec["state"]
+        return spec
+
+    def info_spec(self, env: EnvBase) -> Composite | None:
+        spec = env.full_observation_spec_unbatched.clone()
+        del spec[(GROUP, "observation")]
+        if "state" in spec.keys():
+            del spec["state"]
+        return spec
+
+    def state_spec(self, env: EnvBase) -> Composite | None:
+        spec = env.full_observation_spec_unbatched
+        if "state" not in spec.keys():
+            return None
+        return Composite({"state": spec["state"].clone()})
+
+    def action_spec(self, env: EnvBase) -> Composite:
+        return env.full_action_spec_unbatched
+
+    def action_mask_spec(self, env: EnvBase) -> Composite | None:
+        return None
+
+    @staticmethod
+    def env_name() -> str:
+        return "herd_marl"
+
+
+class HerdMarlTask(Task):
+    """The herd_marl tasks BenchMARL can run: ``HERDING`` (herding_v0 on the vector env)."""
+
+    HERDING = None
+
+    @staticmethod
+    def associated_class() -> type[TaskClass]:
+        return HerdingTaskClass
+
+
+def herding_task(**config: Any) -> HerdingTaskClass:
+    """The BenchMARL task of herding_v0 with ``config`` (vector-env keyword arguments,
+    ``state`` and ``reward_scale``), e.g.
+    ``herding_task(num_herders=2, num_sheep=30, state=True)``."""
+    return HerdMarlTask.HERDING.get_task(config=config)  # type: ignore[return-value]
