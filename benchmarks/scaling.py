@@ -7,11 +7,13 @@ each policy:
 * ``random``: uniform random continuous actions (one seeded Generator per cell);
 * ``drive-from-behind``: :class:`policies.heuristic.DriveFromBehind`;
 * ``strombom``: :class:`policies.heuristic.Strombom`, Strömbom et al.'s collect-and-drive;
-* ``aa-independent`` (learned): one AA Q-learner per herder (the paper's grid and abstract
-  actions, the single-herder benchmark's learner parameters), each on its own herder's
-  ``(d1, d2, theta)`` and the team reward, trained in lockstep on ``herding_v0.vector_env``
-  for ``--learn-trials`` trials per seed (``--learn-seeds``), then run greedily; only in the
-  cells of ``--learn-herders`` x ``--learn-sheep`` (others: ``-``);
+* ``aa-independent`` and ``aa-dtb-independent`` (learned, tabular): one AA Q-learner (the
+  paper's grid) or one AA+DTB learner (its decision tree, literal Table I) per herder, with
+  abstract actions and the single-herder benchmark's learner parameters, each on its own
+  herder's ``(d1, d2, theta)`` and the team reward, trained in lockstep on
+  ``herding_v0.vector_env`` for ``--learn-trials`` trials per seed (``--learn-seeds``), then
+  run greedily; only in the cells of ``--learn-herders`` x ``--learn-sheep`` (others: ``-``).
+  The trained learners are saved to ``policies/`` under ``--out``;
 * ``ippo-benchmarl``, ``mappo-benchmarl``, ``ippo-cleanrl`` (learned, deep):
   BenchMARL's IPPO and MAPPO (centralised critic on the env's global state) and the
   CleanRL-style IPPO of :mod:`policies.ippo_vector`, trained on the vector env with continuous
@@ -48,18 +50,21 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.deep_learners import DEEP, deep_settings, train_deep
+from benchmarks.single_herder.lockstep_jobs import batch_of
+from benchmarks.single_herder.methods import METHODS, make_learner
 from benchmarks.single_herder.settings import Settings
 from benchmarks.vector_fidelity import mean_ci, wilson
 from herd_marl.envs import herding_v0
-from policies import GridRepresentation, QLearner, info_features
-from policies.batched import BatchedGridLearners
+from policies import IndependentLearners, QLearner, info_features, save
 from policies.heuristic import DriveFromBehind, Strombom
 from policies.lockstep import TrialRecord, train_lockstep
 
-__all__ = ["LEARNED", "POLICIES", "evaluate_cell", "main", "run", "train_independent_aa"]
+__all__ = ["LEARNED", "POLICIES", "TABULAR", "evaluate_cell", "main", "run", "train_independent"]
 
-POLICIES = ("random", "drive-from-behind", "strombom", "aa-independent", *DEEP)
-LEARNED = ("aa-independent", *DEEP)
+TABULAR = {"aa-independent": "AA", "aa-dtb-independent": "AA+DTB"}
+"""The tabular learned rows and the single-herder benchmark's method each runs per herder."""
+POLICIES = ("random", "drive-from-behind", "strombom", *TABULAR, *DEEP)
+LEARNED = (*TABULAR, *DEEP)
 Policy = Callable[[Any, dict[str, Any], dict[str, Any]], dict[str, Any]]
 """(env, observations, infos) -> the actions of every live herder."""
 TRAINING_SEED = 50_000_000
@@ -78,11 +83,13 @@ def _policy(name: str, seed: int) -> Policy:
     }
 
 
-def train_independent_aa(
-    m: int, n: int, seeds: Sequence[int], trials: int, max_cycles: int
+def train_independent(
+    policy: str, m: int, n: int, seeds: Sequence[int], trials: int, max_cycles: int
 ) -> tuple[list[dict[str, QLearner]], int]:
-    """One AA learner per herder for each seed, trained in lockstep on the vector env (one
-    sub-env per seed); returns ``[{agent: learner}]`` per seed and the env steps taken."""
+    """One learner of the tabular ``policy``'s method (:data:`TABULAR`) per herder for each
+    seed, trained in lockstep on the vector env (one sub-env per seed; learner ``i * M + h``
+    is herder h of seed i, seeded ``1000 * seed + h``); returns ``[{agent: learner}]`` per seed
+    and the env steps taken."""
     settings = Settings().to_dict()
     env = herding_v0.vector_env(
         len(seeds),
@@ -93,12 +100,13 @@ def train_independent_aa(
         seed=0,
         max_cycles=max_cycles,
     )
+    method = METHODS[TABULAR[policy]]
     learners = [
-        QLearner(GridRepresentation(), 6, seed=1_000 * s + h, **settings["learner"])
+        make_learner(method, 1_000 * s + h, settings["learner"], settings["grid"], settings["tree"])
         for s in seeds
         for h in range(m)
     ]
-    batch = BatchedGridLearners.from_learners(learners)
+    batch = batch_of(learners)
     steps = [0]
 
     def count(record: TrialRecord) -> None:
@@ -116,6 +124,20 @@ def train_independent_aa(
     trained = batch.to_learners()
     teams = [{f"herder_{h}": trained[i * m + h] for h in range(m)} for i in range(len(seeds))]
     return teams, steps[0]
+
+
+def _save_teams(
+    folder: Path,
+    policy: str,
+    m: int,
+    n: int,
+    seeds: Sequence[int],
+    teams: list[dict[str, QLearner]],
+) -> None:
+    """Each seed's team as one policy file, ``<policy>_M<m>_N<n>_seed<s>.npz``
+    (``policies.load`` gives it back as ``IndependentLearners``)."""
+    for seed, team in zip(seeds, teams, strict=True):
+        save(IndependentLearners(team), folder / f"{policy}_M{m}_N{n}_seed{seed}.npz")
 
 
 def _greedy(team: dict[str, QLearner]) -> Policy:
@@ -214,7 +236,11 @@ def evaluate_cell(
     elif policy in LEARNED:
         if learn is None:
             raise ValueError(f"policy={policy!r} needs learn=")
-        teams, env_steps = train_independent_aa(m, n, learn["seeds"], learn["trials"], max_cycles)
+        teams, env_steps = train_independent(
+            policy, m, n, learn["seeds"], learn["trials"], max_cycles
+        )
+        if folder is not None:
+            _save_teams(folder / "policies", policy, m, n, learn["seeds"], teams)
         env = herding_v0.parallel_env(
             num_herders=m, num_sheep=n, action_type="abstract", max_cycles=max_cycles
         )
@@ -224,7 +250,10 @@ def evaluate_cell(
             "seeds": list(learn["seeds"]),
             "trials": learn["trials"],
             "training_env_steps": env_steps,
+            "visited_states": [[team[a].visited for a in sorted(team)] for team in teams],
         }
+        if TABULAR[policy] != "AA":  # a tree: its leaves (a grid's states are all its cells)
+            extra["leaves"] = [[team[a].n_states for a in sorted(team)] for team in teams]
     else:
         env = herding_v0.parallel_env(
             num_herders=m, num_sheep=n, action_type="continuous", max_cycles=max_cycles
@@ -336,6 +365,8 @@ def _ints(values: Sequence[int]) -> str:
 
 _LEARNED_TEXT = {
     "aa-independent": "M independent AA learners, {trials} training trials per seed",
+    "aa-dtb-independent": "M independent AA+DTB learners (literal Table I), {trials} training "
+    "trials per seed",
     "ippo-benchmarl": "BenchMARL's IPPO (shared actor and critic), {budget}",
     "mappo-benchmarl": "BenchMARL's MAPPO (critic on the global state), {budget}",
     "ippo-cleanrl": "the CleanRL-style IPPO (policies.ippo_vector), {budget}",
@@ -399,8 +430,8 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
     )
     if any(p in LEARNED for p in policies):
         command += f" --policies {' '.join(policies)} --learn-seeds {_ints(args.learn_seeds)}"
-    if "aa-independent" in policies:
-        lines += ["", _learned_note(rows, "aa-independent", args)]
+    if any(p in TABULAR for p in policies):
+        lines += ["", *(_learned_note(rows, p, args) for p in policies if p in TABULAR)]
         command += (
             f" --learn-herders {_ints(args.learn_herders)} --learn-sheep "
             f"{_ints(args.learn_sheep)} --learn-trials {args.learn_trials}"

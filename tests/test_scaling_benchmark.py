@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from benchmarks.scaling import evaluate_cell, main
+from benchmarks.scaling import evaluate_cell, main, train_independent
+from policies import IndependentLearners, load
 
 
 def test_a_cell_counts_successes_and_times_with_their_intervals():
@@ -72,6 +73,13 @@ def test_independent_aa_learners_train_and_run_only_in_their_cells(tmp_path):
     # the same seeds train the same learners: the row is reproduced exactly
     again = evaluate_cell("aa-independent", 2, 5, 3, 30_000, 400, {"seeds": [0, 1], "trials": 4})
     assert again == {k: v for k, v in row.items() if k != "settings"}
+    # each seed's team is saved, and the saved team acts as the trained one
+    team = load(out / "policies" / "aa-independent_M2_N5_seed1.npz")
+    assert isinstance(team, IndependentLearners) and sorted(team.learners) == [
+        "herder_0",
+        "herder_1",
+    ]
+    assert [team.learners[a].visited for a in sorted(team.learners)] == row["visited_states"][1]
     assert row["settings"] == {
         "episodes": 3,
         "seed": 30_000,
@@ -107,3 +115,24 @@ def test_deep_flags_are_checked_before_any_work(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--deep-herders", "0", "--out", str(tmp_path)])
     assert "--deep-herders [0] is not valid" in capsys.readouterr().err
+
+
+def test_independent_aa_dtb_learners_grow_trees_as_the_single_herder_method():
+    from benchmarks.single_herder.methods import METHODS, make_learner
+    from benchmarks.single_herder.settings import Settings
+    from policies import TreeRepresentation
+
+    teams, steps = train_independent("aa-dtb-independent", 2, 5, [0, 4], 3, 60)
+    assert len(teams) == 2 and 2 * 3 <= steps <= 2 * 3 * 60  # both seeds, 3 trials each
+    settings = Settings().to_dict()
+    for seed, team in zip([0, 4], teams, strict=True):
+        for h, agent in enumerate(sorted(team)):
+            learner = team[agent]
+            tree = learner.representation
+            assert isinstance(tree, TreeRepresentation) and learner.episodes == 3
+            fresh = make_learner(
+                METHODS["AA+DTB"],
+                1_000 * seed + h,
+                *(settings[k] for k in ("learner", "grid", "tree")),
+            )
+            assert tree.params() == fresh.representation.params()  # the benchmark's tree, seeded

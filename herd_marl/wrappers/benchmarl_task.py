@@ -1,7 +1,8 @@
 """herding_v0's vector env as a BenchMARL task, for BenchMARL's library-maintained learners.
 
-BenchMARL (Bettini et al., 2024) builds an experiment from a *task*: a ``benchmarl.environments.common.TaskClass`` that
-makes TorchRL envs and names their specs. :class:`HerdingTaskClass` makes
+BenchMARL (Bettini et al., 2024) builds an experiment from a *task*: a ``TaskClass``
+(``benchmarl.environments.common``) that makes TorchRL envs and names their specs.
+:class:`HerdingTaskClass` makes
 ``herding_v0.torchrl_env`` (:mod:`herd_marl.wrappers.torchrl_vector`): one batched vector env of
 ``num_envs`` sub-envs, one agent group ``"herder"``, continuous actions (BenchMARL's
 ``prefer_continuous_actions``) or the 6 abstract actions, and, with ``state=True`` in the config,
