@@ -6,9 +6,6 @@ Skipped without the ``benchmarl`` extra."""
 from __future__ import annotations
 
 import json
-import os
-import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -143,21 +140,3 @@ def test_a_deep_row_pools_its_seeds_and_resumes_from_finished_ones(
     monkeypatch.setattr(deep, "BENCHMARL", small_batches | {"lr": 3e-4})
     with pytest.raises(AssertionError, match="trained again"):
         evaluate_cell("mappo-benchmarl", 1, 5, 3, 30_000, 40, learn, tmp_path)
-
-
-def test_the_docs_benchmarl_snippet_runs(tmp_path):
-    doc = Path(__file__).resolve().parents[1] / "docs/site/tutorials/use_with_your_learner.md"
-    section = doc.read_text().split("## BenchMARL")[1].split("\n## ")[0]
-    (code,) = re.findall(r"```python\n(.*?)```", section, re.S)
-    (tmp_path / "results" / "benchmarl").mkdir(parents=True)
-    here = Path.cwd()
-    os.chdir(tmp_path)
-    try:
-        namespace: dict = {"__name__": "__snippet__"}
-        exec(compile(code, f"{doc.name}:BenchMARL", "exec"), namespace)
-    finally:
-        os.chdir(here)
-    experiment = namespace["experiment"]
-    assert experiment.total_frames == 2_048 and experiment.n_iters_performed == 1
-    assert experiment.state_spec is not None  # MAPPO's critic reads the global state
-    assert list((tmp_path / "results" / "benchmarl").glob("mappo_herding_mlp_*/*.json"))

@@ -63,8 +63,8 @@ def assert_finite(*values: float) -> None:
         assert math.isfinite(value), values
 
 
-def test_doc_has_the_four_snippets() -> None:
-    assert set(SNIPPETS) == {"RLlib", "TorchRL", "Stable-Baselines3", "CleanRL-style"}
+def test_doc_has_the_five_snippets() -> None:
+    assert set(SNIPPETS) == {"RLlib", "TorchRL", "BenchMARL", "Stable-Baselines3", "CleanRL-style"}
     assert SNIPPETS["CleanRL-style"][0] == "bash"
 
 
@@ -137,6 +137,19 @@ def test_torchrl_example() -> None:
 
 
 # ----------------------------------------------------------------------------- SB3 + SuperSuit
+def test_benchmarl_snippet(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _skip_without("benchmarl", "benchmarl")
+    (tmp_path / "results" / "benchmarl").mkdir(parents=True)
+    monkeypatch.chdir(tmp_path)  # the snippet writes BenchMARL's folder under results/
+    experiment = run_snippet("BenchMARL")["experiment"]
+    assert experiment.total_frames == 2_048 and experiment.n_iters_performed == 1
+    assert experiment.state_spec is not None  # MAPPO's critic reads the global state
+    (folder,) = (tmp_path / "results" / "benchmarl").glob("mappo_herding_mlp_*")
+    assert list(folder.glob("*.json"))  # marl-eval's file
+    (csv_folder,) = folder.glob("*/scalars")
+    assert list(csv_folder.glob("*.csv"))
+
+
 def test_sb3_snippet() -> None:
     _skip_without("stable_baselines3", "sb3")
     _skip_without("supersuit", "sb3")
