@@ -12,8 +12,9 @@ each policy:
   abstract actions and the single-herder benchmark's learner parameters, each on its own
   herder's ``(d1, d2, theta)`` and the team reward, trained in lockstep on
   ``herding_v0.vector_env`` for ``--learn-trials`` trials per seed (``--learn-seeds``), then
-  run greedily; only in the cells of ``--learn-herders`` x ``--learn-sheep`` (others: ``-``).
-  The trained learners are saved to ``policies/`` under ``--out``;
+  run greedily; only in the cells of ``--learn-herders`` x ``--learn-sheep`` (AA) and
+  ``--tree-herders`` x ``--tree-sheep`` (AA+DTB; others: ``-``). The trained learners are
+  saved to ``policies/`` under ``--out``;
 * ``ippo-benchmarl``, ``mappo-benchmarl``, ``ippo-cleanrl`` (learned, deep):
   BenchMARL's IPPO and MAPPO (centralised critic on the env's global state) and the
   CleanRL-style IPPO of :mod:`policies.ippo_vector`, trained on the vector env with continuous
@@ -65,6 +66,12 @@ TABULAR = {"aa-independent": "AA", "aa-dtb-independent": "AA+DTB"}
 """The tabular learned rows and the single-herder benchmark's method each runs per herder."""
 POLICIES = ("random", "drive-from-behind", "strombom", *TABULAR, *DEEP)
 LEARNED = (*TABULAR, *DEEP)
+CELL_GROUPS = {
+    "aa-independent": "learn",
+    "aa-dtb-independent": "tree",
+    **dict.fromkeys(DEEP, "deep"),
+}
+"""Which ``--<group>-herders`` / ``--<group>-sheep`` flags choose a learned row's cells."""
 Policy = Callable[[Any, dict[str, Any], dict[str, Any]], dict[str, Any]]
 """(env, observations, infos) -> the actions of every live herder."""
 TRAINING_SEED = 50_000_000
@@ -300,11 +307,19 @@ def _row_settings(policy: str, args: argparse.Namespace) -> dict[str, Any]:
     return settings
 
 
+def _cells(policy: str, args: argparse.Namespace) -> tuple[list[int], list[int]]:
+    """The (herders, sheep) a learned ``policy`` runs on: ``--<group>-herders`` and
+    ``--<group>-sheep`` of its group in :data:`CELL_GROUPS`."""
+    group = CELL_GROUPS[policy]
+    return list(getattr(args, f"{group}_herders")), list(getattr(args, f"{group}_sheep"))
+
+
 def _runs(policy: str, m: int, n: int, args: argparse.Namespace) -> bool:
     """True if the cell (M, N) has a row for ``policy`` (learned ones: their cells only)."""
-    if policy in DEEP:
-        return m in args.deep_herders and n in args.deep_sheep
-    return policy not in LEARNED or (m in args.learn_herders and n in args.learn_sheep)
+    if policy not in LEARNED:
+        return True
+    herders, sheep = _cells(policy, args)
+    return m in herders and n in sheep
 
 
 def run(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -379,9 +394,7 @@ def _learned_note(rows: list[dict[str, Any]], policy: str, args: argparse.Namesp
     success by seed."""
     mine = [r for r in rows if r["policy"] == policy]
     deep = policy in DEEP
-    herders, sheep = (
-        (args.deep_herders, args.deep_sheep) if deep else (args.learn_herders, args.learn_sheep)
-    )
+    herders, sheep = _cells(policy, args)
     what = _LEARNED_TEXT[policy].format(
         trials=args.learn_trials,
         budget=f"a budget of {args.deep_steps:,} env steps per seed (whole batches)",
@@ -430,18 +443,14 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
     )
     if any(p in LEARNED for p in policies):
         command += f" --policies {' '.join(policies)} --learn-seeds {_ints(args.learn_seeds)}"
+    lines += [line for p in policies if p in LEARNED for line in ("", _learned_note(rows, p, args))]
+    for group in dict.fromkeys(CELL_GROUPS[p] for p in policies if p in LEARNED):
+        herders_of, sheep_of = getattr(args, f"{group}_herders"), getattr(args, f"{group}_sheep")
+        command += f" --{group}-herders {_ints(herders_of)} --{group}-sheep {_ints(sheep_of)}"
     if any(p in TABULAR for p in policies):
-        lines += ["", *(_learned_note(rows, p, args) for p in policies if p in TABULAR)]
-        command += (
-            f" --learn-herders {_ints(args.learn_herders)} --learn-sheep "
-            f"{_ints(args.learn_sheep)} --learn-trials {args.learn_trials}"
-        )
+        command += f" --learn-trials {args.learn_trials}"
     if any(p in DEEP for p in policies):
-        lines += ["", *(_learned_note(rows, p, args) for p in policies if p in DEEP)]
-        command += (
-            f" --deep-herders {_ints(args.deep_herders)} --deep-sheep "
-            f"{_ints(args.deep_sheep)} --deep-steps {args.deep_steps}"
-        )
+        command += f" --deep-steps {args.deep_steps}"
     lines += ["", f"Regenerate: `{command} --docs docs`."]
     return "\n".join(lines) + "\n"
 
@@ -455,10 +464,14 @@ def plot(rows: list[dict[str, Any]], args: argparse.Namespace, path: Path) -> No
 
     policies = list(args.policies)
     by_key = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in rows}
+    cols = min(4, len(policies))
+    lines = math.ceil(len(policies) / cols)
     fig, axes = plt.subplots(
-        1, len(policies), figsize=(3.4 * len(policies), 3.2), squeeze=False, sharey=True
+        lines, cols, figsize=(3.4 * cols, 3.0 * lines + 0.3), squeeze=False, sharey=True
     )
-    for ax, policy in zip(axes[0], policies, strict=True):
+    for ax in axes.flat[len(policies) :]:
+        ax.set_visible(False)
+    for ax, policy in zip(axes.flat, policies, strict=False):
         grid = np.array(
             [
                 [
@@ -488,7 +501,8 @@ def plot(rows: list[dict[str, Any]], args: argparse.Namespace, path: Path) -> No
         ax.set_yticks(range(len(args.herders)), [str(m) for m in args.herders])
         ax.set_xlabel("N sheep")
         ax.set_title(policy)
-    axes[0][0].set_ylabel("M herders")
+    for row in axes:
+        row[0].set_ylabel("M herders")
     fig.suptitle(f"success rate over {args.episodes} held-out starts per cell", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -511,6 +525,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--learn-sheep", type=int, nargs="+", default=[5, 10, 30])
     parser.add_argument("--learn-seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--learn-trials", type=int, default=5000, help="training trials per seed")
+    parser.add_argument("--tree-herders", type=int, nargs="+", default=[2, 3])
+    parser.add_argument("--tree-sheep", type=int, nargs="+", default=[5, 10, 30])
     parser.add_argument("--deep-herders", type=int, nargs="+", default=[2, 3])
     parser.add_argument("--deep-sheep", type=int, nargs="+", default=[30])
     parser.add_argument(
@@ -523,7 +539,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error(f"--deep-steps {args.deep_steps} is not valid; expected >= 4096 (a batch)")
     if len(set(args.learn_seeds)) != len(args.learn_seeds):
         parser.error(f"--learn-seeds {args.learn_seeds} repeats a seed")
-    for name in ("herders", "sheep", "learn_herders", "learn_sheep", "deep_herders", "deep_sheep"):
+    cell_flags = [f"{g}_{k}" for g in ("learn", "tree", "deep") for k in ("herders", "sheep")]
+    for name in ("herders", "sheep", *cell_flags):
         bad = [v for v in getattr(args, name) if v < 1]
         if bad:
             flag = name.replace("_", "-")

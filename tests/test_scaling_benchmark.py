@@ -136,3 +136,24 @@ def test_independent_aa_dtb_learners_grow_trees_as_the_single_herder_method():
                 *(settings[k] for k in ("learner", "grid", "tree")),
             )
             assert tree.params() == fresh.representation.params()  # the benchmark's tree, seeded
+
+
+def test_each_learned_row_runs_in_the_cells_of_its_own_flags(tmp_path):
+    out = tmp_path / "run"
+    flags = ["--herders", "1", "2", "--sheep", "5", "10", "--episodes", "1", "--out", str(out)]
+    flags += ["--policies", "aa-independent", "aa-dtb-independent", "--learn-seeds", "0"]
+    flags += ["--learn-herders", "1", "--learn-sheep", "5", "10", "--learn-trials", "2"]
+    flags += ["--tree-herders", "2", "--tree-sheep", "10"]
+    main(flags)
+    rows = [json.loads(line) for line in (out / "cells.jsonl").read_text().splitlines()]
+    cells = {(r["policy"], r["num_herders"], r["num_sheep"]) for r in rows}
+    assert cells == {
+        ("aa-independent", 1, 5),
+        ("aa-independent", 1, 10),
+        ("aa-dtb-independent", 2, 10),
+    }
+    (tree,) = [r for r in rows if r["policy"] == "aa-dtb-independent"]
+    assert len(tree["leaves"]) == 1 and len(tree["leaves"][0]) == 2  # one seed, two herders
+    assert "leaves" not in rows[0]
+    text = (out / "scaling.md").read_text()
+    assert "--learn-herders 1 --learn-sheep 5 10 --tree-herders 2 --tree-sheep 10" in text
