@@ -33,7 +33,9 @@ rerun with the same settings continues after the last finished cell (a row with 
 into the same ``--out`` is refused; a learned cell killed while training is trained again).
 Each row keeps the settings it ran with (starts, episode length; a learned row also its seeds
 and trials), so a later invocation into the same ``--out`` may ask for more policies or cells
-and reuses the rows it shares, but a row run with other settings is refused.
+and reuses the rows it shares, but a row run with other settings is refused. ``--table-only``
+runs nothing and writes the table and figure of the rows finished so far (the table names the
+cells still to run).
 
     python -m benchmarks.scaling --docs docs
 """
@@ -322,18 +324,24 @@ def _runs(policy: str, m: int, n: int, args: argparse.Namespace) -> bool:
     return m in herders and n in sheep
 
 
-def run(args: argparse.Namespace) -> list[dict[str, Any]]:
-    """Every cell (reading the finished ones from ``--out``); the rows in cell order."""
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    cells = out / "cells.jsonl"
-    keys = [
+def _keys(args: argparse.Namespace) -> list[tuple[str, int, int]]:
+    """The (policy, M, N) rows ``args`` ask for, in the order they run."""
+    return [
         (p, m, n)
         for m in args.herders
         for n in args.sheep
         for p in args.policies
         if _runs(p, m, n, args)
     ]
+
+
+def run(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Every cell (reading the finished ones from ``--out``); the rows in cell order. With
+    ``--table-only`` nothing runs: the rows already in ``--out``."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cells = out / "cells.jsonl"
+    keys = _keys(args)
     done = {}
     if cells.exists():
         for line in cells.read_text().splitlines():
@@ -351,6 +359,8 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
         "trials": args.learn_trials,
         "deep_steps": args.deep_steps,
     }
+    if args.table_only:
+        return [done[key] for key in keys if key in done]
     finished = sum(key in done for key in keys)
     with cells.open("a") as f, tqdm(total=len(keys), initial=finished, unit="cell") as bar:
         for key in keys:
@@ -451,6 +461,15 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
         command += f" --learn-trials {args.learn_trials}"
     if any(p in DEEP for p in policies):
         command += f" --deep-steps {args.deep_steps}"
+    have = {(r["policy"], r["num_herders"], r["num_sheep"]) for r in rows}
+    missing = [key for key in _keys(args) if key not in have]
+    if missing:
+        lines += [
+            "",
+            "Not run yet (the command below runs them, keeping the rows above): "
+            + ", ".join(f"{p} at M = {m}, N = {n}" for p, m, n in missing)
+            + ".",
+        ]
     lines += ["", f"Regenerate: `{command} --docs docs`."]
     return "\n".join(lines) + "\n"
 
@@ -521,6 +540,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--max-cycles", type=int, default=400, help="steps per episode at most")
     parser.add_argument("--out", default="results/scaling", help="output folder")
     parser.add_argument("--docs", default=None, help="also write scaling.md and scaling.png here")
+    parser.add_argument(
+        "--table-only",
+        action="store_true",
+        help="run nothing: write the table and figure of the rows already in --out",
+    )
     parser.add_argument("--learn-herders", type=int, nargs="+", default=[2, 3])
     parser.add_argument("--learn-sheep", type=int, nargs="+", default=[5, 10, 30])
     parser.add_argument("--learn-seeds", type=int, nargs="+", default=[0, 1, 2])

@@ -37,6 +37,13 @@ def test_the_benchmark_resumes_grows_and_refuses_rows_of_other_settings(tmp_path
     assert "python -m benchmarks.scaling" in (tmp_path / "docs" / "scaling.md").read_text()
     with pytest.raises(SystemExit, match="other settings"):
         main([*flags, "--max-cycles", "50"])
+    # --table-only runs nothing: the new policy's cell is named as still to run
+    main([*flags, "strombom", "--table-only"])
+    assert len((out / "cells.jsonl").read_text().splitlines()) == 2
+    assert (
+        "Not run yet (the command below runs them, keeping the rows above): strombom at M = 1, "
+        "N = 5." in (out / "scaling.md").read_text()
+    )
     # more policies into the same folder: the finished rows are reused, the new one is added
     main([*flags, "strombom"])
     rows = [json.loads(line) for line in (out / "cells.jsonl").read_text().splitlines()]
