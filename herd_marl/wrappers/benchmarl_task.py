@@ -54,6 +54,16 @@ _OWN = ("state", "reward_scale")
 """Config keys of the task itself (the rest go to ``herding_v0.vector_env``)."""
 
 
+def _observations_without(env: EnvBase, key: tuple[str, str]) -> Composite:
+    """The env's observation spec without ``key`` and the root ``"state"`` (BenchMARL takes
+    the observations, the infos and the state as three specs)."""
+    spec = env.full_observation_spec_unbatched.clone()
+    del spec[key]
+    if "state" in spec.keys():
+        del spec["state"]
+    return spec
+
+
 class HerdingTaskClass(TaskClass):
     """BenchMARL's view of ``herding_v0.torchrl_env`` (module docstring)."""
 
@@ -107,18 +117,10 @@ class HerdingTaskClass(TaskClass):
         return dict(env.group_map)
 
     def observation_spec(self, env: EnvBase) -> Composite:
-        spec = env.full_observation_spec_unbatched.clone()
-        del spec[(GROUP, "info")]
-        if "state" in spec.keys():
-            del spec["state"]
-        return spec
+        return _observations_without(env, (GROUP, "info"))
 
     def info_spec(self, env: EnvBase) -> Composite | None:
-        spec = env.full_observation_spec_unbatched.clone()
-        del spec[(GROUP, "observation")]
-        if "state" in spec.keys():
-            del spec["state"]
-        return spec
+        return _observations_without(env, (GROUP, "observation"))
 
     def state_spec(self, env: EnvBase) -> Composite | None:
         spec = env.full_observation_spec_unbatched
