@@ -410,7 +410,10 @@ def _learned_note(rows: list[dict[str, Any]], policy: str, args: argparse.Namesp
         budget=f"a budget of {args.deep_steps:,} env steps per seed (whole batches)",
     )
     steps = sorted(r["training_env_steps"] for r in mine)
-    budget = f"{steps[0]:,} to {steps[-1]:,} env steps per cell, its seeds together" if mine else ""
+    budget = "no cell run yet"
+    if steps:
+        span = f"{steps[0]:,}" if steps[0] == steps[-1] else f"{steps[0]:,} to {steps[-1]:,}"
+        budget = f"{span} env steps per cell, its seeds together"
     acting = "deterministic (mean) actions" if deep else "greedy"
     seeds = "; ".join(
         f"M = {r['num_herders']}, N = {r['num_sheep']}: "

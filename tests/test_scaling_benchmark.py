@@ -44,6 +44,8 @@ def test_the_benchmark_resumes_grows_and_refuses_rows_of_other_settings(tmp_path
         "Not run yet (the command below runs them, keeping the rows above): strombom at M = 1, "
         "N = 5." in (out / "scaling.md").read_text()
     )
+    main([*flags, "aa-independent", "--table-only", "--learn-herders", "1", "--learn-sheep", "5"])
+    assert "(seeds 0 1 2; no cell run yet)" in (out / "scaling.md").read_text()
     # more policies into the same folder: the finished rows are reused, the new one is added
     main([*flags, "strombom"])
     rows = [json.loads(line) for line in (out / "cells.jsonl").read_text().splitlines()]
