@@ -210,7 +210,9 @@ def _deep_seed(
     env.close()
     result = {"settings": settings, "successes": successes, "times": times, **info}
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result, indent=2))
+    partial = path.with_suffix(".json.tmp")
+    partial.write_text(json.dumps(result, indent=2))
+    partial.replace(path)  # a kill leaves the old file or the new one, never half of one
     return result
 
 
@@ -344,10 +346,17 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     keys = _keys(args)
     done = {}
     if cells.exists():
-        for line in cells.read_text().splitlines():
-            if line.strip():
+        lines = [line for line in cells.read_text().splitlines() if line.strip()]
+        for i, line in enumerate(lines):
+            try:
                 row = json.loads(line)
-                done[(row["policy"], row["num_herders"], row["num_sheep"])] = row
+            except json.JSONDecodeError:
+                if i < len(lines) - 1:
+                    raise
+                # the last line, cut short by a kill: dropped, and its cell runs again
+                cells.write_text("".join(f"{kept}\n" for kept in lines[:-1]))
+                continue
+            done[(row["policy"], row["num_herders"], row["num_sheep"])] = row
     for key in keys:
         if key in done and done[key].get("settings") != _row_settings(key[0], args):
             raise SystemExit(

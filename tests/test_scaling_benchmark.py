@@ -26,10 +26,11 @@ def test_the_benchmark_resumes_grows_and_refuses_rows_of_other_settings(tmp_path
     main([*flags, "--docs", str(tmp_path / "docs")])
     lines = (out / "cells.jsonl").read_text().splitlines()
     assert len(lines) == 2
-    # a finished cell is read back, not run again (as after a kill): mark one and rerun
+    # a finished cell is read back, not run again (as after a kill): mark one and rerun; a
+    # last line cut short by the kill is run again
     marked = json.loads(lines[0])
     marked["success_rate"] = 0.123
-    (out / "cells.jsonl").write_text(json.dumps(marked) + "\n")
+    (out / "cells.jsonl").write_text(json.dumps(marked) + "\n" + lines[1][:20])
     main(flags)
     text = (out / "scaling.md").read_text()
     assert "0.12 [" in text and len((out / "cells.jsonl").read_text().splitlines()) == 2
