@@ -30,6 +30,9 @@ by one ``herding_v0.vector_env`` (numba backend) instead of a loop of PettingZoo
 curves and the held-out table still evaluate on the PettingZoo env, on the same starts.
 
 Needs the ``torch`` extra: ``pip install -e '.[torch]'``.
+
+The study over M in {1, 2, 3, 5} and N in {5, 10, 30, 100}, with the scripted, tabular and deep
+learners (BenchMARL's IPPO and MAPPO among them) in every cell, is :mod:`benchmarks.scaling`.
 """
 
 from __future__ import annotations
