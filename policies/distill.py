@@ -14,7 +14,7 @@ scikit-learn is an optional dependency: ``pip install -e ".[paper]"``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,14 +22,18 @@ import numpy as np
 
 from policies.adapters import info_features, run_episode
 from policies.dtb import TreeRepresentation
+from policies.independent import IndependentLearners
 from policies.qlearner import QLearner
 from policies.tabular import DEFAULT_HIGH, DEFAULT_LOW
 
 __all__ = [
     "FIXED_N_S",
     "DistillResult",
+    "TeamDistillResult",
     "collect_features",
+    "collect_team_features",
     "distil",
+    "distil_team",
     "fit_cart",
     "learner_from_cart",
     "require_sklearn",
@@ -61,22 +65,32 @@ def teacher_labels(teacher: QLearner, points: np.ndarray) -> np.ndarray:
     return np.array([int(np.argmax(teacher.q_values(p))) for p in points], dtype=np.intp)
 
 
-def collect_features(
-    env: Any, policy: Policy, seeds: Sequence[int], start: str = "constrained"
-) -> np.ndarray:
-    """The ``(d1, d2, theta)`` points a greedy ``policy`` visits on ``env`` from ``seeds``.
+def collect_team_features(
+    env: Any, policies: Mapping[str, Policy], seeds: Sequence[int], start: str = "constrained"
+) -> dict[str, np.ndarray]:
+    """The ``(d1, d2, theta)`` points each herder visits on ``env`` from ``seeds`` while every
+    herder acts by its own greedy policy on its own features.
 
-    ``env`` is a single-herder ``herding_v0.parallel_env`` with abstract actions; ``policy``
-    maps a feature point to an action.
+    ``env`` is a ``herding_v0.parallel_env`` with abstract actions; ``policies`` maps every
+    herder to a function from its feature point to its action.
     """
-    points: list[tuple[float, float, float]] = []
+    points: dict[str, list[tuple[float, float, float]]] = {agent: [] for agent in policies}
     for seed in seeds:
         _, infos = env.reset(seed=int(seed), options={"start": start})
         while env.agents:
-            feats = info_features(infos["herder_0"])
-            points.append(feats)
-            _, _, _, _, infos = env.step({"herder_0": policy(feats)})
-    return np.asarray(points, dtype=np.float64).reshape(-1, 3)
+            feats = {agent: info_features(infos[agent]) for agent in env.agents}
+            for agent, point in feats.items():
+                points[agent].append(point)
+            _, _, _, _, infos = env.step({a: policies[a](feats[a]) for a in env.agents})
+    return {a: np.asarray(p, dtype=np.float64).reshape(-1, 3) for a, p in points.items()}
+
+
+def collect_features(
+    env: Any, policy: Policy, seeds: Sequence[int], start: str = "constrained"
+) -> np.ndarray:
+    """The ``(d1, d2, theta)`` points a greedy ``policy`` visits on a single-herder ``env``
+    from ``seeds`` (:func:`collect_team_features` with the one herder)."""
+    return collect_team_features(env, {"herder_0": policy}, seeds, start)["herder_0"]
 
 
 def fit_cart(points: np.ndarray, labels: np.ndarray, leaves: int, seed: int) -> Any:
@@ -149,12 +163,103 @@ class DistillResult:
     points: dict[int, int] = field(default_factory=dict)
 
 
-def _greedy_success(env: Any, learner: QLearner, seeds: Sequence[int], start: str) -> float:
+@dataclass
+class TeamDistillResult:
+    """:class:`DistillResult` for several herders, one tree each, all of the chosen size.
+
+    Attributes:
+        learners: ``{agent: fixed tree learner}`` of the chosen size.
+        leaves: the chosen ``max_leaf_nodes``.
+        scores: per candidate size, the team's validation success ``{"constrained": rate,
+            "unconstrained": rate}`` and ``"leaves"``, the mean leaves grown per herder.
+        points: per candidate size, the final training set of each herder.
+    """
+
+    learners: dict[str, QLearner]
+    leaves: int
+    scores: dict[int, dict[str, float]] = field(default_factory=dict)
+    points: dict[int, dict[str, int]] = field(default_factory=dict)
+
+
+def _greedy_success(
+    env: Any, learner: QLearner | IndependentLearners, seeds: Sequence[int], start: str
+) -> float:
     wins = sum(
         run_episode(env, learner, int(seed), {"start": start}, learn=False, greedy=True).success
         for seed in seeds
     )
     return wins / len(seeds) if seeds else 0.0
+
+
+def _greedy_policies(learners: Mapping[str, QLearner]) -> dict[str, Policy]:
+    return {a: (lambda f, lr=lr: lr.act(f, greedy=True)) for a, lr in learners.items()}
+
+
+def distil_team(
+    teachers: Mapping[str, QLearner],
+    env: Any,
+    sizes: Sequence[int],
+    train_seeds: Sequence[int],
+    validation_seeds: Sequence[int],
+    dagger_rounds: int = 3,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> TeamDistillResult:
+    """Distil each herder's ``teachers[agent]`` into a CART tree of each size in ``sizes``;
+    keep the size whose team does best on validation.
+
+    Round 0 labels the points each herder visits while the teachers act greedily from
+    ``train_seeds`` (constrained starts), each with its own teacher; each of ``dagger_rounds``
+    rounds adds the points each herder visits while the current trees act, labelled by its
+    teacher, and refits. Each size is scored by the team's mean greedy success on
+    ``validation_seeds`` with constrained and with unconstrained starts; the best mean wins,
+    ties going to the smaller trees. A single-herder ``env`` with ``{"herder_0": teacher}`` is
+    :func:`distil`.
+    """
+    if not sizes:
+        raise ValueError("sizes is empty; expected candidate tree sizes (max_leaf_nodes)")
+    agents = list(teachers)
+    base = collect_team_features(env, _greedy_policies(teachers), train_seeds)
+    base_labels = {a: teacher_labels(teachers[a], base[a]) for a in agents}
+    result: TeamDistillResult | None = None
+    best_score = -1.0
+    scores: dict[int, dict[str, float]] = {}
+    points: dict[int, dict[str, int]] = {}
+    for size in sizes:
+        data, labels = dict(base), dict(base_labels)
+        models = {a: fit_cart(data[a], labels[a], size, seed) for a in agents}
+        for _ in range(dagger_rounds):
+            students = {
+                a: learner_from_cart(models[a], teachers[a].n_actions, seed=seed) for a in agents
+            }
+            visited = collect_team_features(env, _greedy_policies(students), train_seeds)
+            for a in agents:
+                data[a] = np.concatenate([data[a], visited[a]])
+                labels[a] = np.concatenate([labels[a], teacher_labels(teachers[a], visited[a])])
+                models[a] = fit_cart(data[a], labels[a], size, seed)
+        students = {
+            a: learner_from_cart(models[a], teachers[a].n_actions, seed=seed) for a in agents
+        }
+        team: QLearner | IndependentLearners = (
+            students[agents[0]] if len(agents) == 1 else IndependentLearners(students)
+        )
+        rates = {
+            start: _greedy_success(env, team, validation_seeds, start)
+            for start in ("constrained", "unconstrained")
+        }
+        leaves = float(np.mean([students[a].n_states for a in agents]))
+        scores[size] = {**rates, "leaves": leaves}
+        points[size] = {a: len(data[a]) for a in agents}
+        score = (rates["constrained"] + rates["unconstrained"]) / 2
+        if progress is not None:
+            progress(f"k={size}: {leaves:g} leaves per herder, validation {rates}")
+        if score > best_score:
+            best_score = score
+            result = TeamDistillResult(students, size)
+    assert result is not None  # sizes is not empty
+    result.scores = scores
+    result.points = points
+    return result
 
 
 def distil(
@@ -173,39 +278,21 @@ def distil(
     (constrained starts); each of ``dagger_rounds`` rounds adds the points the current tree
     visits from the same seeds, labelled by the teacher, and refits. Each size is scored by its
     mean greedy success on ``validation_seeds`` with constrained and with unconstrained starts;
-    the best mean wins, ties going to the smaller tree.
+    the best mean wins, ties going to the smaller tree (:func:`distil_team` with one herder).
     """
-    if not sizes:
-        raise ValueError("sizes is empty; expected candidate tree sizes (max_leaf_nodes)")
-    base = collect_features(env, lambda f: teacher.act(f, greedy=True), train_seeds)
-    base_labels = teacher_labels(teacher, base)
-    result: DistillResult | None = None
-    best_score = -1.0
-    scores: dict[int, dict[str, float]] = {}
-    points: dict[int, int] = {}
-    for size in sizes:
-        data, labels = base, base_labels
-        model = fit_cart(data, labels, size, seed)
-        for _ in range(dagger_rounds):
-            student = learner_from_cart(model, teacher.n_actions, seed=seed)
-            visited = collect_features(env, lambda f, s=student: s.act(f, greedy=True), train_seeds)
-            data = np.concatenate([data, visited])
-            labels = np.concatenate([labels, teacher_labels(teacher, visited)])
-            model = fit_cart(data, labels, size, seed)
-        student = learner_from_cart(model, teacher.n_actions, seed=seed)
-        rates = {
-            start: _greedy_success(env, student, validation_seeds, start)
-            for start in ("constrained", "unconstrained")
-        }
-        scores[size] = {**rates, "leaves": float(student.n_states)}
-        points[size] = len(data)
-        score = (rates["constrained"] + rates["unconstrained"]) / 2
-        if progress is not None:
-            progress(f"k={size}: {student.n_states} leaves, validation {rates}")
-        if score > best_score:
-            best_score = score
-            result = DistillResult(student, size)
-    assert result is not None  # sizes is not empty
-    result.scores = scores
-    result.points = points
-    return result
+    team = distil_team(
+        {"herder_0": teacher},
+        env,
+        sizes,
+        train_seeds,
+        validation_seeds,
+        dagger_rounds,
+        seed,
+        progress,
+    )
+    return DistillResult(
+        team.learners["herder_0"],
+        team.leaves,
+        team.scores,
+        {size: counts["herder_0"] for size, counts in team.points.items()},
+    )

@@ -154,3 +154,62 @@ def test_a_model_tree_with_empty_leaves_loads(tmp_path: Path) -> None:
     tree.split_leaf(0, 2, 0.0, learner.table)  # two leaves, no records
     copy = load(save(learner, tmp_path / "empty.npz"))
     assert isinstance(copy, QLearner) and copy.representation.to_dict() == tree.to_dict()
+
+
+def around(left_below: bool) -> QLearner:
+    """Go around the flock from the left when theta < 0 and from the right otherwise (or the
+    mirror): the two-leaf policy distillation finds for one herder."""
+    tree = TreeRepresentation(seed=0, n_s=2**62)
+    learner = QLearner(tree, 6, seed=0, epsilon=0.0)
+    below, above = tree.split_leaf(0, 2, 0.0, learner.table)
+    for leaf, action in ((below, 3 if left_below else 4), (above, 4 if left_below else 3)):
+        row = [0.0] * 6
+        row[action] = 1.0
+        learner.table.set_row(leaf, row)
+    return learner
+
+
+def _clear_of_zero_theta(points: np.ndarray) -> np.ndarray:
+    return points[np.abs(points[:, 2]) > 0.2]
+
+
+def test_distil_recovers_a_two_leaf_teacher_and_is_the_team_version_with_one_herder() -> None:
+    from herd_marl.envs import herding_v0
+    from policies.distill import distil, distil_team
+
+    env = herding_v0.parallel_env(num_sheep=5, action_type="abstract", max_cycles=40)
+    teacher = around(True)
+    args = ((2, 3), list(range(8)), [20, 21])
+    one = distil(teacher, env, *args, dagger_rounds=1)
+    team = distil_team({"herder_0": teacher}, env, *args, dagger_rounds=1)
+    assert one.leaves == team.leaves and one.scores == team.scores
+    assert one.points == {size: counts["herder_0"] for size, counts in team.points.items()}
+    assert (
+        one.learner.table.to_array().tolist() == team.learners["herder_0"].table.to_array().tolist()
+    )
+    points = _clear_of_zero_theta(uniform_points(2000, 3))
+    np.testing.assert_array_equal(
+        teacher_labels(one.learner, points), teacher_labels(teacher, points)
+    )
+    assert set(one.scores) == {2, 3} and all(
+        set(score) == {"constrained", "unconstrained", "leaves"} for score in one.scores.values()
+    )
+
+
+def test_distil_team_gives_every_herder_its_own_teachers_tree() -> None:
+    from herd_marl.envs import herding_v0
+    from policies.distill import distil_team
+
+    env = herding_v0.parallel_env(num_herders=2, num_sheep=5, action_type="abstract", max_cycles=40)
+    teachers = {"herder_0": around(True), "herder_1": around(False)}
+    result = distil_team(teachers, env, (2,), list(range(8)), [20], dagger_rounds=1)
+    assert result.leaves == 2 and sorted(result.learners) == ["herder_0", "herder_1"]
+    points = _clear_of_zero_theta(uniform_points(2000, 4))
+    for agent, teacher in teachers.items():
+        student = result.learners[agent]
+        assert student.n_states == 2
+        np.testing.assert_array_equal(
+            teacher_labels(student, points), teacher_labels(teacher, points)
+        )
+    assert set(result.points[2]) == {"herder_0", "herder_1"}
+    assert result.scores[2]["leaves"] == 2.0
