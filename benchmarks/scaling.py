@@ -15,6 +15,9 @@ each policy:
   run greedily; only in the cells of ``--learn-herders`` x ``--learn-sheep`` (AA) and
   ``--tree-herders`` x ``--tree-sheep`` (AA+DTB; others: ``-``). The trained learners are
   saved to ``policies/`` under ``--out``;
+* ``aa-distilled-independent`` (learned, tabular): each herder's AA learner of the same seed
+  distilled into its own CART tree (:mod:`benchmarks.tabular_learners`), in the cells of
+  ``--distil-herders`` x ``--distil-sheep``;
 * ``ippo-benchmarl``, ``mappo-benchmarl``, ``ippo-cleanrl`` (learned, deep):
   BenchMARL's IPPO and MAPPO (centralised critic on the env's global state) and the
   CleanRL-style IPPO of :mod:`policies.ippo_vector`, trained on the vector env with continuous
@@ -53,32 +56,32 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.deep_learners import DEEP, deep_settings, train_deep
-from benchmarks.single_herder.lockstep_jobs import batch_of
-from benchmarks.single_herder.methods import METHODS, make_learner
-from benchmarks.single_herder.settings import Settings
+from benchmarks.tabular_learners import (
+    DISTILLED,
+    TABULAR,
+    distil_settings,
+    distil_teams,
+    save_teams,
+    train_independent,
+)
 from benchmarks.vector_fidelity import mean_ci, wilson
 from herd_marl.envs import herding_v0
-from policies import IndependentLearners, QLearner, info_features, save
+from policies import QLearner, info_features
 from policies.heuristic import DriveFromBehind, Strombom
-from policies.lockstep import TrialRecord, train_lockstep
 
-__all__ = ["LEARNED", "POLICIES", "TABULAR", "evaluate_cell", "main", "run", "train_independent"]
+__all__ = ["CELL_GROUPS", "LEARNED", "POLICIES", "evaluate_cell", "main", "run"]
 
-TABULAR = {"aa-independent": "AA", "aa-dtb-independent": "AA+DTB"}
-"""The tabular learned rows and the single-herder benchmark's method each runs per herder."""
-POLICIES = ("random", "drive-from-behind", "strombom", *TABULAR, *DEEP)
-LEARNED = (*TABULAR, *DEEP)
+POLICIES = ("random", "drive-from-behind", "strombom", *TABULAR, DISTILLED, *DEEP)
+LEARNED = (*TABULAR, DISTILLED, *DEEP)
 CELL_GROUPS = {
     "aa-independent": "learn",
     "aa-dtb-independent": "tree",
+    DISTILLED: "distil",
     **dict.fromkeys(DEEP, "deep"),
 }
 """Which ``--<group>-herders`` / ``--<group>-sheep`` flags choose a learned row's cells."""
 Policy = Callable[[Any, dict[str, Any], dict[str, Any]], dict[str, Any]]
 """(env, observations, infos) -> the actions of every live herder."""
-TRAINING_SEED = 50_000_000
-"""Training trial t of seed s in a cell resets from ``TRAINING_SEED + 100_000 s + t``: far from
-the held-out seeds (``--seed`` on)."""
 
 
 def _policy(name: str, seed: int) -> Policy:
@@ -90,63 +93,6 @@ def _policy(name: str, seed: int) -> Policy:
     return lambda env, observations, infos: {
         a: rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in env.agents
     }
-
-
-def train_independent(
-    policy: str, m: int, n: int, seeds: Sequence[int], trials: int, max_cycles: int
-) -> tuple[list[dict[str, QLearner]], int]:
-    """One learner of the tabular ``policy``'s method (:data:`TABULAR`) per herder for each
-    seed, trained in lockstep on the vector env (one sub-env per seed; learner ``i * M + h``
-    is herder h of seed i, seeded ``1000 * seed + h``); returns ``[{agent: learner}]`` per seed
-    and the env steps taken."""
-    settings = Settings().to_dict()
-    env = herding_v0.vector_env(
-        len(seeds),
-        num_herders=m,
-        num_sheep=n,
-        action_type="abstract",
-        backend="numba",
-        seed=0,
-        max_cycles=max_cycles,
-    )
-    method = METHODS[TABULAR[policy]]
-    learners = [
-        make_learner(method, 1_000 * s + h, settings["learner"], settings["grid"], settings["tree"])
-        for s in seeds
-        for h in range(m)
-    ]
-    batch = batch_of(learners)
-    steps = [0]
-
-    def count(record: TrialRecord) -> None:
-        if record.learner % m == 0:
-            steps[0] += record.steps
-
-    train_lockstep(
-        env,
-        batch,
-        trials,
-        count,
-        start_seeds=lambda b, t: TRAINING_SEED + 100_000 * seeds[b] + t,
-    )
-    env.close()
-    trained = batch.to_learners()
-    teams = [{f"herder_{h}": trained[i * m + h] for h in range(m)} for i in range(len(seeds))]
-    return teams, steps[0]
-
-
-def _save_teams(
-    folder: Path,
-    policy: str,
-    m: int,
-    n: int,
-    seeds: Sequence[int],
-    teams: list[dict[str, QLearner]],
-) -> None:
-    """Each seed's team as one policy file, ``<policy>_M<m>_N<n>_seed<s>.npz``
-    (``policies.load`` gives it back as ``IndependentLearners``)."""
-    for seed, team in zip(seeds, teams, strict=True):
-        save(IndependentLearners(team), folder / f"{policy}_M{m}_N{n}_seed{seed}.npz")
 
 
 def _greedy(team: dict[str, QLearner]) -> Policy:
@@ -247,11 +193,14 @@ def evaluate_cell(
     elif policy in LEARNED:
         if learn is None:
             raise ValueError(f"policy={policy!r} needs learn=")
+        method = "aa-independent" if policy == DISTILLED else policy
         teams, env_steps = train_independent(
-            policy, m, n, learn["seeds"], learn["trials"], max_cycles
+            method, m, n, learn["seeds"], learn["trials"], max_cycles
         )
+        if policy == DISTILLED:
+            teams, notes = distil_teams(teams, m, n, learn["seeds"], max_cycles)
         if folder is not None:
-            _save_teams(folder / "policies", policy, m, n, learn["seeds"], teams)
+            save_teams(folder / "policies", policy, m, n, learn["seeds"], teams)
         env = herding_v0.parallel_env(
             num_herders=m, num_sheep=n, action_type="abstract", max_cycles=max_cycles
         )
@@ -261,10 +210,13 @@ def evaluate_cell(
             "seeds": list(learn["seeds"]),
             "trials": learn["trials"],
             "training_env_steps": env_steps,
-            "visited_states": [[team[a].visited for a in sorted(team)] for team in teams],
         }
-        if TABULAR[policy] != "AA":  # a tree: its leaves (a grid's states are all its cells)
+        if policy in TABULAR:
+            extra["visited_states"] = [[team[a].visited for a in sorted(team)] for team in teams]
+        if policy != "aa-independent":  # trees: their leaves (a grid's are all its cells)
             extra["leaves"] = [[team[a].n_states for a in sorted(team)] for team in teams]
+        if policy == DISTILLED:
+            extra["distillation"] = notes
     else:
         env = herding_v0.parallel_env(
             num_herders=m, num_sheep=n, action_type="continuous", max_cycles=max_cycles
@@ -308,6 +260,8 @@ def _row_settings(policy: str, args: argparse.Namespace) -> dict[str, Any]:
         }
     elif policy in LEARNED:
         settings |= {"learn_seeds": list(args.learn_seeds), "learn_trials": args.learn_trials}
+        if policy == DISTILLED:
+            settings["distil"] = distil_settings()
     return settings
 
 
@@ -401,6 +355,8 @@ _LEARNED_TEXT = {
     "aa-independent": "M independent AA learners, {trials} training trials per seed",
     "aa-dtb-independent": "M independent AA+DTB learners (literal Table I), {trials} training "
     "trials per seed",
+    DISTILLED: "each herder's AA learner ({trials} trials per seed) distilled into its own CART "
+    "tree, the size chosen on validation starts",
     "ippo-benchmarl": "BenchMARL's IPPO (shared actor and critic), {budget}",
     "mappo-benchmarl": "BenchMARL's MAPPO (critic on the global state), {budget}",
     "ippo-cleanrl": "the CleanRL-style IPPO (policies.ippo_vector), {budget}",
@@ -469,7 +425,7 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
     for group in dict.fromkeys(CELL_GROUPS[p] for p in policies if p in LEARNED):
         herders_of, sheep_of = getattr(args, f"{group}_herders"), getattr(args, f"{group}_sheep")
         command += f" --{group}-herders {_ints(herders_of)} --{group}-sheep {_ints(sheep_of)}"
-    if any(p in TABULAR for p in policies):
+    if any(p in TABULAR or p == DISTILLED for p in policies):
         command += f" --learn-trials {args.learn_trials}"
     if any(p in DEEP for p in policies):
         command += f" --deep-steps {args.deep_steps}"
@@ -563,6 +519,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--learn-trials", type=int, default=5000, help="training trials per seed")
     parser.add_argument("--tree-herders", type=int, nargs="+", default=[2, 3])
     parser.add_argument("--tree-sheep", type=int, nargs="+", default=[5, 10, 30])
+    parser.add_argument("--distil-herders", type=int, nargs="+", default=[2, 3])
+    parser.add_argument("--distil-sheep", type=int, nargs="+", default=[5, 10, 30])
     parser.add_argument("--deep-herders", type=int, nargs="+", default=[2, 3])
     parser.add_argument("--deep-sheep", type=int, nargs="+", default=[30])
     parser.add_argument(
@@ -575,7 +533,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error(f"--deep-steps {args.deep_steps} is not valid; expected >= 4096 (a batch)")
     if len(set(args.learn_seeds)) != len(args.learn_seeds):
         parser.error(f"--learn-seeds {args.learn_seeds} repeats a seed")
-    cell_flags = [f"{g}_{k}" for g in ("learn", "tree", "deep") for k in ("herders", "sheep")]
+    groups = dict.fromkeys(CELL_GROUPS.values())
+    cell_flags = [f"{g}_{k}" for g in groups for k in ("herders", "sheep")]
     for name in ("herders", "sheep", *cell_flags):
         bad = [v for v in getattr(args, name) if v < 1]
         if bad:

@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from benchmarks.scaling import evaluate_cell, main, train_independent
+from benchmarks.scaling import evaluate_cell, main
+from benchmarks.tabular_learners import train_independent
 from policies import IndependentLearners, load
 
 
@@ -167,3 +168,22 @@ def test_each_learned_row_runs_in_the_cells_of_its_own_flags(tmp_path):
     assert "leaves" not in rows[0]
     text = (out / "scaling.md").read_text()
     assert "--learn-herders 1 --learn-sheep 5 10 --tree-herders 2 --tree-sheep 10" in text
+
+
+def test_the_distilled_row_gives_every_herder_a_small_tree_of_its_own_aa(tmp_path, monkeypatch):
+    pytest.importorskip(
+        "sklearn", reason="distillation needs scikit-learn: pip install -e '.[paper]'"
+    )
+    import benchmarks.tabular_learners as tabular
+
+    small = {"episodes": 3, "validation_episodes": 2, "dagger_rounds": 1, "sizes": [2, 3]}
+    monkeypatch.setattr(tabular, "DISTIL", small)
+    learn = {"seeds": [1], "trials": 6}
+    row = evaluate_cell("aa-distilled-independent", 2, 5, 2, 30_000, 40, learn, tmp_path)
+    (note,) = row["distillation"]
+    assert note["size"] in (2, 3) and sorted(note["validation"]) == ["2", "3"]
+    (leaves,) = row["leaves"]
+    assert len(leaves) == 2 and all(1 <= k <= note["size"] for k in leaves)
+    team = load(tmp_path / "policies" / "aa-distilled-independent_M2_N5_seed1.npz")
+    assert [team.learners[a].n_states for a in sorted(team.learners)] == leaves
+    assert "visited_states" not in row  # fixed trees: never updated
