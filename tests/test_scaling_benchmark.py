@@ -149,6 +149,7 @@ def test_independent_aa_dtb_learners_grow_trees_as_the_single_herder_method():
             assert tree.params() == fresh.representation.params()  # the benchmark's tree, seeded
 
 
+@pytest.mark.run_once
 def test_each_learned_row_runs_in_the_cells_of_its_own_flags(tmp_path):
     out = tmp_path / "run"
     flags = ["--herders", "1", "2", "--sheep", "5", "10", "--episodes", "1", "--out", str(out)]
@@ -170,6 +171,7 @@ def test_each_learned_row_runs_in_the_cells_of_its_own_flags(tmp_path):
     assert "--learn-herders 1 --learn-sheep 5 10 --tree-herders 2 --tree-sheep 10" in text
 
 
+@pytest.mark.run_once
 def test_the_distilled_row_gives_every_herder_a_small_tree_of_its_own_aa(tmp_path, monkeypatch):
     pytest.importorskip(
         "sklearn", reason="distillation needs scikit-learn: pip install -e '.[paper]'"
