@@ -352,14 +352,15 @@ def _ints(values: Sequence[int]) -> str:
 
 
 _LEARNED_TEXT = {
-    "aa-independent": "M independent AA learners, {trials} training trials per seed",
+    "aa-independent": "M independent AA learners, {trials} training trials per seed on the "
+    "vector env",
     "aa-dtb-independent": "M independent AA+DTB learners (literal Table I), {trials} training "
-    "trials per seed",
-    DISTILLED: "each herder's AA learner ({trials} trials per seed) distilled into its own CART "
-    "tree, the size chosen on validation starts",
-    "ippo-benchmarl": "BenchMARL's IPPO (shared actor and critic), {budget}",
-    "mappo-benchmarl": "BenchMARL's MAPPO (critic on the global state), {budget}",
-    "ippo-cleanrl": "the CleanRL-style IPPO (policies.ippo_vector), {budget}",
+    "trials per seed on the vector env",
+    DISTILLED: "each herder's AA learner ({trials} training trials per seed on the vector env) "
+    "distilled into its own CART tree on the PettingZoo env, the size chosen on validation starts",
+    "ippo-benchmarl": "BenchMARL's IPPO (shared actor and critic), {budget} on the vector env",
+    "mappo-benchmarl": "BenchMARL's MAPPO (critic on the global state), {budget} on the vector env",
+    "ippo-cleanrl": "the CleanRL-style IPPO (policies.ippo_vector), {budget} on the vector env",
 }
 """What each learned row is, for the table's notes."""
 
@@ -386,7 +387,7 @@ def _learned_note(rows: list[dict[str, Any]], policy: str, args: argparse.Namesp
         for r in mine
     )
     return (
-        f"{policy}: {what} on the vector env (seeds {_ints(args.learn_seeds)}; {budget}), "
+        f"{policy}: {what} (seeds {_ints(args.learn_seeds)}; {budget}), "
         f"{acting} on the same starts, {len(args.learn_seeds)} x {args.episodes} episodes "
         f"pooled; run in the cells M in {{{', '.join(map(str, herders))}}} x N in "
         f"{{{', '.join(map(str, sheep))}}} only. Success by seed: {seeds}."
