@@ -44,10 +44,10 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
         exec(compile(code, "README.md", "exec"), {})
 
 
-def test_readme_picture_is_a_committed_small_gif():
+def test_readme_pictures_are_the_committed_gif_and_heat_map():
     pictures = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", README)
-    assert pictures == ["docs/envs/herding_v0.gif"]
-    assert (ROOT / pictures[0]).stat().st_size < 1_000_000
+    assert pictures == ["docs/envs/herding_v0.gif", "docs/scaling.png"]
+    assert all((ROOT / picture).stat().st_size < 1_000_000 for picture in pictures)
 
 
 def test_every_relative_link_of_the_readme_exists():
