@@ -413,8 +413,8 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
         f"Success rate [95% Wilson interval] and mean time to goal of the successful episodes "
         f"over {args.episodes} held-out starts per cell (reset seeds {args.seed}-"
         f"{args.seed + args.episodes - 1}, the same for every policy), herding_v0 on the pymunk "
-        f"world, constrained starts, continuous actions, episodes of at most {args.max_cycles} "
-        f"steps.",
+        f"world, constrained starts, episodes of at most {args.max_cycles} steps; continuous "
+        f"actions, but abstract ones (the paper's six commands) for the tabular rows.",
     ]
     command = (
         f"python -m benchmarks.scaling --herders {herders} --sheep {sheep} "
