@@ -195,6 +195,13 @@ def _greedy_policies(learners: Mapping[str, QLearner]) -> dict[str, Policy]:
     return {a: (lambda f, lr=lr: lr.act(f, greedy=True)) for a, lr in learners.items()}
 
 
+def _students(
+    models: Mapping[str, Any], teachers: Mapping[str, QLearner], seed: int
+) -> dict[str, QLearner]:
+    """Each herder's fitted CART model as its fixed tree learner."""
+    return {a: learner_from_cart(m, teachers[a].n_actions, seed=seed) for a, m in models.items()}
+
+
 def distil_team(
     teachers: Mapping[str, QLearner],
     env: Any,
@@ -229,17 +236,13 @@ def distil_team(
         data, labels = dict(base), dict(base_labels)
         models = {a: fit_cart(data[a], labels[a], size, seed) for a in agents}
         for _ in range(dagger_rounds):
-            students = {
-                a: learner_from_cart(models[a], teachers[a].n_actions, seed=seed) for a in agents
-            }
+            students = _students(models, teachers, seed)
             visited = collect_team_features(env, _greedy_policies(students), train_seeds)
             for a in agents:
                 data[a] = np.concatenate([data[a], visited[a]])
                 labels[a] = np.concatenate([labels[a], teacher_labels(teachers[a], visited[a])])
                 models[a] = fit_cart(data[a], labels[a], size, seed)
-        students = {
-            a: learner_from_cart(models[a], teachers[a].n_actions, seed=seed) for a in agents
-        }
+        students = _students(models, teachers, seed)
         team: QLearner | IndependentLearners = (
             students[agents[0]] if len(agents) == 1 else IndependentLearners(students)
         )

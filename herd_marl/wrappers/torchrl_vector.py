@@ -223,7 +223,9 @@ class HerdingTorchRLEnv(EnvBase):
         group["reward"] = self._tensor(np.asarray(rewards)[..., None], torch.float32)
         out = TensorDict({GROUP: group}, batch_size=self.batch_size, device=self.device)
         if self._with_state:
-            state = np.where(final[:, None], infos["final_state"], self._env.state())
+            state = infos["final_state"]  # the state now, where no sub-env was reset
+            if final.any():
+                state = np.where(final[:, None], state, self._env.state())
             out["state"] = self._tensor(state, torch.float32)
         self._add_dones(out, np.asarray(terminations, bool), np.asarray(truncations, bool))
         return out
