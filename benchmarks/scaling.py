@@ -7,6 +7,11 @@ each policy:
 * ``random``: uniform random continuous actions (one seeded Generator per cell);
 * ``drive-from-behind``: :class:`policies.heuristic.DriveFromBehind`;
 * ``strombom``: :class:`policies.heuristic.Strombom`, Strömbom et al.'s collect-and-drive;
+* ``random@vector``, ``drive-from-behind@vector``, ``strombom@vector``: the same three on
+  ``herding_v0.vector_env`` (numba physics, where the learned rows train), each sub-env from the
+  pymunk row's start of the same reset seed (:mod:`benchmarks.scaling_vector`); the table puts
+  them in a second table and names the cells where the two backends' success rates part beyond
+  their intervals;
 * ``aa-independent`` and ``aa-dtb-independent`` (learned, tabular): one AA Q-learner (the
   paper's grid) or one AA+DTB learner (its decision tree, literal Table I) per herder, with
   abstract actions and the single-herder benchmark's learner parameters, each on its own
@@ -56,6 +61,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.deep_learners import DEEP, deep_settings, train_deep
+from benchmarks.scaling_vector import VECTOR_SUFFIX, scripted_on_vector
 from benchmarks.tabular_learners import (
     DISTILLED,
     TABULAR,
@@ -71,7 +77,10 @@ from policies.heuristic import DriveFromBehind, Strombom
 
 __all__ = ["CELL_GROUPS", "LEARNED", "POLICIES", "evaluate_cell", "main", "run"]
 
-POLICIES = ("random", "drive-from-behind", "strombom", *TABULAR, DISTILLED, *DEEP)
+SCRIPTED = ("random", "drive-from-behind", "strombom")
+ON_VECTOR = tuple(f"{p}{VECTOR_SUFFIX}" for p in SCRIPTED)
+"""The scripted rows again on the vector env (:mod:`benchmarks.scaling_vector`)."""
+POLICIES = (*SCRIPTED, *ON_VECTOR, *TABULAR, DISTILLED, *DEEP)
 LEARNED = (*TABULAR, DISTILLED, *DEEP)
 CELL_GROUPS = {
     "aa-independent": "learn",
@@ -93,6 +102,11 @@ def _policy(name: str, seed: int) -> Policy:
     return lambda env, observations, infos: {
         a: rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in env.agents
     }
+
+
+def _random_seed(seed: int, m: int, n: int) -> int:
+    """The seed of the ``random`` row's actions in cell (M, N): its own stream per cell."""
+    return seed + 1_000_003 * m + 7_919 * n
 
 
 def _greedy(team: dict[str, QLearner]) -> Policy:
@@ -217,11 +231,16 @@ def evaluate_cell(
             extra["leaves"] = [[team[a].n_states for a in sorted(team)] for team in teams]
         if policy == DISTILLED:
             extra["distillation"] = notes
+    elif policy in ON_VECTOR:
+        scripted = policy.removesuffix(VECTOR_SUFFIX)
+        results = [
+            scripted_on_vector(scripted, m, n, episodes, seed, max_cycles, _random_seed(seed, m, n))
+        ]
     else:
         env = herding_v0.parallel_env(
             num_herders=m, num_sheep=n, action_type="continuous", max_cycles=max_cycles
         )
-        act = _policy(policy, seed + 1_000_003 * m + 7_919 * n)
+        act = _policy(policy, _random_seed(seed, m, n))
         results = [_episodes(env, act, episodes, seed)]
         env.close()
     if policy in LEARNED:
@@ -252,6 +271,8 @@ def _row_settings(policy: str, args: argparse.Namespace) -> dict[str, Any]:
         "seed": args.seed,
         "max_cycles": args.max_cycles,
     }
+    if policy in ON_VECTOR:
+        settings["backend"] = "numba"
     if policy in DEEP:
         settings |= {
             "learn_seeds": list(args.learn_seeds),
@@ -394,9 +415,8 @@ def _learned_note(rows: list[dict[str, Any]], policy: str, args: argparse.Namesp
     )
 
 
-def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
+def _table(rows: list[dict[str, Any]], policies: list[str], args: argparse.Namespace) -> list[str]:
     """One line per (M, N), one column per policy: success [95% CI], mean time to goal."""
-    policies = list(args.policies)
     lines = [
         "| M herders | N sheep | " + " | ".join(policies) + " |",
         "|---:|---:|" + "---|" * len(policies),
@@ -406,6 +426,52 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
         for n in args.sheep:
             cells = [_cell(by_key[(p, m, n)]) if (p, m, n) in by_key else "-" for p in policies]
             lines.append(f"| {m} | {n} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _apart(rows: list[dict[str, Any]], policy: str) -> list[str]:
+    """The cells where ``policy``'s vector-env success rate and its pymunk one have disjoint
+    95% intervals, as text."""
+    base = policy.removesuffix(VECTOR_SUFFIX)
+    by_key = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in rows}
+    found = []
+    for (p, m, n), row in by_key.items():
+        other = by_key.get((base, m, n))
+        if p != policy or other is None:
+            continue
+        (lo, hi), (o_lo, o_hi) = row["success_ci"], other["success_ci"]
+        if hi < o_lo or o_hi < lo:
+            found.append(
+                f"M = {m}, N = {n} ({other['success_rate']:.2f} on pymunk, "
+                f"{row['success_rate']:.2f} on the vector env)"
+            )
+    return found
+
+
+def _vector_note(rows: list[dict[str, Any]], policies: list[str]) -> str:
+    """The note under the vector-env table: what it is and where the backends part."""
+    apart = [f"{p.removesuffix(VECTOR_SUFFIX)} at {c}" for p in policies for c in _apart(rows, p)]
+    verdict = (
+        "The success rates of the two backends have disjoint 95% intervals in: "
+        + "; ".join(apart)
+        + "."
+        if apart
+        else "In no cell run on both backends do the two success rates have disjoint 95% intervals."
+    )
+    return (
+        "The same scripted herders on herding_v0.vector_env (numba physics, where the learned "
+        "rows train), each sub-env started from the positions of the held-out start above "
+        "(the same reset seeds), its first episode counted. " + verdict
+    )
+
+
+def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
+    """The table on pymunk (one line per (M, N), one column per policy), the scripted rows on
+    the vector env in a second table, the notes on the learned rows and the command."""
+    policies = list(args.policies)
+    on_pymunk = [p for p in policies if p not in ON_VECTOR]
+    on_vector = [p for p in policies if p in ON_VECTOR]
+    lines = _table(rows, on_pymunk, args)
     herders = " ".join(str(m) for m in args.herders)
     sheep = " ".join(str(n) for n in args.sheep)
     lines += [
@@ -416,6 +482,8 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
         f"world, constrained starts, episodes of at most {args.max_cycles} steps; continuous "
         f"actions, but abstract ones (the paper's six commands) for the tabular rows.",
     ]
+    if on_vector:
+        lines += ["", *_table(rows, on_vector, args), "", _vector_note(rows, on_vector)]
     command = (
         f"python -m benchmarks.scaling --herders {herders} --sheep {sheep} "
         f"--episodes {args.episodes} --seed {args.seed} --max-cycles {args.max_cycles}"

@@ -158,16 +158,20 @@ class Strombom:
             out[i] = move / speed if speed > 1.0 else move
         return np.clip(out, -1.0, 1.0)
 
+    def task_actions(self, task: Any, herders: FloatArray, sheep: FloatArray) -> FloatArray:
+        """Continuous actions (M, 2) for herders (M, 2) and sheep (N, 2) of a herding task's
+        world (its goal, flock and arena): what :meth:`__call__` plays, usable on one sub-env of
+        the vector env."""
+        r_a = self.agent_distance or repulsion_distance(task.flock_params)
+        limit = task.world_params.arena_radius - task.world_params.herder_radius
+        return self.actions_for(herders, sheep, task.goal, r_a, limit)
+
     def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
         """The action dict for the live herders of a herding env (continuous action type)."""
         base = env.unwrapped
         task = base.task
         world = base.world
-        r_a = self.agent_distance or repulsion_distance(task.flock_params)
-        limit = task.world_params.arena_radius - task.world_params.herder_radius
-        actions = self.actions_for(
-            world.herder_positions, world.sheep_positions, task.goal, r_a, limit
-        )
+        actions = self.task_actions(task, world.herder_positions, world.sheep_positions)
         return {
             agent: actions[task.agent_body(agent)[1]].astype(np.float32) for agent in base.agents
         }

@@ -12,6 +12,7 @@ import tempfile
 from pathlib import Path
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
 
@@ -19,3 +20,23 @@ NUMBA_CACHE = Path(tempfile.gettempdir()) / "herd_marl-tests-numba"
 os.environ["NUMBA_CACHE_DIR"] = str(NUMBA_CACHE)
 if "numba" in sys.modules:  # a plugin imported numba before this file: tell its config too
     sys.modules["numba"].config.CACHE_DIR = str(NUMBA_CACHE)
+
+SKIPPED_TO = os.environ.get("HERD_MARL_SKIPPED_TO")
+"""If set, a file that receives the node id of every test (or test module) this run skipped,
+one per line: CI's extras pass reruns exactly those once the optional extras are installed."""
+
+
+def _record_skip(report: pytest.CollectReport | pytest.TestReport) -> None:
+    if SKIPPED_TO and report.skipped:
+        with open(SKIPPED_TO, "a") as f:
+            f.write(report.nodeid + "\n")
+
+
+def pytest_collectreport(report: pytest.CollectReport) -> None:
+    """A module skipped at import (a module-level ``pytest.importorskip``)."""
+    _record_skip(report)
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    """A test skipped in its setup or its call."""
+    _record_skip(report)

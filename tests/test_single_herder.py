@@ -114,6 +114,7 @@ def test_out_that_is_a_file_is_refused(tmp_path, capsys):
     assert taken.read_text() == "not a folder"
 
 
+@pytest.mark.run_once
 def test_a_busy_run_folder_is_refused_and_a_stale_lock_taken_over(tmp_path, capsys):
     out = tmp_path / "run"
     out.mkdir()
@@ -130,12 +131,14 @@ def test_a_busy_run_folder_is_refused_and_a_stale_lock_taken_over(tmp_path, caps
     assert json.loads((out / LOCK_NAME).read_text())["pid"] == os.getpid()
 
 
+@pytest.mark.run_once
 def test_summary_names_the_window_it_averages(tmp_path):
     out = tmp_path / "run"
     assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
     assert "| last 30 trials |" in (out / "summary.md").read_text()
 
 
+@pytest.mark.run_once
 def test_damaged_checkpoint_is_named(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
@@ -242,6 +245,7 @@ def test_killed_multi_worker_run_resumes_to_identical_results(tmp_path):
     assert np.array_equal(a.table.to_array(), b.table.to_array())
 
 
+@pytest.mark.run_once
 def test_resuming_with_other_arguments_is_refused(tmp_path):
     out = tmp_path / "run"
     assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
@@ -280,6 +284,7 @@ def test_ray_gives_the_same_results_as_the_local_pool(tmp_path):
         assert a == b
 
 
+@pytest.mark.run_once
 def test_validation_set_is_a_third_set_of_starts(tmp_path):
     """``eval_set=validation`` evaluates on the validation seeds, never the held-out ones, and
     says so in the summary; a held-out run keeps its keys."""

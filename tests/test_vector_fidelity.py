@@ -14,6 +14,7 @@ def test_without_contacts_the_backends_agree_to_1e9_m_over_100_steps():
     assert result["max_gap_m"] <= 1e-9
 
 
+@pytest.mark.fidelity
 def test_flock_spacing_at_rest_agrees_within_a_centimetre():
     result = vf.spacing_at_rest(flocks=30, num_sheep=30, steps=300, seed=2)
     # the clusters started overlapping: contacts pushed them apart to the field's spacing

@@ -723,11 +723,16 @@ class DriveFromBehind:
                     out[i] /= speed
         return np.clip(out, -1.0, 1.0)
 
+    def task_actions(self, task: Any, herders: FloatArray, sheep: FloatArray) -> FloatArray:
+        """Continuous actions (M, 2) for herders (M, 2) and sheep (N, 2) of a herding task's
+        world (its goal): what :meth:`__call__` plays, usable on one sub-env of the vector env."""
+        return self.actions_for(herders, sheep, task.goal)
+
     def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
         """The action dict for the live herders of a herding env (continuous action type)."""
         base = env.unwrapped
         world = base.world
-        actions = self.actions_for(world.herder_positions, world.sheep_positions, base.task.goal)
+        actions = self.task_actions(base.task, world.herder_positions, world.sheep_positions)
         return {
             agent: actions[base.task.agent_body(agent)[1]].astype(np.float32)
             for agent in base.agents

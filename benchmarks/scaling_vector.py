@@ -1,0 +1,90 @@
+"""The scaling study's scripted herders on the vector env, from the pymunk rows' own starts.
+
+The learned rows of :mod:`benchmarks.scaling` train on ``herding_v0.vector_env`` (numba
+physics) and every row is judged on ``herding_v0.parallel_env`` (pymunk, the reference). The
+rows ``random@vector``, ``drive-from-behind@vector`` and ``strombom@vector`` run the scripted
+herders on the vector env instead, one sub-env per held-out start: each sub-env starts from
+the positions the PettingZoo env's ``reset(seed=...)`` gives for that start, so a pair of rows
+(``strombom`` and ``strombom@vector``) differs in the physics only. Where a pair differs beyond
+its intervals, the world the learners trained in is not the one they are judged in.
+
+Each sub-env's first episode counts (the vector env resets a finished sub-env at once; later
+episodes are ignored), with the same success flag and step count as the PettingZoo rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from herd_marl.envs import herding_v0
+from policies.heuristic import DriveFromBehind, Strombom
+
+__all__ = ["VECTOR_SUFFIX", "held_out_starts", "scripted_on_vector"]
+
+VECTOR_SUFFIX = "@vector"
+"""Appended to a scripted policy's name for its row on the vector env."""
+
+
+def held_out_starts(
+    m: int, n: int, episodes: int, seed: int, max_cycles: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(herders (E, M, 2), sheep (E, N, 2)): the start of each of the PettingZoo env's resets
+    with seeds ``seed`` .. ``seed + episodes - 1``, as the scaling rows run them."""
+    env = herding_v0.parallel_env(
+        num_herders=m, num_sheep=n, action_type="continuous", max_cycles=max_cycles
+    )
+    herders, sheep = [], []
+    for e in range(episodes):
+        env.reset(seed=seed + e)
+        world = env.unwrapped.world
+        herders.append(np.array(world.herder_positions, dtype=np.float64))
+        sheep.append(np.array(world.sheep_positions, dtype=np.float64))
+    env.close()
+    return np.stack(herders), np.stack(sheep)
+
+
+def scripted_on_vector(
+    policy: str, m: int, n: int, episodes: int, seed: int, max_cycles: int, random_seed: int
+) -> tuple[int, list[float]]:
+    """Successes and times to goal (s) of the scripted ``policy`` (``random``,
+    ``drive-from-behind`` or ``strombom``) on the vector env from :func:`held_out_starts`;
+    ``random`` draws its actions from ``numpy.random.default_rng(random_seed)``."""
+    if policy not in ("random", "drive-from-behind", "strombom"):
+        raise ValueError(
+            f"policy={policy!r} is not a scripted policy; expected 'random', "
+            "'drive-from-behind' or 'strombom'"
+        )
+    herders, sheep = held_out_starts(m, n, episodes, seed, max_cycles)
+    env = herding_v0.vector_env(
+        episodes,
+        num_herders=m,
+        num_sheep=n,
+        action_type="continuous",
+        max_cycles=max_cycles,
+        seed=seed,
+    )
+    env.reset(options={"herder_positions": herders, "sheep_positions": sheep})
+    rng = np.random.default_rng(random_seed)
+    heuristic = DriveFromBehind() if policy == "drive-from-behind" else Strombom()
+    ended = np.zeros(episodes, dtype=bool)
+    success = np.zeros(episodes, dtype=bool)
+    steps = np.zeros(episodes, dtype=np.int64)
+    for t in range(max_cycles):
+        if policy == "random":
+            actions = rng.uniform(-1.0, 1.0, (episodes, m, 2))
+        else:
+            h, s = env.herder_positions, env.sheep_positions
+            actions = np.stack(
+                [heuristic.task_actions(env.task, h[b], s[b]) for b in range(episodes)]
+            )
+        _, _, _, _, infos = env.step(actions)
+        new = infos["_final"] & ~ended
+        success[new] = infos["success"][new]
+        steps[new] = t + 1
+        ended |= infos["_final"]
+        if ended.all():
+            break
+    dt = env.task.world_params.dt
+    env.close()
+    return int(success.sum()), [float(k * dt) for k in steps[success]]
