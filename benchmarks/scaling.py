@@ -429,35 +429,39 @@ def _table(rows: list[dict[str, Any]], policies: list[str], args: argparse.Names
     return lines
 
 
-def _apart(rows: list[dict[str, Any]], policy: str) -> list[str]:
-    """The cells where ``policy``'s vector-env success rate and its pymunk one have disjoint
-    95% intervals, as text."""
+def _pairs(rows: list[dict[str, Any]], policy: str) -> list[tuple[dict, dict]]:
+    """(pymunk row, vector row) of every cell where both ``policy`` (a vector row) and its
+    scripted twin ran."""
     base = policy.removesuffix(VECTOR_SUFFIX)
     by_key = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in rows}
-    found = []
-    for (p, m, n), row in by_key.items():
-        other = by_key.get((base, m, n))
-        if p != policy or other is None:
-            continue
-        (lo, hi), (o_lo, o_hi) = row["success_ci"], other["success_ci"]
-        if hi < o_lo or o_hi < lo:
-            found.append(
-                f"M = {m}, N = {n} ({other['success_rate']:.2f} on pymunk, "
-                f"{row['success_rate']:.2f} on the vector env)"
-            )
-    return found
+    return [
+        (by_key[(base, m, n)], row)
+        for (p, m, n), row in by_key.items()
+        if p == policy and (base, m, n) in by_key
+    ]
 
 
 def _vector_note(rows: list[dict[str, Any]], policies: list[str]) -> str:
     """The note under the vector-env table: what it is and where the backends part."""
-    apart = [f"{p.removesuffix(VECTOR_SUFFIX)} at {c}" for p in policies for c in _apart(rows, p)]
-    verdict = (
-        "The success rates of the two backends have disjoint 95% intervals in: "
-        + "; ".join(apart)
-        + "."
-        if apart
-        else "In no cell run on both backends do the two success rates have disjoint 95% intervals."
-    )
+    pairs = [(p, pair) for p in policies for pair in _pairs(rows, p)]
+    apart = [
+        f"{p.removesuffix(VECTOR_SUFFIX)} at M = {v['num_herders']}, N = {v['num_sheep']} "
+        f"({b['success_rate']:.2f} on pymunk, {v['success_rate']:.2f} on the vector env)"
+        for p, (b, v) in pairs
+        if v["success_ci"][1] < b["success_ci"][0] or b["success_ci"][1] < v["success_ci"][0]
+    ]
+    if not pairs:
+        verdict = "No cell has its pymunk row yet to compare with."
+    elif apart:
+        verdict = (
+            f"Of the {len(pairs)} (policy, cell) pairs run on both backends, the success rates "
+            f"have disjoint 95% intervals in {len(apart)}: " + "; ".join(apart) + "."
+        )
+    else:
+        verdict = (
+            f"In none of the {len(pairs)} (policy, cell) pairs run on both backends do the "
+            "success rates have disjoint 95% intervals."
+        )
     return (
         "The same scripted herders on herding_v0.vector_env (numba physics, where the learned "
         "rows train), each sub-env started from the positions of the held-out start above "

@@ -67,10 +67,13 @@ def test_the_second_table_names_the_cells_where_the_backends_part(tmp_path):
     assert "| strombom | random |" in first and "@vector" not in first
     assert "| strombom@vector | random@vector |" in second
     assert "0.40 [0.28, 0.54], 6.0 s" in second
-    assert "disjoint 95% intervals in: strombom at M = 1, N = 5 (0.90 on pymunk, 0.40" in text
+    assert "Of the 2 (policy, cell) pairs run on both backends" in text
+    assert "disjoint 95% intervals in 1: strombom at M = 1, N = 5 (0.90 on pymunk, 0.40" in text
     assert "random at" not in text
     rows[1] = _row("strombom@vector", 0.85, 0.73, 0.93)
-    assert "In no cell run on both backends" in to_markdown(rows, args)
+    assert "In none of the 2 (policy, cell) pairs" in to_markdown(rows, args)
+    alone = to_markdown(rows[1::2], args)  # the vector rows without their pymunk twins
+    assert "No cell has its pymunk row yet" in alone
 
 
 def test_a_vector_row_runs_in_the_benchmark_with_its_backend_in_its_settings(tmp_path):
