@@ -97,13 +97,13 @@ BENCHMARK_FILES = {
         "single_herder/validation_sweep.md",
         "single_herder_variants/summary.md",
     ],
-    "multi_herder": ["multi_herder.md"],
+    "multi_herder": ["multi_herder.md", "scaling.md", "scaling_replays.md"],
     "tasks": ["tasks.md"],
     "throughput": ["throughput.md"],
 }
 BENCHMARK_FIGURES = {
     "single_herder": [f.name for f in (ROOT / "docs" / "single_herder").glob("*.png")],
-    "multi_herder": ["multi_herder.png"],
+    "multi_herder": ["multi_herder.png", "scaling.png"],
     "tasks": ["tasks.png"],
     "throughput": ["throughput.png"],
 }
