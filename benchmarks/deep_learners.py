@@ -21,6 +21,7 @@ Needs the ``benchmarl`` extra (``pip install -e '.[benchmarl]'``) for the BenchM
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -30,7 +31,7 @@ import numpy as np
 
 from herd_marl.extras import missing_extra
 
-__all__ = ["BENCHMARL", "DEEP", "Policy", "deep_settings", "train_deep"]
+__all__ = ["BENCHMARL", "DEEP", "Policy", "deep_settings", "evaluation_returns", "train_deep"]
 
 DEEP = ("ippo-benchmarl", "mappo-benchmarl", "ippo-cleanrl")
 """The deep rows, by name."""
@@ -173,6 +174,24 @@ def _train_benchmarl(
         "benchmarl_folder": str(Path(experiment.folder_name).relative_to(folder.parent)),
     }
     return _tensordict_policy(experiment.policy), info
+
+
+def evaluation_returns(out: Path, saved: Mapping[str, Any]) -> list[float]:
+    """The mean (scaled) return of each of BenchMARL's own evaluations over one seed's training,
+    in order, from the marl-eval JSON of a BenchMARL row's seed result ``saved`` (its
+    ``benchmarl_folder`` is relative to the benchmark's ``out``); [] for other rows or if the
+    JSON is gone."""
+    if "benchmarl_folder" not in saved:
+        return []
+    folder = out / saved["benchmarl_folder"]
+    path = folder / f"{folder.name}.json"
+    if not path.exists():
+        return []
+    env = json.loads(path.read_text())["herd_marl"]["herding"]
+    (seeds,) = env.values()  # one algorithm
+    (run,) = seeds.values()  # one seed
+    steps = sorted((k for k in run if k.startswith("step_")), key=lambda k: int(k[5:]))
+    return [float(np.mean(run[k]["return"])) for k in steps]
 
 
 def _tensordict_policy(module: Any) -> Policy:

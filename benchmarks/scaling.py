@@ -60,7 +60,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from benchmarks.deep_learners import DEEP, deep_settings, train_deep
+from benchmarks.deep_learners import DEEP, deep_settings, evaluation_returns, train_deep
 from benchmarks.scaling_vector import VECTOR_SUFFIX, scripted_on_vector
 from benchmarks.tabular_learners import (
     DISTILLED,
@@ -412,6 +412,33 @@ def _learned_note(rows: list[dict[str, Any]], policy: str, args: argparse.Namesp
         f"{acting} on the same starts, {len(args.learn_seeds)} x {args.episodes} episodes "
         f"pooled; run in the cells M in {{{', '.join(map(str, herders))}}} x N in "
         f"{{{', '.join(map(str, sheep))}}} only. Success by seed: {seeds}."
+        + _last_evaluations(mine, policy, args)
+    )
+
+
+def _last_evaluations(rows: list[dict[str, Any]], policy: str, args: argparse.Namespace) -> str:
+    """For a BenchMARL row, the mean return of BenchMARL's last own evaluation of each seed
+    (from its marl-eval JSON under ``--out``), a sign of whether a seed had converged."""
+    found, counts = [], set()
+    for r in rows:
+        m, n = r["num_herders"], r["num_sheep"]
+        last = []
+        for seed in r["seeds"]:
+            path = Path(args.out) / "deep" / f"{policy}_M{m}_N{n}_seed{seed}.json"
+            saved = json.loads(path.read_text()) if path.exists() else {}
+            returns = evaluation_returns(Path(args.out), saved)
+            counts.add(len(returns))
+            last.append(f"{returns[-1]:.1f}" if returns else "-")
+        if any(v != "-" for v in last):
+            found.append(f"M = {m}, N = {n}: " + " ".join(last))
+    if not found:
+        return ""
+    settings = deep_settings(policy)
+    runs = "/".join(str(k) for k in sorted(counts - {0}))
+    return (
+        f" Return of BenchMARL's last own evaluation by seed ({settings['evaluation_episodes']} "
+        f"episodes, the last of {runs} over the run, rewards scaled by "
+        f"{settings['reward_scale']}): " + "; ".join(found) + "."
     )
 
 
