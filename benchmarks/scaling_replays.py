@@ -197,13 +197,26 @@ def _chosen(variants: list[dict[str, Any]]) -> CommandDriver:
     return CommandDriver(**best["variant"])
 
 
+def _finished(path: Path) -> list[dict[str, Any]]:
+    """The parts in ``path``; a last line cut short by a kill is dropped (its part reruns)."""
+    if not path.exists():
+        return []
+    lines = [line for line in path.read_text().splitlines() if line.strip()]
+    try:
+        return [json.loads(line) for line in lines]
+    except json.JSONDecodeError:
+        kept = [json.loads(line) for line in lines[:-1]]  # an earlier bad line still raises
+        path.write_text("".join(f"{line}\n" for line in lines[:-1]))
+        return kept
+
+
 def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     """The variants on validation starts, then every cell; finished parts are read back."""
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "cells.jsonl"
     settings = {k: v for k, v in vars(args).items() if k not in ("out", "docs")}
-    done = [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+    done = _finished(path)
     if done and done[0]["settings"] != settings:
         raise SystemExit(f"{path} was run with other settings ({done[0]['settings']})")
     parts = [("variant", i) for i in range(len(VARIANTS))] + [("cell", n) for n in args.sheep]

@@ -91,5 +91,10 @@ def test_a_tiny_replay_writes_its_table_resumes_and_refuses_other_settings(tmp_p
     (out / "cells.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     main([*flags, "--out", str(out)])
     assert "| 5 | 0.25" in (out / "scaling_replays.md").read_text()
+    lines = (out / "cells.jsonl").read_text().splitlines()  # a kill cut the last line short
+    (out / "cells.jsonl").write_text("\n".join(lines[:-1]) + "\n" + lines[-1][:30])
+    main([*flags, "--out", str(out)])
+    again = (out / "cells.jsonl").read_text().splitlines()
+    assert len(again) == 13 and json.loads(again[-1])["part"] == "cell"  # the cell ran again
     with pytest.raises(SystemExit, match="other settings"):
         main([*flags[:-1], "4", "--out", str(out)])
