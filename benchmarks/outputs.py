@@ -1,4 +1,5 @@
-"""Checks of the output paths a benchmark is given, made before any work.
+"""A benchmark's outputs: checks of the paths it is given, made before any work, and the rows
+it appended to a JSON-lines file before a kill.
 
 A benchmark that has run for minutes must not die at its first write because ``--out`` names an
 existing file (a raw ``FileExistsError``) or sits below one; these return the reason instead, for
@@ -7,9 +8,29 @@ the command line to report at once.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
-__all__ = ["unusable_file", "unusable_folder"]
+__all__ = ["finished_rows", "unusable_file", "unusable_folder"]
+
+
+def finished_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of the JSON-lines file ``path`` (none if it does not exist), which a benchmark
+    appends one finished part at a time: a last line cut short by a kill is dropped from the
+    file, so its part runs again; a bad line before it still raises."""
+    if not path.exists():
+        return []
+    lines = [line for line in path.read_text().splitlines() if line.strip()]
+    rows = []
+    for i, line in enumerate(lines):
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            if i < len(lines) - 1:
+                raise
+            path.write_text("".join(f"{kept}\n" for kept in lines[:-1]))
+    return rows
 
 
 def unusable_folder(path: Path) -> str | None:

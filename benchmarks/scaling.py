@@ -61,23 +61,22 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.deep_learners import DEEP, deep_settings, evaluation_returns, train_deep
-from benchmarks.scaling_vector import VECTOR_SUFFIX, scripted_on_vector
+from benchmarks.outputs import finished_rows
+from benchmarks.scaling_vector import HEURISTICS, SCRIPTED, VECTOR_SUFFIX, scripted_on_vector
 from benchmarks.tabular_learners import (
     DISTILLED,
     TABULAR,
     distil_settings,
     distil_teams,
+    greedy_team,
     save_teams,
     train_independent,
 )
 from benchmarks.vector_fidelity import mean_ci, wilson
 from herd_marl.envs import herding_v0
-from policies import QLearner, info_features
-from policies.heuristic import DriveFromBehind, Strombom
 
 __all__ = ["CELL_GROUPS", "LEARNED", "POLICIES", "evaluate_cell", "main", "run"]
 
-SCRIPTED = ("random", "drive-from-behind", "strombom")
 ON_VECTOR = tuple(f"{p}{VECTOR_SUFFIX}" for p in SCRIPTED)
 """The scripted rows again on the vector env (:mod:`benchmarks.scaling_vector`)."""
 POLICIES = (*SCRIPTED, *ON_VECTOR, *TABULAR, DISTILLED, *DEEP)
@@ -95,8 +94,8 @@ Policy = Callable[[Any, dict[str, Any], dict[str, Any]], dict[str, Any]]
 
 def _policy(name: str, seed: int) -> Policy:
     """The scripted policy called ``name``; ``random`` draws from ``seed``."""
-    if name in ("drive-from-behind", "strombom"):
-        heuristic = DriveFromBehind() if name == "drive-from-behind" else Strombom()
+    if name in HEURISTICS:
+        heuristic = HEURISTICS[name]()
         return lambda env, observations, infos: heuristic(env)
     rng = np.random.default_rng(seed)
     return lambda env, observations, infos: {
@@ -107,13 +106,6 @@ def _policy(name: str, seed: int) -> Policy:
 def _random_seed(seed: int, m: int, n: int) -> int:
     """The seed of the ``random`` row's actions in cell (M, N): its own stream per cell."""
     return seed + 1_000_003 * m + 7_919 * n
-
-
-def _greedy(team: dict[str, QLearner]) -> Policy:
-    """The learners' greedy actions, each on its herder's features in the env's infos."""
-    return lambda env, observations, infos: {
-        a: team[a].act(info_features(infos[a]), greedy=True) for a in env.agents
-    }
 
 
 def _episodes(env: Any, act: Policy, episodes: int, seed: int) -> tuple[int, list[float]]:
@@ -218,7 +210,7 @@ def evaluate_cell(
         env = herding_v0.parallel_env(
             num_herders=m, num_sheep=n, action_type="abstract", max_cycles=max_cycles
         )
-        results = [_episodes(env, _greedy(team), episodes, seed) for team in teams]
+        results = [_episodes(env, greedy_team(team), episodes, seed) for team in teams]
         env.close()
         extra = {
             "seeds": list(learn["seeds"]),
@@ -319,19 +311,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     out.mkdir(parents=True, exist_ok=True)
     cells = out / "cells.jsonl"
     keys = _keys(args)
-    done = {}
-    if cells.exists():
-        lines = [line for line in cells.read_text().splitlines() if line.strip()]
-        for i, line in enumerate(lines):
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:
-                if i < len(lines) - 1:
-                    raise
-                # the last line, cut short by a kill: dropped, and its cell runs again
-                cells.write_text("".join(f"{kept}\n" for kept in lines[:-1]))
-                continue
-            done[(row["policy"], row["num_herders"], row["num_sheep"])] = row
+    done = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in finished_rows(cells)}
     for key in keys:
         if key in done and done[key].get("settings") != _row_settings(key[0], args):
             raise SystemExit(

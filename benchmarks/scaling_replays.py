@@ -40,10 +40,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from benchmarks.tabular_learners import train_independent
+from benchmarks.outputs import finished_rows
+from benchmarks.tabular_learners import greedy_team, train_independent
 from herd_marl.actions import ABSTRACT_COMMANDS
 from herd_marl.envs import herding_v0
-from policies import QLearner, info_features
 from policies.heuristic import DriveFromBehind
 
 __all__ = ["VARIANTS", "CommandDriver", "main", "replay_cell", "variant_outcomes"]
@@ -105,14 +105,14 @@ standoffs."""
 
 def _episode(env: Any, act: Any, seed: int) -> tuple[bool, int, int | None, list[int]]:
     """(success, steps, steps until the flock is :data:`NEARER` m nearer the goal or None,
-    the first herder's actions) of one episode of ``act(env, infos)``."""
-    _, infos = env.reset(seed=seed)
+    the first herder's actions) of one episode of ``act(env, observations, infos)``."""
+    observations, infos = env.reset(seed=seed)
     first = next(iter(infos.values()))["d2"]
     steps, success, nearer, actions = 0, False, None, []
     while env.agents:
-        act_now = act(env, infos)
+        act_now = act(env, observations, infos)
         actions.append(act_now[env.agents[0]])
-        *_, infos = env.step(act_now)
+        observations, *_, infos = env.step(act_now)
         steps += 1
         if infos:
             info = next(iter(infos.values()))
@@ -120,12 +120,6 @@ def _episode(env: Any, act: Any, seed: int) -> tuple[bool, int, int | None, list
             if nearer is None and info["d2"] <= first - NEARER:
                 nearer = steps
     return success, steps, nearer, actions
-
-
-def _greedy(team: dict[str, QLearner]) -> Any:
-    return lambda env, infos: {
-        a: team[a].act(info_features(infos[a]), greedy=True) for a in env.agents
-    }
 
 
 def _rate_and_time(outcomes: list[tuple[bool, int, int | None, list[int]]], dt: float) -> dict:
@@ -142,7 +136,7 @@ def variant_outcomes(
     """Success rate and mean time to goal (s) of ``driver`` with one herder and ``n`` sheep
     over the starts ``seed`` .. ``seed + episodes - 1``."""
     env = herding_v0.parallel_env(num_sheep=n, action_type="abstract", max_cycles=max_cycles)
-    outcomes = [_episode(env, lambda e, _: driver(e), seed + k) for k in range(episodes)]
+    outcomes = [_episode(env, lambda e, *_: driver(e), seed + k) for k in range(episodes)]
     dt = env.unwrapped.task.world_params.dt
     env.close()
     return {"variant": asdict(driver), **_rate_and_time(outcomes, dt)}
@@ -165,9 +159,9 @@ def replay_cell(
     abstract = herding_v0.parallel_env(action_type="abstract", **kwargs)
     dt = continuous.unwrapped.task.world_params.dt
     heuristic = DriveFromBehind()
-    dfb = [_episode(continuous, lambda e, _: heuristic(e), seed + k) for k in range(episodes)]
-    aa = [_episode(abstract, _greedy(t), seed + k) for t in teams for k in range(episodes)]
-    rule = [_episode(abstract, lambda e, _: driver(e), seed + k) for k in range(episodes)]
+    dfb = [_episode(continuous, lambda e, *_: heuristic(e), seed + k) for k in range(episodes)]
+    aa = [_episode(abstract, greedy_team(t), seed + k) for t in teams for k in range(episodes)]
+    rule = [_episode(abstract, lambda e, *_: driver(e), seed + k) for k in range(episodes)]
     continuous.close()
     abstract.close()
     pairs = [(a, d) for a, d in zip(aa, dfb * len(teams), strict=True) if a[0] and d[0]]
@@ -197,26 +191,13 @@ def _chosen(variants: list[dict[str, Any]]) -> CommandDriver:
     return CommandDriver(**best["variant"])
 
 
-def _finished(path: Path) -> list[dict[str, Any]]:
-    """The parts in ``path``; a last line cut short by a kill is dropped (its part reruns)."""
-    if not path.exists():
-        return []
-    lines = [line for line in path.read_text().splitlines() if line.strip()]
-    try:
-        return [json.loads(line) for line in lines]
-    except json.JSONDecodeError:
-        kept = [json.loads(line) for line in lines[:-1]]  # an earlier bad line still raises
-        path.write_text("".join(f"{line}\n" for line in lines[:-1]))
-        return kept
-
-
 def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     """The variants on validation starts, then every cell; finished parts are read back."""
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "cells.jsonl"
     settings = {k: v for k, v in vars(args).items() if k not in ("out", "docs")}
-    done = _finished(path)
+    done = finished_rows(path)
     if done and done[0]["settings"] != settings:
         raise SystemExit(f"{path} was run with other settings ({done[0]['settings']})")
     parts = [("variant", i) for i in range(len(VARIANTS))] + [("cell", n) for n in args.sheep]

@@ -17,10 +17,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from benchmarks.vector_fidelity import first_episodes, heuristic_actions
 from herd_marl.envs import herding_v0
 from policies.heuristic import DriveFromBehind, Strombom
 
-__all__ = ["VECTOR_SUFFIX", "held_out_starts", "scripted_on_vector"]
+__all__ = ["HEURISTICS", "SCRIPTED", "VECTOR_SUFFIX", "held_out_starts", "scripted_on_vector"]
+
+HEURISTICS = {"drive-from-behind": DriveFromBehind, "strombom": Strombom}
+"""The scaling study's scripted herders by row name (each row makes its own, default one)."""
+SCRIPTED = ("random", *HEURISTICS)
+"""The scripted rows: the heuristics and uniformly random continuous actions."""
 
 VECTOR_SUFFIX = "@vector"
 """Appended to a scripted policy's name for its row on the vector env."""
@@ -50,10 +56,9 @@ def scripted_on_vector(
     """Successes and times to goal (s) of the scripted ``policy`` (``random``,
     ``drive-from-behind`` or ``strombom``) on the vector env from :func:`held_out_starts`;
     ``random`` draws its actions from ``numpy.random.default_rng(random_seed)``."""
-    if policy not in ("random", "drive-from-behind", "strombom"):
+    if policy not in SCRIPTED:
         raise ValueError(
-            f"policy={policy!r} is not a scripted policy; expected 'random', "
-            "'drive-from-behind' or 'strombom'"
+            f"policy={policy!r} is not a scripted policy; expected one of {list(SCRIPTED)}"
         )
     herders, sheep = held_out_starts(m, n, episodes, seed, max_cycles)
     env = herding_v0.vector_env(
@@ -65,26 +70,12 @@ def scripted_on_vector(
         seed=seed,
     )
     env.reset(options={"herder_positions": herders, "sheep_positions": sheep})
-    rng = np.random.default_rng(random_seed)
-    heuristic = DriveFromBehind() if policy == "drive-from-behind" else Strombom()
-    ended = np.zeros(episodes, dtype=bool)
-    success = np.zeros(episodes, dtype=bool)
-    steps = np.zeros(episodes, dtype=np.int64)
-    for t in range(max_cycles):
-        if policy == "random":
-            actions = rng.uniform(-1.0, 1.0, (episodes, m, 2))
-        else:
-            h, s = env.herder_positions, env.sheep_positions
-            actions = np.stack(
-                [heuristic.task_actions(env.task, h[b], s[b]) for b in range(episodes)]
-            )
-        _, _, _, _, infos = env.step(actions)
-        new = infos["_final"] & ~ended
-        success[new] = infos["success"][new]
-        steps[new] = t + 1
-        ended |= infos["_final"]
-        if ended.all():
-            break
+    if policy == "random":
+        rng = np.random.default_rng(random_seed)
+        success, steps = first_episodes(env, lambda env: rng.uniform(-1.0, 1.0, (episodes, m, 2)))
+    else:
+        heuristic = HEURISTICS[policy]()
+        success, steps = first_episodes(env, lambda env: heuristic_actions(heuristic, env))
     dt = env.task.world_params.dt
     env.close()
     return int(success.sum()), [float(k * dt) for k in steps[success]]

@@ -14,7 +14,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +22,7 @@ from benchmarks.single_herder.lockstep_jobs import batch_of
 from benchmarks.single_herder.methods import METHODS, make_learner
 from benchmarks.single_herder.settings import Settings
 from herd_marl.envs import herding_v0
-from policies import IndependentLearners, QLearner, save
+from policies import IndependentLearners, QLearner, info_features, save
 from policies.lockstep import TrialRecord, train_lockstep
 
 __all__ = [
@@ -32,6 +32,7 @@ __all__ = [
     "TRAINING_SEED",
     "distil_settings",
     "distil_teams",
+    "greedy_team",
     "save_teams",
     "train_independent",
 ]
@@ -57,6 +58,14 @@ seeds."""
 TRAINING_SEED = 50_000_000
 """Training trial t of seed s in a cell resets from ``TRAINING_SEED + 100_000 s + t``: far from
 the held-out seeds (``--seed`` on)."""
+
+
+def greedy_team(team: dict[str, QLearner]) -> Callable[[Any, Any, dict[str, Any]], dict]:
+    """A team's greedy policy ``(env, observations, infos) -> actions``: each learner acts on its
+    own herder's features in the env's infos."""
+    return lambda env, observations, infos: {
+        a: team[a].act(info_features(infos[a]), greedy=True) for a in env.agents
+    }
 
 
 def train_independent(

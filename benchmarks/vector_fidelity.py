@@ -47,6 +47,8 @@ from herd_marl.wrappers.vector_parallel import VectorParallelEnv
 __all__ = [
     "aa_curves",
     "common_starts",
+    "first_episodes",
+    "heuristic_actions",
     "main",
     "no_contact_gap",
     "policy_outcomes",
@@ -147,21 +149,18 @@ def policy_outcomes(
     for backend in BACKENDS:
         env = herding_v0.vector_env(starts, backend=backend, seed=seed, **kwargs)
         env.reset(options={"herder_positions": herders, "sheep_positions": sheep})
-        goal = env.task.goal
-        ended = np.zeros(starts, dtype=bool)
-        success = np.zeros(starts, dtype=bool)
-        steps = np.zeros(starts, dtype=np.int64)
-        contact_steps = 0
-        for t in tqdm(range(env.max_cycles), desc=f"{policy}, {backend}", leave=False):
-            h, s = env.herder_positions, env.sheep_positions
-            actions = np.stack([heuristic.actions_for(h[k], s[k], goal) for k in range(starts)])
-            _, _, terms, _, infos = env.step(actions)
-            if backend == "pymunk":
-                contact_steps += int(np.sum(touching(env) & ~ended))
-            new = infos["_final"] & ~ended
-            success[new] = terms[new, 0]
-            steps[new] = t + 1
-            ended |= infos["_final"]
+        contacts = [0]
+
+        def count_contacts(env: Any, ended: np.ndarray, contacts: list[int] = contacts) -> None:
+            contacts[0] += int(np.sum(touching(env) & ~ended))  # sub-env steps in contact
+
+        success, steps = first_episodes(
+            env,
+            lambda env: heuristic_actions(heuristic, env),
+            desc=f"{policy}, {backend}",
+            after_step=count_contacts if backend == "pymunk" else None,
+        )
+        contact_steps = contacts[0]
         times = steps[success].astype(np.float64)
         out[backend] = {
             "success": float(success.mean()),
@@ -172,6 +171,39 @@ def policy_outcomes(
         if backend == "pymunk":
             out["contact_share"] = contact_steps / max(1, int(steps.sum()))
     return out
+
+
+def heuristic_actions(heuristic: Any, env: Any) -> np.ndarray:
+    """The continuous actions (B, M, 2) of a scripted herder (``DriveFromBehind``, ``Strombom``:
+    anything with ``task_actions``) in every sub-env of the vector env ``env``."""
+    pairs = zip(env.herder_positions, env.sheep_positions, strict=True)
+    return np.stack([heuristic.task_actions(env.task, h, s) for h, s in pairs])
+
+
+def first_episodes(
+    env: Any,
+    actions_of: Callable[[Any], np.ndarray],
+    desc: str | None = None,
+    after_step: Callable[[Any, np.ndarray], None] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(success (B,) bool, steps (B,) int) of the first episode of every sub-env of the reset
+    vector env ``env``, each step playing ``actions_of(env)``; later episodes (a sub-env that
+    ends is reset at once) are ignored, and stepping stops once every sub-env has ended.
+    ``after_step(env, ended)`` runs after each step, with the sub-envs ended before it."""
+    ended = np.zeros(env.num_envs, dtype=bool)
+    success = np.zeros(env.num_envs, dtype=bool)
+    steps = np.zeros(env.num_envs, dtype=np.int64)
+    for t in tqdm(range(env.max_cycles), desc=desc, leave=False, disable=desc is None):
+        infos = env.step(actions_of(env))[-1]
+        if after_step is not None:
+            after_step(env, ended)
+        new = infos["_final"] & ~ended
+        success[new] = infos["success"][new]
+        steps[new] = t + 1
+        ended |= infos["_final"]
+        if ended.all():
+            break
+    return success, steps
 
 
 def spacing_at_rest(

@@ -2,16 +2,19 @@
 
 The committed docs/ files are what the README shows, so a quick run with a small budget must
 never overwrite them. Each test runs from an empty working directory and lists every file the
-run created (benchmarks.throughput: tests/test_throughput_benchmark.py).
+run created (benchmarks.throughput: tests/test_throughput_benchmark.py). The rows a killed run
+left in its JSON-lines file are read back by ``benchmarks.outputs.finished_rows``.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
 
 from benchmarks import multi_herder, tasks, throughput
+from benchmarks.outputs import finished_rows
 
 
 def _files(root: Path) -> set[str]:
@@ -74,3 +77,14 @@ def test_unusable_output_paths_are_refused_before_any_work(
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+def test_finished_rows_drop_only_a_last_line_cut_short(tmp_path):
+    path = tmp_path / "cells.jsonl"
+    assert finished_rows(path) == []
+    path.write_text('{"a": 1}\n\n{"a": 2}\n{"a": 3, "b"')
+    assert finished_rows(path) == [{"a": 1}, {"a": 2}]
+    assert path.read_text() == '{"a": 1}\n{"a": 2}\n'  # the cut line is gone from the file
+    path.write_text('{"a": 1}\n{"a": \n{"a": 3}\n')
+    with pytest.raises(json.JSONDecodeError):
+        finished_rows(path)  # damage before the last line is not a kill: it is refused
