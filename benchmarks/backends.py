@@ -189,17 +189,41 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    parser.add_argument("--methods", nargs="+", default=["CA", "AA", "AA+DTB"])
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
-    parser.add_argument("--trials", type=int, default=15_000)
-    parser.add_argument("--at", nargs="+", type=int, default=[2000, 5000])
-    parser.add_argument("--window", type=int, default=500)
-    parser.add_argument("--eval-episodes", type=int, default=500)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", type=Path, default=Path("results/backends"))
-    parser.add_argument("--docs", type=Path, default=None, help="folder for backends.md/.png")
-    parser.add_argument("--no-progress", action="store_true")
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n", 1)[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--methods", nargs="+", default=["CA", "AA", "AA+DTB"], help="methods of both runs"
+    )
+    parser.add_argument(
+        "--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="seeds of both runs"
+    )
+    parser.add_argument("--trials", type=int, default=15_000, help="training trials per job")
+    parser.add_argument(
+        "--at",
+        nargs="+",
+        type=int,
+        default=[2000, 5000],
+        help="trial counts at which the training success over --window trials is compared",
+    )
+    parser.add_argument(
+        "--window", type=int, default=500, help="trials each training success rate averages"
+    )
+    parser.add_argument(
+        "--eval-episodes", type=int, default=500, help="greedy evaluation episodes per start kind"
+    )
+    parser.add_argument("--workers", type=int, default=2, help="local processes of each run")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/backends"),
+        help="folder of the two runs (<out>/vector, <out>/pymunk) and the comparison",
+    )
+    parser.add_argument(
+        "--docs", type=Path, default=None, help="folder for backends.md/.png; None: not copied"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     args = parser.parse_args(argv)
     if not 1 <= args.window <= args.trials or any(
         not args.window <= a <= args.trials for a in args.at

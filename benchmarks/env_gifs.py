@@ -68,8 +68,13 @@ def record_env_gif(name: str, out: Path) -> Recording:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description="Record each env module's baseline GIF.")
-    parser.add_argument("--out", type=Path, default=Path("docs/envs"))
+    parser = argparse.ArgumentParser(
+        description="Record each env module's baseline GIF.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("docs/envs"), help="folder of the <env>.gif files"
+    )
     args = parser.parse_args(argv)
     for name in env_names():
         rec = record_env_gif(name, args.out)

@@ -180,10 +180,15 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument("--steps", type=int, default=200_000, help="steps per timing run")
     parser.add_argument("--repeats", type=int, default=3, help="timing runs; the best is kept")
-    parser.add_argument("--out", type=Path, default=Path("results/learners.json"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("results/learners.json"), help="JSON file of the timings"
+    )
     args = parser.parse_args()
     rows = run(args.steps, args.repeats)
     print(markdown(rows))

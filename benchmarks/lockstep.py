@@ -153,15 +153,30 @@ def to_markdown(result: dict[str, Any]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    parser.add_argument(
-        "--methods", nargs="+", default=list(METHOD_NAMES), choices=list(METHOD_NAMES)
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n", 1)[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
-    parser.add_argument("--trials", type=int, default=2000)
-    parser.add_argument("--out", default="results/lockstep.json")
     parser.add_argument(
-        "--docs", default=None, help="folder that also receives lockstep.md (the README's)"
+        "--methods",
+        nargs="+",
+        default=list(METHOD_NAMES),
+        choices=list(METHOD_NAMES),
+        help="methods to time",
+    )
+    parser.add_argument(
+        "--seeds",
+        nargs="+",
+        type=int,
+        default=[0, 1, 2, 3, 4],
+        help="learner seeds (trained together on the vector env)",
+    )
+    parser.add_argument("--trials", type=int, default=2000, help="training trials per seed")
+    parser.add_argument("--out", default="results/lockstep.json", help="JSON file of the results")
+    parser.add_argument(
+        "--docs",
+        default=None,
+        help="folder that also receives lockstep.md (the README's); None: not copied",
     )
     args = parser.parse_args(argv)
     if args.trials < 4:

@@ -577,32 +577,75 @@ def plot(rows: list[dict[str, Any]], args: argparse.Namespace, path: Path) -> No
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    parser.add_argument("--herders", type=int, nargs="+", default=[1, 2, 3, 5])
-    parser.add_argument("--sheep", type=int, nargs="+", default=[5, 10, 30, 100])
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n", 1)[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument(
-        "--policies", nargs="+", default=[p for p in POLICIES if p not in LEARNED], choices=POLICIES
+        "--herders", type=int, nargs="+", default=[1, 2, 3, 5], help="values of M (herders)"
+    )
+    parser.add_argument(
+        "--sheep", type=int, nargs="+", default=[5, 10, 30, 100], help="values of N (sheep)"
+    )
+    parser.add_argument(
+        "--policies",
+        nargs="+",
+        default=[p for p in POLICIES if p not in LEARNED],
+        choices=POLICIES,
+        help="policies to run in every cell (the learned ones only in their own cells)",
     )
     parser.add_argument("--episodes", type=int, default=50, help="held-out starts per cell")
     parser.add_argument("--seed", type=int, default=30_000, help="first reset seed")
     parser.add_argument("--max-cycles", type=int, default=400, help="steps per episode at most")
     parser.add_argument("--out", default="results/scaling", help="output folder")
-    parser.add_argument("--docs", default=None, help="also write scaling.md and scaling.png here")
+    parser.add_argument(
+        "--docs", default=None, help="also write scaling.md and scaling.png here; None: not copied"
+    )
     parser.add_argument(
         "--table-only",
         action="store_true",
         help="run nothing: write the table and figure of the rows already in --out",
     )
-    parser.add_argument("--learn-herders", type=int, nargs="+", default=[2, 3])
-    parser.add_argument("--learn-sheep", type=int, nargs="+", default=[5, 10, 30])
-    parser.add_argument("--learn-seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument(
+        "--learn-herders", type=int, nargs="+", default=[2, 3], help="M of the AA learners' cells"
+    )
+    parser.add_argument(
+        "--learn-sheep",
+        type=int,
+        nargs="+",
+        default=[5, 10, 30],
+        help="N of the AA learners' cells",
+    )
+    parser.add_argument(
+        "--learn-seeds",
+        type=int,
+        nargs="+",
+        default=[0, 1, 2],
+        help="seeds of every learned policy (tabular and deep)",
+    )
     parser.add_argument("--learn-trials", type=int, default=5000, help="training trials per seed")
-    parser.add_argument("--tree-herders", type=int, nargs="+", default=[2, 3])
-    parser.add_argument("--tree-sheep", type=int, nargs="+", default=[5, 10, 30])
-    parser.add_argument("--distil-herders", type=int, nargs="+", default=[2, 3])
-    parser.add_argument("--distil-sheep", type=int, nargs="+", default=[5, 10, 30])
-    parser.add_argument("--deep-herders", type=int, nargs="+", default=[2, 3])
-    parser.add_argument("--deep-sheep", type=int, nargs="+", default=[30])
+    parser.add_argument(
+        "--tree-herders", type=int, nargs="+", default=[2, 3], help="M of the AA+DTB cells"
+    )
+    parser.add_argument(
+        "--tree-sheep", type=int, nargs="+", default=[5, 10, 30], help="N of the AA+DTB cells"
+    )
+    parser.add_argument(
+        "--distil-herders", type=int, nargs="+", default=[2, 3], help="M of the distilled cells"
+    )
+    parser.add_argument(
+        "--distil-sheep",
+        type=int,
+        nargs="+",
+        default=[5, 10, 30],
+        help="N of the distilled cells",
+    )
+    parser.add_argument(
+        "--deep-herders", type=int, nargs="+", default=[2, 3], help="M of the deep learners' cells"
+    )
+    parser.add_argument(
+        "--deep-sheep", type=int, nargs="+", default=[30], help="N of the deep learners' cells"
+    )
     parser.add_argument(
         "--deep-steps", type=int, default=200_000, help="env steps per seed of a deep learner"
     )

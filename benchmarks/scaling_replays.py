@@ -287,16 +287,34 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    parser.add_argument("--sheep", type=int, nargs="+", default=[5, 10])
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n", 1)[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--sheep", type=int, nargs="+", default=[5, 10], help="flock sizes N (one herder each)"
+    )
     parser.add_argument("--episodes", type=int, default=50, help="starts per cell and set")
     parser.add_argument("--seed", type=int, default=30_000, help="first held-out reset seed")
-    parser.add_argument("--validation-seed", type=int, default=40_000)
-    parser.add_argument("--max-cycles", type=int, default=400)
-    parser.add_argument("--learn-seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--learn-trials", type=int, default=5000)
-    parser.add_argument("--out", default="results/scaling_replays")
-    parser.add_argument("--docs", default=None, help="also write scaling_replays.md here")
+    parser.add_argument(
+        "--validation-seed",
+        type=int,
+        default=40_000,
+        help="first reset seed of the validation starts that choose the command driver",
+    )
+    parser.add_argument("--max-cycles", type=int, default=400, help="steps per episode at most")
+    parser.add_argument(
+        "--learn-seeds", type=int, nargs="+", default=[0, 1, 2], help="AA learner seeds"
+    )
+    parser.add_argument(
+        "--learn-trials", type=int, default=5000, help="AA training trials per seed"
+    )
+    parser.add_argument(
+        "--out", default="results/scaling_replays", help="folder of cells.jsonl and the table"
+    )
+    parser.add_argument(
+        "--docs", default=None, help="also write scaling_replays.md here; None: not copied"
+    )
     args = parser.parse_args(argv)
     for name in ("sheep", "learn_seeds"):
         if any(v < (1 if name == "sheep" else 0) for v in getattr(args, name)):

@@ -302,16 +302,21 @@ def _versions() -> dict[str, str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument("--episodes", type=int, default=30, help="episodes (seeds) per cell")
-    parser.add_argument("--out", type=Path, default=Path("results/tasks"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("results/tasks"), help="folder of the results"
+    )
     parser.add_argument(
         "--docs",
         type=Path,
         default=None,
         metavar="DIR",
         help="also write tasks.md and tasks.png into DIR (the README's copies are in docs/: "
-        "--docs docs); without it a run writes only into --out",
+        "--docs docs); None: a run writes only into --out",
     )
     args = parser.parse_args(argv)
     if args.episodes < 2:

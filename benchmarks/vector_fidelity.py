@@ -439,13 +439,31 @@ PARTS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.vector_fidelity", description=__doc__.split("\n\n")[0]
+        prog="python -m benchmarks.vector_fidelity",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--out", type=Path, default=Path("results/vector_fidelity"))
-    parser.add_argument("--docs", type=Path, default=None)
-    parser.add_argument("--starts", type=int, default=1000)
-    parser.add_argument("--trials", type=int, default=2000)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/vector_fidelity"),
+        help="folder of fidelity.json, fidelity.md and fidelity.png",
+    )
+    parser.add_argument(
+        "--docs",
+        type=Path,
+        default=None,
+        help="also copy the table and figure here (--docs docs publishes them); None: not copied",
+    )
+    parser.add_argument(
+        "--starts", type=int, default=1000, help="common starts of each scripted-herder comparison"
+    )
+    parser.add_argument(
+        "--trials", type=int, default=2000, help="AA training trials per seed (a multiple of 250)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="base seed of every comparison's starts and learners"
+    )
     parser.add_argument("--aa-seeds", type=int, default=4, help="learner seeds per backend")
     args = parser.parse_args(argv)
     for name, folder in (("--out", args.out), ("--docs", args.docs)):

@@ -67,12 +67,24 @@ def plot(
 
 
 def main(argv: list[str] | None = None) -> float:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--herders", type=int, default=1)
-    parser.add_argument("--sheep", type=int, default=5)
-    parser.add_argument("--plot-episodes", type=int, default=6)
-    parser.add_argument("--out", type=Path, default=Path("results/demo/trajectories.png"))
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--episodes", type=int, default=20, help="episodes (reset seeds 0, 1, ...) to run"
+    )
+    parser.add_argument("--herders", type=int, default=1, help="M herders")
+    parser.add_argument("--sheep", type=int, default=5, help="N sheep")
+    parser.add_argument(
+        "--plot-episodes", type=int, default=6, help="episodes drawn in the trajectory plot"
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/demo/trajectories.png"),
+        help="file of the trajectory plot",
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")

@@ -24,14 +24,25 @@ METHODS = {"AA": "abstract", "CA": "concrete", "AA+DTB": "abstract"}
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--method", choices=sorted(METHODS), default="AA")
-    parser.add_argument("--trials", type=int, default=2000)
-    parser.add_argument("--sheep", type=int, default=5)
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--method",
+        choices=sorted(METHODS),
+        default="AA",
+        help="AA: grid, abstract actions; CA: grid, concrete actions; AA+DTB: decision tree",
+    )
+    parser.add_argument("--trials", type=int, default=2000, help="training trials (episodes)")
+    parser.add_argument("--sheep", type=int, default=5, help="N sheep")
     parser.add_argument("--seed", type=int, default=0, help="learner seed; trial t uses env seed t")
     parser.add_argument("--report-every", type=int, default=200, help="trials per progress line")
     parser.add_argument(
-        "--save", type=Path, default=None, help="write the learned policy to this path"
+        "--save",
+        type=Path,
+        default=None,
+        help="write the learned policy to this path; None: not saved",
     )
     args = parser.parse_args(argv)
     for flag, value in (("--trials", args.trials), ("--report-every", args.report_every)):

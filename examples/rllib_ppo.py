@@ -214,7 +214,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--address",
         default=None,
-        help="address of a running Ray cluster to join (default: start a local Ray)",
+        help="address of a running Ray cluster to join; None: start a local Ray",
     )
     parser.add_argument("--num-herders", type=int, default=3, help="M herders")
     parser.add_argument("--num-sheep", type=int, default=10, help="N sheep")

@@ -316,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> list[IterationSummary]:
         "--num-envs",
         type=int,
         default=None,
-        help="batch this many envs on the vector backend (default: one PettingZoo env)",
+        help="batch this many envs on the vector backend; None: one PettingZoo env",
     )
     a = parser.parse_args(argv)
     return train(

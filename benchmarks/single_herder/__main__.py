@@ -45,18 +45,36 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m benchmarks.single_herder",
         description="Reproduce Mao & Ray's single-herder result (Fig. 3-6) on herding_v0.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument(
         "--methods",
         nargs="+",
         default=list(DEFAULT_METHODS),
-        help=f"methods to run (default: {' '.join(DEFAULT_METHODS)}); valid: {' '.join(METHODS)}",
+        help=f"methods to run; valid: {' '.join(METHODS)}",
     )
     p.add_argument("--trials", type=int, default=15_000, help="training trials per job")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0], help="seeds (one job each)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
-    p.add_argument("--out", type=Path, default=None, help="run folder (default: timestamped)")
-    p.add_argument("--ray-address", default=None, help="run jobs on this Ray cluster ('auto')")
+    p.add_argument(
+        "--seeds", type=int, nargs="+", default=[0], help="seeds (one job per method and seed)"
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="local processes (default: the number of CPUs, %(default)s here)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="run folder; None: results/single_herder/<UTC date-time>",
+    )
+    p.add_argument(
+        "--ray-address",
+        default=None,
+        help="run jobs on this Ray cluster ('auto': the one this machine has joined); "
+        "None: local processes",
+    )
     p.add_argument(
         "--set",
         dest="overrides",
@@ -64,7 +82,7 @@ def _parser() -> argparse.ArgumentParser:
         default=[],
         metavar="KEY=VALUE",
         help="override a parameter (env, learner alpha/gamma/epsilon, grid_*, tree_*, "
-        "eval_episodes, checkpoint_every, eval_set=held_out|validation)",
+        "eval_episodes, checkpoint_every, eval_set=held_out|validation); repeat for more",
     )
     p.add_argument(
         "--backend",
@@ -72,7 +90,7 @@ def _parser() -> argparse.ArgumentParser:
         default="pymunk",
         help="train on the PettingZoo env, job after job (pymunk, the reference), or each "
         "method's seeds in lockstep on one vector env (vector, numba); the greedy evaluation "
-        "runs on the pymunk env either way (default: pymunk)",
+        "runs on the pymunk env either way",
     )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     return p

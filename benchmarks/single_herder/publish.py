@@ -59,9 +59,14 @@ def publish(run: Path, docs: Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description="Copy a run's figures and summary to docs/.")
-    parser.add_argument("run", type=Path)
-    parser.add_argument("--docs", type=Path, default=Path("docs/single_herder"))
+    parser = argparse.ArgumentParser(
+        description="Copy a run's figures and summary to docs/.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("run", type=Path, help="the run folder (--out of the benchmark)")
+    parser.add_argument(
+        "--docs", type=Path, default=Path("docs/single_herder"), help="folder to copy them into"
+    )
     args = parser.parse_args(argv)
     for path in publish(args.run, args.docs):
         print(path)

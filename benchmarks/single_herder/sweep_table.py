@@ -71,9 +71,12 @@ def to_markdown(table: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description="Tabulate the jobs of parameter-search runs.")
-    parser.add_argument("runs", type=Path, nargs="+")
-    parser.add_argument("--out", type=Path, required=True)
+    parser = argparse.ArgumentParser(
+        description="Tabulate the jobs of parameter-search runs.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("runs", type=Path, nargs="+", help="run folders of the search")
+    parser.add_argument("--out", type=Path, required=True, help="Markdown file of the table")
     args = parser.parse_args(argv)
     missing = [str(r) for r in args.runs if not (r / "config.json").exists()]
     if missing:
