@@ -66,6 +66,7 @@ def test_smoke_run_writes_every_output(tmp_path):
         learner = load(policy)
         assert learner.n_actions in (6, 33)
     assert len(list((out / "policies").glob("*.npz"))) == 3
+    assert not (out / LOCK_NAME).exists()  # a finished run leaves no lock behind
     # the greedy AA+DTB policy's episodes: case 1 and the first unconstrained held-out start
     for name in ("episode_case1.gif", "episode_unconstrained.gif"):
         frames = iio.imread(out / name, index=None)
@@ -123,12 +124,12 @@ def test_a_busy_run_folder_is_refused_and_a_stale_lock_taken_over(tmp_path, caps
     message = capsys.readouterr().err
     assert "is in use by another run" in message and f'"pid": {os.getpid()}' in message
     assert not (out / "config.json").exists()
-    # the lock file stays, naming a holder that is gone: the next run takes it over
+    # a lock file left by a killed run names a holder that is gone: the next run takes it over
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True, check=True)  # fmt: skip
     (out / LOCK_NAME).write_text(json.dumps({"pid": int(dead.stdout)}))
     assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
-    assert json.loads((out / LOCK_NAME).read_text())["pid"] == os.getpid()
+    assert not (out / LOCK_NAME).exists()  # and removes it when it ends
 
 
 @pytest.mark.run_once
@@ -150,6 +151,7 @@ def test_damaged_checkpoint_is_named(tmp_path, capsys):
     message = capsys.readouterr().err
     assert f"{pointer} is unreadable (truncated or not JSON" in message
     assert f"delete {job}" in message
+    assert not (out / LOCK_NAME).exists()  # the error that ended the run released the folder
 
 
 def _result_without_timing(folder: Path) -> dict:
@@ -250,6 +252,7 @@ def test_resuming_with_other_arguments_is_refused(tmp_path):
     out = tmp_path / "run"
     assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
     assert main(["--methods", "AA", "--out", str(out), *TINY[:-1], "--set", "alpha=0.2"]) == 2
+    assert not (out / LOCK_NAME).exists()
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: f"case{c.number}")

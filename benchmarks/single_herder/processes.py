@@ -4,10 +4,11 @@ Two things can make a job write the same trial rows twice: a second run on the s
 while the first is still running, and pool workers that keep training after their main process
 was killed (a restart then replays the trials they also write). So:
 
-- :class:`RunLock` is an exclusive lock on ``<out>/run.lock``, held for the whole run. The lock
-  is the operating system's (``fcntl.flock`` on POSIX, ``msvcrt.locking`` on Windows), so it is
-  released when its holder dies, however it dies: a lock file left by a dead process is simply
-  taken over. The file names the holder's pid, so a refused run can say who holds the folder.
+- :class:`RunLock` is an exclusive lock on ``<out>/run.lock``, held for the whole run and
+  removed when the run ends (normally or by an exception). The lock is the operating system's
+  (``fcntl.flock`` on POSIX, ``msvcrt.locking`` on Windows), so it is released when its holder
+  dies, however it dies: a lock file left by a killed process is simply taken over. The file
+  names the holder's pid, so a refused run can say who holds the folder.
 - :func:`end_with_parent` is the pool's initializer: on Linux the worker asks the kernel for
   SIGKILL when its parent dies (``prctl(PR_SET_PDEATHSIG)``), and on every platform a daemon
   thread checks every half second that the parent is alive and ends the worker if not.
@@ -15,6 +16,7 @@ was killed (a restart then replays the trials they also write). So:
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import json
 import multiprocessing
@@ -62,9 +64,11 @@ class RunLock:
     """Exclusive use of a run folder by this process (and the workers it starts).
 
     Use as a context manager; entering raises :class:`RunLockedError`, naming the holder, when
-    another live process holds ``folder``. The lock file is never deleted (deleting a lock file
-    others may be opening lets two processes lock two different files), only rewritten by each
-    new holder.
+    another live process holds ``folder``. Leaving removes the lock file, while still holding
+    its lock, so no run finds a lock file after a finished run. Removing a file that another
+    run may have just opened would let the two lock two different files; so a run that gets
+    the lock checks that the file it locked is still the one at the path, and if it was removed
+    meanwhile, opens and locks the new one (or is refused, if a third run holds that).
 
     Args:
         folder: the run folder (``--out``); it must exist.
@@ -75,15 +79,19 @@ class RunLock:
         self._handle: IO[str] | None = None
 
     def __enter__(self) -> RunLock:
-        handle = self.path.open("a+")
-        if not _try_lock(handle):
-            handle.seek(0)
-            holder = handle.read().strip() or "an unknown process"
-            handle.close()
-            raise RunLockedError(
-                f"{self.path.parent} is in use by another run ({holder}); wait until it ends "
-                "or choose another --out"
-            )
+        while True:
+            handle = self.path.open("a+")
+            if not _try_lock(handle):
+                handle.seek(0)
+                holder = handle.read().strip() or "an unknown process"
+                handle.close()
+                raise RunLockedError(
+                    f"{self.path.parent} is in use by another run ({holder}); wait until it "
+                    "ends or choose another --out"
+                )
+            if _is_at(handle, self.path):
+                break
+            handle.close()  # the run that held it removed it on leaving: lock the new file
         handle.seek(0)
         handle.truncate()
         started = time.strftime("%Y-%m-%d %H:%M:%S")
@@ -100,9 +108,30 @@ class RunLock:
         error: BaseException | None,
         trace: TracebackType | None,
     ) -> None:
-        if self._handle is not None:
-            self._handle.close()  # closing releases the OS lock
-            self._handle = None
+        if self._handle is None:
+            return
+        handle, self._handle = self._handle, None
+        if os.name == "nt":  # pragma: no cover - Windows
+            # an open file cannot be removed there: release, then remove unless another run
+            # has opened it meanwhile (then it stays, and that run locks it)
+            handle.close()
+            with contextlib.suppress(OSError):
+                self.path.unlink()
+            return
+        try:
+            self.path.unlink(missing_ok=True)  # while locked: a run that opened it retries
+        finally:
+            handle.close()  # closing releases the OS lock
+
+
+def _is_at(handle: IO[str], path: Path) -> bool:
+    """Whether ``handle`` is the file now at ``path`` (not one removed since it was opened)."""
+    try:
+        here = os.stat(path)
+    except FileNotFoundError:
+        return False
+    mine = os.fstat(handle.fileno())
+    return (mine.st_dev, mine.st_ino) == (here.st_dev, here.st_ino)
 
 
 def _parent_alive(parent: int) -> bool:
