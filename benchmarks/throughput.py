@@ -66,7 +66,8 @@ SHEEP = (5, 10, 30, 100)
 FORMATION_SHEEP = (300, 1000)
 """Flock sizes whose first reset (the settled formation's computation) is timed."""
 HERDERS = (1, 3)
-TARGET_RATIO = 15.0
+MPE2_GUIDE_RATIO = 15.0
+"""A dotted guide line of the plot, at this multiple of MPE2's rate."""
 REFERENCE = ("abstract", 10, 1)
 """(action type, sheep, herders) of the row compared with MPE2."""
 EPISODE_STEPS = 400
@@ -82,8 +83,6 @@ QUICK_BATCHES = (1, 64)
 """``--quick``: these B only, with N = 10 and M = 1."""
 VECTOR_REFERENCE = (1024, 10, 1)
 """(B, sheep, herders) of the vector row compared with VMAS and with the PettingZoo env."""
-VECTOR_TARGETS = {"vmas": 20.0, "pettingzoo": 25.0}
-"""Targets of the two ratios of the vector reference row (issue 12)."""
 VMAS_SCENARIO = "navigation"
 VMAS_WORKLOAD = "4 agents with LIDAR, continuous actions, CPU"
 
@@ -490,7 +489,6 @@ def run(
         "vector_ratio_vs_pettingzoo_by_round": [
             v / p for v, p in zip(vector_rates, reference_rates, strict=False)
         ],
-        "vector_targets": VECTOR_TARGETS,
     }
     result = {
         "seconds_per_config": seconds,
@@ -511,9 +509,17 @@ def run(
         "ratio_10_sheep_1_herder_abstract_vs_mpe2": (
             rates[REFERENCE] / mpe2_rate if mpe2_rate else None
         ),
-        "target_ratio": TARGET_RATIO,
     }
     return result | vector_result
+
+
+def ratio_of_medians(result: dict[str, Any]) -> str:
+    """How a published ratio is computed: the median rate of each side over the rounds, then
+    their quotient (not the median of the rounds' own ratios, which are listed beside it)."""
+    return (
+        f"the ratio of the two sides' median rates over {result['rounds']} alternating rounds "
+        f"of {result['seconds_per_config']:g} s each in the same run"
+    )
 
 
 def to_markdown(result: dict[str, Any]) -> str:
@@ -536,10 +542,9 @@ def to_markdown(result: dict[str, Any]) -> str:
         lines.append("")
         lines.append(
             f"herding_v0 (10 sheep, 1 herder, abstract actions) / {name} ({MPE2_WORKLOAD}) = "
-            f"**{ratio:.1f}x** (target {result['target_ratio']:.0f}x), both with random actions "
-            f"and episodes of at most {result['episode_steps']} steps, resets included: medians "
-            f"of {result['rounds']} alternating rounds of {result['seconds_per_config']:g} s "
-            f"each in the same run (rounds: {by_round})."
+            f"**{ratio:.1f}x**, both with random actions and episodes of at most "
+            f"{result['episode_steps']} steps, resets included: {ratio_of_medians(result)} "
+            f"(each round's own ratio: {by_round})."
         )
     else:
         lines.append("")
@@ -605,18 +610,16 @@ def vector_markdown(result: dict[str, Any]) -> list[str]:
         f"herding_v0 vector (B = {ref['num_envs']:,}, {ref['num_sheep']} sheep, "
         f"{ref['num_herders']} herder, abstract actions)"
     )
-    targets = result["vector_targets"]
     common = (
         f"random actions, episodes of at most {result['episode_steps']} steps, resets "
-        f"included: medians of {result['rounds']} alternating rounds of "
-        f"{result['seconds_per_config']:g} s each in the same run"
+        f"included: {ratio_of_medians(result)}"
     )
     lines.append("")
     ratio = result["vector_ratio_vs_pettingzoo"]
     by_round = ", ".join(f"{r:.1f}x" for r in result["vector_ratio_vs_pettingzoo_by_round"])
     lines.append(
         f"{label} / herding_v0 (PettingZoo, 10 sheep, 1 herder, abstract actions) = "
-        f"**{ratio:.1f}x** (target {targets['pettingzoo']:.0f}x), {common} (rounds: {by_round})."
+        f"**{ratio:.1f}x**, {common} (each round's own ratio: {by_round})."
     )
     if result["vector_ratio_vs_vmas"] is not None:
         ratio = result["vector_ratio_vs_vmas"]
@@ -624,8 +627,7 @@ def vector_markdown(result: dict[str, Any]) -> list[str]:
         lines += [
             "",
             f"{label} / VMAS {result['vmas_scenario']} (B = {ref['num_envs']:,}, "
-            f"{VMAS_WORKLOAD}) = **{ratio:.1f}x** (target {targets['vmas']:.0f}x), {common} "
-            f"(rounds: {by_round}).",
+            f"{VMAS_WORKLOAD}) = **{ratio:.1f}x**, {common} (each round's own ratio: {by_round}).",
         ]
     else:
         lines += ["", "VMAS not installed (`pip install -e .[bench]`): no VMAS comparison."]
@@ -700,7 +702,11 @@ def plot(result: dict[str, Any], path: Path) -> None:
     if mpe2:
         ax.axhline(mpe2, color="black", lw=1, label=f"MPE2 {result['mpe2_env']}")
         ax.axhline(
-            TARGET_RATIO * mpe2, color="grey", lw=1, ls=":", label=f"{TARGET_RATIO:.0f}x MPE2"
+            MPE2_GUIDE_RATIO * mpe2,
+            color="grey",
+            lw=1,
+            ls=":",
+            label=f"{MPE2_GUIDE_RATIO:.0f}x MPE2",
         )
     ax.set_xscale("log")
     ax.set_yscale("log")

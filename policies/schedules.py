@@ -6,11 +6,12 @@ finished episodes, advanced by :meth:`policies.QLearner.end_episode`). The learn
 current value and only calls the schedule when its counter moves, so a constant schedule costs
 nothing per step.
 
-The paper's learning rate ``alpha_t`` (eq. 5) must satisfy eq. 7 (``sum alpha_t = inf`` and
-``sum alpha_t^2 < inf``) for the convergence proof; :class:`InverseTimeDecay` with
-``0.5 < power <= 1`` does, a constant rate (the paper's and the project's default, 0.1:
-docs/design.md, "Decided defaults") does not but tracks a changing target, which is what a
-growing decision tree needs.
+The paper writes its learning rate as ``alpha_t`` (eq. 5), and its convergence argument needs
+eq. 7 (``sum alpha_t = inf`` and ``sum alpha_t^2 < inf``): a decaying rate. It gives no value.
+:class:`InverseTimeDecay` with ``0.5 < power <= 1`` satisfies eq. 7. The project's default is a
+constant rate of 0.1, our choice and not the paper's (docs/design.md, "Decided defaults"): it
+does not satisfy eq. 7 but keeps tracking values that change, which is what a growing decision
+tree needs.
 """
 
 from __future__ import annotations

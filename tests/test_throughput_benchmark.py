@@ -56,7 +56,8 @@ def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mp
     row = next(r for r in result["rows"] if (r["num_sheep"], r["num_herders"]) == (10, 1))
     assert row["steps_per_s"] == reference
     table = throughput.to_markdown(result)
-    assert "medians of 3 alternating rounds" in table
+    assert "median rates over 3 alternating rounds" in table
+    assert "(each round's own ratio: " in table
     assert f"{result['ratio_10_sheep_1_herder_abstract_vs_mpe2']:.1f}x" in table
     # both workloads are stated beside the ratio
     assert "| MPE2 simple_tag_v4 | discrete |" in table
@@ -149,8 +150,10 @@ def test_vector_rows_and_their_ratios_of_medians(stand_in_for_mpe2):
     table = throughput.to_markdown(result)
     assert "| herding_v0 vector (numba) | 8 | 5 | 1 |" in table
     assert "| VMAS navigation (CPU) | 8 | - | 4 agents |" in table
-    assert f"**{result['vector_ratio_vs_vmas']:.1f}x** (target 20x)" in table
-    assert f"**{result['vector_ratio_vs_pettingzoo']:.1f}x** (target 25x)" in table
+    assert f"**{result['vector_ratio_vs_vmas']:.1f}x**, random actions" in table
+    assert f"**{result['vector_ratio_vs_pettingzoo']:.1f}x**, random actions" in table
+    assert "target" not in table
+    assert "the ratio of the two sides' median rates over" in table
 
 
 def test_vector_rows_without_vmas_say_so(stand_in_for_mpe2, monkeypatch):
