@@ -17,6 +17,7 @@ from benchmarks.single_herder.__main__ import main
 from benchmarks.single_herder.cases import CASES, case_options
 from benchmarks.single_herder.job import TRIAL_COLUMNS
 from benchmarks.single_herder.processes import LOCK_NAME, RunLock
+from benchmarks.single_herder.report import last_window_label, last_window_trials
 from herd_marl.config import FlockParams
 from herd_marl.envs import herding_v0
 from policies import load
@@ -136,7 +137,24 @@ def test_a_busy_run_folder_is_refused_and_a_stale_lock_taken_over(tmp_path, caps
 def test_summary_names_the_window_it_averages(tmp_path):
     out = tmp_path / "run"
     assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
-    assert "| last 30 trials |" in (out / "summary.md").read_text()
+    markdown = (out / "summary.md").read_text()
+    # both tables of the training success name the 30 trials they average, none the 500
+    assert markdown.count("| last 30 trials |") == 2 and "last 500 trials" not in markdown
+    assert "- (needs 500 trials)" in markdown  # no 500-trial window to reach 0.9 in
+    assert "over each job's last 30 trials (the run is shorter than 500 trials)" in markdown
+    summary = json.loads((out / "summary.json").read_text())["methods"]["AA"]
+    assert summary["last_window_trials"] == 30
+
+
+@pytest.mark.parametrize(("trials", "window"), [(1, 1), (300, 300), (500, 500), (15_000, 500)])
+def test_the_last_window_is_min_500_and_the_trials(trials, window):
+    assert last_window_trials(trials) == window
+    assert last_window_label(trials) == f"last {window:,} trials"
+
+
+def test_the_last_window_of_no_trials_is_refused():
+    with pytest.raises(ValueError, match="trials must be >= 1, got 0"):
+        last_window_trials(0)
 
 
 @pytest.mark.run_once

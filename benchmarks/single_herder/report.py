@@ -12,7 +12,16 @@ import numpy as np
 
 from .stats import iqm_ci
 
-__all__ = ["PAPER", "TARGET_SUCCESS", "eval_set", "summarise", "write_summary"]
+__all__ = [
+    "PAPER",
+    "TARGET_SUCCESS",
+    "WINDOW",
+    "eval_set",
+    "last_window_label",
+    "last_window_trials",
+    "summarise",
+    "write_summary",
+]
 
 PAPER: dict[str, dict[str, Any]] = {
     "CA": {"distinct_states_14k": "> 2,000"},
@@ -27,8 +36,24 @@ PAPER: dict[str, dict[str, Any]] = {
 """What Mao & Ray report (Sec. IV-A); success rates are only shown as curves in Fig. 3."""
 
 WINDOW = 500
+"""Trials of the training success window: the last ``min(WINDOW, trials)`` of a job
+(:func:`last_window_trials`), and the window whose first crossing of TARGET_SUCCESS is reported."""
 TARGET_SUCCESS = 0.9
 """Training success (over WINDOW trials) whose first crossing is reported per job."""
+
+
+def last_window_trials(trials: int) -> int:
+    """How many trials the "last trials" success rate of a job of ``trials`` trials averages:
+    ``min(WINDOW, trials)`` (a run shorter than the window averages all its trials)."""
+    if trials < 1:
+        raise ValueError(f"trials must be >= 1, got {trials}")
+    return min(WINDOW, trials)
+
+
+def last_window_label(trials: int) -> str:
+    """The name of that window in tables and figures: ``"last 300 trials"`` for a run of 300
+    trials, ``"last 500 trials"`` for any run of 500 or more."""
+    return f"last {last_window_trials(trials):,} trials"
 
 
 def _per_job_trials(out: Path) -> dict[tuple[str, int], dict[str, np.ndarray]]:
@@ -113,7 +138,8 @@ def summarise(
             else None,
             "depth": _range([x.get("depth") for x in rep]) if "depth" in rep[0] else None,
             "training_success_last_500": _maybe_range(per_seed["training_success_last_500"]),
-            "last_window_trials": min(WINDOW, total),
+            # the trials "training_success_last_500" averages (fewer in a shorter run)
+            "last_window_trials": last_window_trials(total),
             "training_success_at_2000": _range(
                 [_window_success(s["success"], 2000) for s in series]
             ),
@@ -201,7 +227,8 @@ def to_markdown(summary: dict[str, Any]) -> str:
     label = which.replace("_", "-")
     # every job of a run trains the same number of trials; summaries from before this key: 500
     first = next(iter(summary["methods"].values()))
-    window = f"last {first.get('last_window_trials', WINDOW):,} trials"
+    last = int(first.get("last_window_trials", WINDOW))
+    window = last_window_label(last)
     lines += [
         "",
         f"| method | train success @2k | @5k | {window} | greedy {label} constrained "
@@ -219,7 +246,7 @@ def to_markdown(summary: dict[str, Any]) -> str:
         )
     lines += [
         "",
-        f"| method | leaves | last 500 trials | greedy {label} constrained "
+        f"| method | leaves | {window} | greedy {label} constrained "
         f"| greedy {label} unconstrained | six cases solved | trials to {TARGET_SUCCESS} "
         "training success |",
         "|---|---|---|---|---|---|---|",
@@ -228,7 +255,9 @@ def to_markdown(summary: dict[str, Any]) -> str:
         iqm = m["iqm"]
         never = m["never_reached_0_9"]
         reach = _fmt(m["trials_to_0_9"], 0)
-        if never:
+        if last < WINDOW:  # no window of WINDOW trials fits in the run: nothing to reach
+            reach = f"- (needs {WINDOW:,} trials)"
+        elif never:
             reach += f" ({never} of {len(m['seeds'])} seeds never)"
         lines.append(
             f"| {name} | {_fmt_iqm(iqm['leaves'], 0)} "
@@ -242,7 +271,8 @@ def to_markdown(summary: dict[str, Any]) -> str:
         "First two tables: mean [min, max] over seeds. Third: IQM [95% stratified bootstrap "
         "CI] over seeds (rliable), and the first trial count at which the success rate of the "
         f"last {WINDOW} training trials reached {TARGET_SUCCESS}, mean [min, max] over the seeds "
-        "that reached it.",
+        f"that reached it. The {window} column: the training success over each job's {window}"
+        + (f" (the run is shorter than {WINDOW:,} trials)." if last < WINDOW else "."),
     ]
     if summary["jobs_run"]:
         lines += [
