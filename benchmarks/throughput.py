@@ -723,7 +723,10 @@ def plot(result: dict[str, Any], path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument("--seconds", type=float, default=3.0, help="wall time per configuration")
     parser.add_argument(
         "--rounds", type=int, default=3, help="alternating rounds of the MPE2 comparison"
@@ -738,11 +741,14 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help=f"vector rows at B in {list(QUICK_BATCHES)}, 10 sheep, 1 herder only",
     )
-    parser.add_argument("--out", type=Path, default=Path("results/throughput.json"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("results/throughput.json"), help="JSON file of the rates"
+    )
     parser.add_argument(
         "--docs",
         default="",
-        help="folder that also receives throughput.md and throughput.png (the README's)",
+        help="folder that also receives throughput.md and throughput.png (the README's) "
+        "(default: %(default)r: not copied)",
     )
     args = parser.parse_args(argv)
     if args.seconds <= 0:

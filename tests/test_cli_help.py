@@ -31,7 +31,7 @@ SOURCES = sorted(
     path
     for folder in ("benchmarks", "examples")
     for path in (ROOT / folder).rglob("*.py")
-    if "argparse" in path.read_text()
+    if "ArgumentParser(" in path.read_text()
 )
 
 
@@ -115,7 +115,7 @@ def test_every_add_argument_call_has_help(path):
     ``add_argument`` call passes ``help=``, and every parser shows its defaults."""
     tree = ast.parse(path.read_text())
     calls = _add_argument_calls(tree)
-    assert calls, f"{path.name}: imports argparse but adds no argument"
+    assert calls, f"{path.name}: builds a parser without arguments"
     missing = [
         f"line {call.lineno}" for call in calls if not any(k.arg == "help" for k in call.keywords)
     ]
