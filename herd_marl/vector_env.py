@@ -355,6 +355,7 @@ class HerdingVectorEnv:
             self._worlds = [World(wp, task.body_groups()) for _ in range(b)]
             self._desired = np.zeros((b, m + n, 2))
         self._was_reset = False
+        self._closed = False
 
     # ------------------------------------------------------------------ setup
     @staticmethod
@@ -434,6 +435,13 @@ class HerdingVectorEnv:
         resumed exactly). Rows of sub-envs outside the mask are ignored.
         Returns the observations (B, M, D) float32 and the infos.
         """
+        self._check_open("reset")
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(
+                f"reset(options={options!r}) is invalid: expected None or a dict with keys "
+                f"among ['herder_positions', 'mask', 'seeds', 'sheep_positions'], not a "
+                f"{type(options).__name__}"
+            )
         options = dict(options or {})
         known = ("herder_positions", "mask", "seeds", "sheep_positions")
         unknown = sorted(set(options) - set(known))
@@ -489,8 +497,8 @@ class HerdingVectorEnv:
         ):
             if key in options:
                 fixed[key] = check_batch_positions(
-                    key, options[key], self.num_envs, count, wp.arena_radius, radius
-                )[envs]
+                    key, options[key], self.num_envs, count, wp.arena_radius, radius, envs
+                )
         return fixed
 
     def _reset_envs(self, envs: NDArray[np.intp], fixed: Mapping[str, FloatArray]) -> None:
@@ -570,6 +578,7 @@ class HerdingVectorEnv:
                 any sub-env moves.
             RuntimeError: ``step`` before the first ``reset``.
         """
+        self._check_open("step")
         if not self._was_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
         indices, moves = self._check_actions(actions)
@@ -754,29 +763,46 @@ class HerdingVectorEnv:
         kernel(self._obs, self._d2, self._score, self._prev_d2, self._cycles, *outcome)
 
     def close(self) -> None:
-        """Release the sub-envs' worlds (pymunk backend); the env cannot be stepped after."""
+        """Release the sub-envs' worlds (pymunk backend); the env cannot be reset or stepped
+        after (both raise ``RuntimeError``). Closing twice is harmless."""
         self._worlds = []
+        self._closed = True
+
+    def _check_open(self, call: str) -> None:
+        if self._closed:
+            raise RuntimeError(f"{call}() called after close(); build a new env")
 
 
 def check_batch_positions(
-    name: str, value: Any, num_envs: int, count: int, arena_radius: float, body_radius: float
+    name: str,
+    value: Any,
+    num_envs: int,
+    count: int,
+    arena_radius: float,
+    body_radius: float,
+    envs: NDArray[np.intp] | None = None,
 ) -> FloatArray:
     """A reset option of positions for every sub-env: real numbers of shape
-    (num_envs, count, 2), finite, inside the arena (the checks of the PettingZoo env's
-    options, per sub-env)."""
+    (num_envs, count, 2) (the checks of the PettingZoo env's options, per sub-env). The rows
+    of ``envs`` (every sub-env if None) must be finite and inside the arena and are returned,
+    (len(envs), count, 2); the other rows are ignored, whatever they hold."""
     array = option_array(name, value)
     if array.shape != (num_envs, count, 2):
         raise ValueError(
             f"options[{name!r}] has shape {array.shape}, expected ({num_envs}, {count}, 2)"
         )
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"options[{name!r}] contains NaN or inf")
+    rows = np.arange(num_envs) if envs is None else envs
+    array = array[rows]
+    bad = np.argwhere(~np.isfinite(array))
+    if bad.size:
+        raise ValueError(f"options[{name!r}][{int(rows[bad[0][0]])}] contains NaN or inf")
     limit = arena_radius - body_radius
     outside = np.argwhere(np.hypot(array[..., 0], array[..., 1]) > limit)
     if outside.size:
-        b, k = (int(v) for v in outside[0])
+        row, k = (int(v) for v in outside[0])
         raise ValueError(
-            f"options[{name!r}][{b}, {k}] = {array[b, k].tolist()} lies outside the arena: "
+            f"options[{name!r}][{int(rows[row])}, {k}] = {array[row, k].tolist()} lies outside "
+            "the arena: "
             f"expected a distance from the origin <= {limit:.3f} m (arena radius minus body "
             "radius)"
         )

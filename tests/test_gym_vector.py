@@ -82,15 +82,28 @@ def test_continuous_actions_take_one_row_per_sub_env():
     env.reset(seed=1)
     obs, *_ = env.step(np.zeros((3, 2), dtype=np.float32))
     assert obs.shape[0] == 3
-    with pytest.raises(ValueError, match=r"expected \(3, 2\)"):
+    with pytest.raises(ValueError, match=r"expected real numbers of shape \(3, 2\)"):
         env.step(np.zeros((3,), dtype=np.float32))
 
 
 def test_bad_input_is_refused():
     env = make(3)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"shape \(2,\); expected \(3,\)"):
+    with pytest.raises(ValueError, match=r"shape \(2,\) and dtype int64 given; expected"):
         env.step(np.zeros(2, dtype=np.int64))
+    # a wrong dtype is named with the shape passed, not the (B, 1) batch handed on inside
+    with pytest.raises(
+        ValueError,
+        match=r"shape \(3,\) and dtype float64 given; expected "
+        r"integers of shape \(3,\)",
+    ):
+        env.step(np.zeros(3))
+    with pytest.raises(
+        ValueError,
+        match=r"reset\(options='mask'\) is invalid: expected None "
+        "or a dict",
+    ):
+        env.reset(options="mask")
     with pytest.raises(ValueError, match="one integer seed"):
         env.reset(seed=[1, 2, 3])
     with pytest.raises(TypeError, match="exactly one herder"):

@@ -337,3 +337,42 @@ def test_compiled_step_is_one_step_without_the_autoreset_and_refuses_what_it_can
     assert np.array_equal(flags[1], truncations) and np.array_equal(success, infos["success"])
     assert np.array_equal(info[0], infos["d1"]) and np.array_equal(info[2], infos["theta"])
     assert np.array_equal(env.sheep_positions, twin.sheep_positions)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_closed_env_refuses_to_reset_or_step(backend):
+    env = herding_v0.vector_env(2, num_sheep=3, backend=backend, seed=0)
+    env.reset()
+    env.close()
+    env.close()  # closing twice is harmless
+    with pytest.raises(RuntimeError, match=r"step\(\) called after close\(\)"):
+        env.step(np.zeros((2, 1), dtype=np.int64))
+    with pytest.raises(RuntimeError, match=r"reset\(\) called after close\(\)"):
+        env.reset()
+
+
+def test_options_that_are_not_a_dict_are_named():
+    env = herding_v0.vector_env(2, num_sheep=3, seed=0)
+    with pytest.raises(ValueError, match=r"reset\(options='mask'\) is invalid: expected None or"):
+        env.reset(options="mask")
+
+
+def test_a_masked_reset_ignores_the_rows_outside_its_mask_whatever_they_hold():
+    env = herding_v0.vector_env(3, num_herders=1, num_sheep=3, backend="pymunk", seed=0)
+    env.reset()
+    before = env.herder_positions
+    herders = np.full((3, 1, 2), np.nan)
+    herders[1] = [[0.5, 0.5]]
+    herders[2] = [[99.0, 0.0]]  # outside the arena, but not reset
+    mask = np.array([False, True, False])
+    env.reset(options={"mask": mask, "herder_positions": herders})
+    after = env.herder_positions
+    assert np.array_equal(after[1], [[0.5, 0.5]])
+    assert np.array_equal(after[[0, 2]], before[[0, 2]])
+    # a masked row is still checked, and named by its sub-env
+    herders[1] = [[np.nan, 0.0]]
+    with pytest.raises(ValueError, match=r"options\['herder_positions'\]\[1\] contains NaN"):
+        env.reset(options={"mask": mask, "herder_positions": herders})
+    herders[1] = [[9.0, 0.0]]
+    with pytest.raises(ValueError, match=r"\[1, 0\] = \[9.0, 0.0\] lies outside the arena"):
+        env.reset(options={"mask": mask, "herder_positions": herders})

@@ -137,10 +137,14 @@ class SingleHerdingVectorEnv(gymnasium.vector.VectorEnv):
         """Step every sub-env: ``actions`` (B,) integers, or (B, 2) floats if continuous."""
         batch = np.asarray(actions)
         expected = (self.num_envs, 2) if self._continuous else (self.num_envs,)
-        if batch.shape != expected:
+        kinds = "fiu" if self._continuous else "iu"
+        if batch.shape != expected or batch.dtype.kind not in kinds:
+            # checked here, so the message quotes the array the caller passed, not the (B, 1)
+            # batch the vector env is handed
             raise ValueError(
-                f"actions have shape {batch.shape}; expected {expected} (one action per "
-                f"sub-env of {self.single_action_space})"
+                f"actions of shape {batch.shape} and dtype {batch.dtype} given; expected "
+                f"{'real numbers' if self._continuous else 'integers'} of shape {expected} "
+                f"(one action per sub-env of {self.single_action_space})"
             )
         obs, rewards, terminations, truncations, infos = self.vector.step(batch[:, None])
         observations = obs[:, 0].copy()
