@@ -15,12 +15,13 @@ import pytest
 
 from benchmarks.single_herder.__main__ import main
 from benchmarks.single_herder.cases import CASES, case_options
+from benchmarks.single_herder.evaluation import case_trajectories, evaluate_starts
 from benchmarks.single_herder.job import TRIAL_COLUMNS
 from benchmarks.single_herder.processes import LOCK_NAME, RunLock
 from benchmarks.single_herder.report import last_window_label, last_window_trials
 from herd_marl.config import FlockParams
 from herd_marl.envs import herding_v0
-from policies import load
+from policies import GridRepresentation, QLearner, load
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
@@ -36,9 +37,18 @@ TINY = [
 ]
 
 
-def test_smoke_run_writes_every_output(tmp_path):
+def test_smoke_run_writes_every_output(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["--methods", "CA", "AA", "AA+DTB", "--out", str(out), *TINY]) == 0
+    shown = [flag for flag in TINY if flag != "--no-progress"]  # with its progress bars
+    assert main(["--methods", "CA", "AA", "AA+DTB", "--out", str(out), *shown]) == 0
+    printed = capsys.readouterr()
+    # every phase has a bar: training, each job's greedy evaluation, the outputs after them
+    for bar in ("AA+DTB seed 0: 100%", "AA+DTB seed 0 greedy evaluation: 100%",
+                "writing outputs: 100%"):  # fmt: skip
+        assert bar in printed.err, bar
+    # 3 + 3 evaluation episodes (eval_episodes=3, both start kinds) and the six cases
+    assert "| 12/12 [" in printed.err
+    assert printed.out.splitlines()[-1] == f"results written to {out}{os.sep}"
     for name in (
         "config.json",
         "trials.csv",
@@ -73,6 +83,21 @@ def test_smoke_run_writes_every_output(tmp_path):
         frames = iio.imread(out / name, index=None)
         assert frames.shape[1:3] == (240, 240) and len(frames) >= 2, name
         assert (out / name).stat().st_size < 1_000_000, name
+
+
+def test_the_evaluation_counts_its_episodes_and_computes_the_same():
+    """The progress callback of the greedy evaluation sees each episode and changes nothing."""
+    env = herding_v0.parallel_env(action_type="abstract")
+    ticks = []
+    counted = evaluate_starts(env, QLearner(GridRepresentation(), 6, seed=3), "constrained",
+                              [0, 1], on_episode=lambda: ticks.append(1))  # fmt: skip
+    assert len(ticks) == 2
+    assert counted == evaluate_starts(env, QLearner(GridRepresentation(), 6, seed=3),
+                                      "constrained", [0, 1])  # fmt: skip
+    cases = case_trajectories(
+        env, QLearner(GridRepresentation(), 6, seed=3), lambda: ticks.append(1)
+    )
+    assert len(cases) == len(CASES) and len(ticks) == 2 + len(CASES)
 
 
 def test_bad_set_key_fails_before_any_work(tmp_path, capsys):

@@ -29,6 +29,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from benchmarks.outputs import unusable_folder
 from herd_marl.envs import herding_v0
 from policies import PolicyFileError
@@ -324,18 +326,47 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
     from .figures import make_figures
     from .report import eval_set, write_summary
     from .trees import export_trees, smallest_tree_markdown
-    from .videos import write_episode_gifs
+    from .videos import GIFS, write_episode_gifs
 
-    summary = write_summary(args.out, results, elapsed, len(specs) - finished_before, training)
-    make_figures(args.out, results)
-    write_episode_gifs(args.out, results, settings)
-    trees = export_trees(args.out, results)
-    smallest = smallest_tree_markdown(results, trees, eval_set(results))
-    if smallest is not None:
-        (args.out / "smallest_tree.md").write_text(smallest)
+    with _Steps(3 + len(GIFS), disable=args.no_progress) as steps:
+        steps.start("summary (IQMs, bootstrap CIs)")
+        summary = write_summary(args.out, results, elapsed, len(specs) - finished_before, training)
+        steps.start("figures")
+        make_figures(args.out, results)
+        write_episode_gifs(args.out, results, settings, on_gif=steps.start)
+        steps.start("tree exports")
+        trees = export_trees(args.out, results)
+        smallest = smallest_tree_markdown(results, trees, eval_set(results))
+        if smallest is not None:
+            (args.out / "smallest_tree.md").write_text(smallest)
     print(summary)
-    print(f"results in {args.out}")
+    print(f"results written to {args.out}{os.sep}")
     return 0
+
+
+class _Steps:
+    """One progress bar over the outputs written after the jobs (summary, figures, GIFs, tree
+    exports), naming the step under way: a step can take tens of seconds."""
+
+    def __init__(self, total: int, disable: bool) -> None:
+        self._bar = tqdm(total=total, desc="writing outputs", unit="step", disable=disable)
+        self._started = False
+
+    def start(self, name: str) -> None:
+        """The previous step is done; ``name`` begins."""
+        if self._started:
+            self._bar.update()
+        self._started = True
+        self._bar.set_postfix_str(name, refresh=True)
+
+    def __enter__(self) -> _Steps:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, *rest: object) -> None:
+        if self._started and kind is None:
+            self._bar.update()
+            self._bar.set_postfix_str("done", refresh=False)
+        self._bar.close()
 
 
 if __name__ == "__main__":

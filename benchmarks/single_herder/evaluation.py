@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -48,13 +49,20 @@ def _greedy_episode(
 
 
 def evaluate_starts(
-    env: HerdMarlEnv, learner: QLearner, start: str, seeds: list[int]
+    env: HerdMarlEnv,
+    learner: QLearner,
+    start: str,
+    seeds: list[int],
+    on_episode: Callable[[], None] | None = None,
 ) -> dict[str, Any]:
-    """Greedy success rate (with a 95% Wilson CI) and mean time to the goal (s) on ``seeds``."""
+    """Greedy success rate (with a 95% Wilson CI) and mean time to the goal (s) on ``seeds``;
+    ``on_episode()`` is called after each episode (a progress bar's update)."""
     wins = []
     times = []
     for seed in seeds:
         success, steps, _ = _greedy_episode(env, learner, seed, {"start": start})
+        if on_episode is not None:
+            on_episode()
         wins.append(success)
         if success:
             times.append(steps * env.task.world_params.dt)
@@ -69,13 +77,18 @@ def evaluate_starts(
     }
 
 
-def case_trajectories(env: HerdMarlEnv, learner: QLearner) -> list[dict[str, Any]]:
-    """The greedy policy on the six cases: outcome and the herder/COM/state paths."""
+def case_trajectories(
+    env: HerdMarlEnv, learner: QLearner, on_episode: Callable[[], None] | None = None
+) -> list[dict[str, Any]]:
+    """The greedy policy on the six cases: outcome and the herder/COM/state paths;
+    ``on_episode()`` is called after each case."""
     out = []
     num_sheep = env.task.num_sheep
     for case in CASES:
         options = case_options(case, num_sheep, env.task.flock_params)
         success, steps, path = _greedy_episode(env, learner, 0, options)
+        if on_episode is not None:
+            on_episode()
         out.append(
             {
                 "case": case.number,

@@ -31,7 +31,7 @@ from tqdm import tqdm
 from herd_marl.envs import herding_v0
 from policies import PolicyFileError, QLearner, TreeRepresentation, load, run_episode, save
 
-from .cases import distillation_seeds, evaluation_sets, training_seed, validation_seeds
+from .cases import CASES, distillation_seeds, evaluation_sets, training_seed, validation_seeds
 from .evaluation import case_trajectories, evaluate_starts
 from .methods import METHODS, Method, make_learner
 
@@ -357,12 +357,23 @@ def _finish(
     target = policy_path(spec.out, spec.method, spec.seed)
     target.parent.mkdir(parents=True, exist_ok=True)
     save(learner, target)
-    evaluation = {
-        name: evaluate_starts(env, learner, start, seeds)
-        for name, (start, seeds) in evaluation_sets(
-            int(spec.settings["eval_episodes"]), spec.settings.get("eval_set", "held_out")
-        ).items()
-    }
+    sets = evaluation_sets(
+        int(spec.settings["eval_episodes"]), spec.settings.get("eval_set", "held_out")
+    )
+    bar = tqdm(
+        total=sum(len(seeds) for _, seeds in sets.values()) + len(CASES),
+        desc=f"{spec.method} seed {spec.seed} greedy evaluation",
+        position=spec.position,
+        leave=True,
+        disable=not spec.progress,
+        unit="episode",
+    )
+    with bar:
+        evaluation = {
+            name: evaluate_starts(env, learner, start, seeds, bar.update)
+            for name, (start, seeds) in sets.items()
+        }
+        cases = case_trajectories(env, learner, bar.update)
     stats = learner.representation.stats()
     result = {
         "method": spec.method,
@@ -378,7 +389,7 @@ def _finish(
         if isinstance(learner.representation, TreeRepresentation)
         else None,
         "evaluation": evaluation,
-        "cases": case_trajectories(env, learner),
+        "cases": cases,
         **(extra or {}),
     }
     _write_json_atomic(folder / "result.json", result)

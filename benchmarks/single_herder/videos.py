@@ -11,6 +11,7 @@ few seconds and well under 1 MB each.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -40,10 +41,14 @@ def _shown_result(results: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def write_episode_gifs(
-    out: Path, results: list[dict[str, Any]], settings: dict[str, Any]
+    out: Path,
+    results: list[dict[str, Any]],
+    settings: dict[str, Any],
+    on_gif: Callable[[str], None] | None = None,
 ) -> list[Recording]:
     """Record the greedy policy of :func:`_shown_result` on case 1 and on the first
-    unconstrained evaluation start; write ``GIFS`` into ``out``."""
+    unconstrained evaluation start; write ``GIFS`` into ``out``. ``on_gif(name)`` is called
+    before each file is recorded (a progress bar naming it)."""
     shown = _shown_result(results)
     method = METHODS[shown["method"]]
     learner = load(policy_path(out, shown["method"], shown["seed"]))
@@ -54,7 +59,11 @@ def write_episode_gifs(
         (GIFS[0], None, case_options(CASES[0], env.task.num_sheep, env.task.flock_params)),
         (GIFS[1], seeds[0], {"start": start}),
     ]
-    return [
-        record_episode(env, learner, out / name, seed=seed, options=options, every=2, size=240)
-        for name, seed, options in episodes
-    ]
+    recordings = []
+    for name, seed, options in episodes:
+        if on_gif is not None:
+            on_gif(name)
+        recordings.append(
+            record_episode(env, learner, out / name, seed=seed, options=options, every=2, size=240)
+        )
+    return recordings
