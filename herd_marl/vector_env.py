@@ -38,6 +38,8 @@ from herd_marl.flock import LANES, field_lanes
 from herd_marl.starts import flock_com_limit, settled_formation
 from herd_marl.tasks.base import option_array
 from herd_marl.tasks.herding import (
+    FEATURES,
+    OBSERVATION,
     HerdingTask,
     herder_velocities_one,
     herding_observation,
@@ -195,10 +197,8 @@ def _step_numba(
 _step_serial, _step_parallel = njit_batched(_step_numba)
 
 
-_D1 = 9
-"""Column of d1 (herder to goal) in a herder's observation row."""
-_THETA = 11
-"""Column of theta (the herder-goal-COM angle) in a herder's observation row."""
+_D1 = OBSERVATION.fixed_start("d1")
+_THETA = OBSERVATION.fixed_start("theta")
 
 
 @njit(inline="always")
@@ -368,7 +368,7 @@ class HerdingVectorEnv:
             flock_com_limit(offsets, wp, p.start_com_radius),
             task.goal,
             p.start_min_goal_distance,
-            task._herder_limit(),
+            task.herder_start_radius,
             p.start_min_herder_com_distance,
             p.start_cone_half_angle,
             wp.sheep_radius,
@@ -413,7 +413,7 @@ class HerdingVectorEnv:
     def features(self) -> FloatArray:
         """(B, M, 3) float64 ``(d1, d2, theta)`` of the current observation of every herder
         (the tabular learners' feature points; for sub-envs just reset, of their new start)."""
-        return self._obs[:, :, _D1 : _THETA + 1].copy()
+        return self._obs[:, :, FEATURES].copy()
 
     def state(self) -> NDArray[np.float32]:
         """(B, S) global states, each laid out as ``parallel_env(...).state()``."""
@@ -538,8 +538,8 @@ class HerdingVectorEnv:
             self._pos[:, m:],
             self.task.goal,
             self.task.observed_sheep,
-            self.task._obs_low,
-            self.task._obs_high,
+            self.task.observation_columns.low,
+            self.task.observation_columns.high,
             self._obs,
             self._obs32,
             self._d2,
@@ -688,8 +688,8 @@ class HerdingVectorEnv:
             self._data,
             self.task.goal,
             self.task.observed_sheep,
-            self.task._obs_low,
-            self.task._obs_high,
+            self.task.observation_columns.low,
+            self.task.observation_columns.high,
             self._obs,
             self._obs32,
             self._dist,

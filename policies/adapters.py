@@ -1,10 +1,11 @@
 """Reading the learners' features from the herding env, and a one-call episode loop.
 
 The herding env (``herd_marl.envs.herding_v0``) reports, per herder, ``infos[agent]["d1"]``,
-``["d2"]`` and ``["theta"]`` (metres, metres, radians in [-pi, pi)); the same three values sit at
-indices 9, 10, 11 of the float32 observation. The learners take the feature point
-``(d1, d2, theta)``; these helpers build it as a tuple of Python floats, the cheapest form for
-the learners' hot path (the float32 observation copy is rounded, so infos are the primary source).
+``["d2"]`` and ``["theta"]`` (metres, metres, radians in [-pi, pi)); the same three values sit in
+the float32 observation at the columns its layout names (``herd_marl.tasks.herding.OBSERVATION``).
+The learners take the feature point ``(d1, d2, theta)``; these helpers build it as a tuple of
+Python floats, the cheapest form for the learners' hot path (the float32 observation copy is
+rounded, so infos are the primary source).
 
 A training loop is then::
 
@@ -28,13 +29,16 @@ from typing import Any
 
 import numpy as np
 
+from herd_marl.tasks.herding import OBSERVATION
 from policies.independent import IndependentLearners
 from policies.qlearner import QLearner
 
 FEATURE_NAMES: tuple[str, str, str] = ("d1", "d2", "theta")
 """Names of the feature point's entries, in order (metres, metres, radians)."""
-OBSERVATION_FEATURE_INDICES: tuple[int, int, int] = (9, 10, 11)
-"""Where d1, d2, theta sit in a herding_v0 observation vector."""
+OBSERVATION_FEATURE_INDICES: tuple[int, int, int] = tuple(  # type: ignore[assignment]
+    OBSERVATION.fixed_start(name) for name in FEATURE_NAMES
+)
+"""Where d1, d2, theta sit in a herding_v0 observation vector (9, 10, 11)."""
 
 
 def info_features(info: Mapping[str, Any]) -> tuple[float, float, float]:

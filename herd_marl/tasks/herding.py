@@ -53,9 +53,18 @@ from herd_marl.tasks._kernels import (
     fill_own_state,
 )
 from herd_marl.tasks.base import Drive, Outcome, Role, Task
+from herd_marl.tasks.layout import Block, Layout
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["START_DISTRIBUTIONS", "DriveFromBehind", "HerdingParams", "HerdingTask"]
+__all__ = [
+    "FEATURES",
+    "OBSERVATION",
+    "START_DISTRIBUTIONS",
+    "STATE",
+    "DriveFromBehind",
+    "HerdingParams",
+    "HerdingTask",
+]
 
 FloatArray = NDArray[np.float64]
 _FLOAT32 = np.dtype(np.float32)
@@ -64,6 +73,61 @@ _FIRST_ENV = np.zeros(1, dtype=np.intp)
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
 ``"unconstrained"``: the same without the cone behind the flock (generalisation)."""
+
+OBSERVATION = Layout(
+    (
+        Block("own_position", "own position x, y (m)", "-R", "R", width=2),
+        Block("own_velocity", "own velocity x, y (m/s)", "-V", "V", width=2),
+        Block("goal_offset", "goal minus own position (m)", "-D", "D", width=2),
+        Block("com_offset", "flock COM minus own position (m)", "-D", "D", width=2),
+        Block("spread", "flock spread, the mean sheep distance to the COM (m)", "0", "R"),
+        Block("d1", "d1, the herder-to-goal distance (m)", "0", "D"),
+        Block("d2", "d2, the COM-to-goal distance (m)", "0", "D"),
+        Block(
+            "theta",
+            "theta, the signed angle from (goal - herder) to (goal - COM), in [-pi, pi) (rad)",
+            "-pi",
+            "pi",
+        ),
+        Block(
+            "other_herders",
+            "other herders minus own position, in agent order, self skipped (m)",
+            "-D",
+            "D",
+            width=2,
+            repeat="M - 1",
+        ),
+        Block(
+            "nearest_sheep",
+            "the K nearest sheep minus own position, nearest first (m)",
+            "-D",
+            "D",
+            width=2,
+            repeat="K",
+        ),
+    )
+)
+"""A herder's observation. Symbols: R the arena radius, D its diameter, V twice the herders'
+top speed (contacts can push a body faster than it drives itself), M herders, K observed
+sheep."""
+
+STATE = Layout(
+    (
+        Block("herder_positions", "herder positions x, y, in agent order (m)", "-R", "R", 2, "M"),
+        Block("herder_velocities", "herder velocities x, y (m/s)", "-V", "V", 2, "M"),
+        Block("sheep_positions", "sheep positions x, y (m)", "-R", "R", 2, "N"),
+        Block("sheep_velocities", "sheep velocities x, y (m/s)", "-W", "W", 2, "N"),
+        Block("goal", "the goal x, y (m)", "-R", "R", 2),
+    )
+)
+"""The global state. Symbols as :data:`OBSERVATION`'s, N sheep and W twice the larger of the
+sheep's and the herders' top speeds (a herder can push a sheep at its own speed)."""
+
+FEATURES = slice(OBSERVATION.fixed_start("d1"), OBSERVATION.fixed_start("theta") + 1)
+"""The paper's state (d1, d2, theta) in a herder's observation: the tabular learners' point."""
+_D1, _D2, _THETA = (OBSERVATION.fixed_start(name) for name in ("d1", "d2", "theta"))
+_GOAL, _COM, _SPREAD = (OBSERVATION.fixed_start(n) for n in ("goal_offset", "com_offset", "spread"))
+_OTHERS = OBSERVATION.fixed_start("other_herders")
 
 
 @dataclass(frozen=True)
@@ -177,13 +241,22 @@ class HerdingTask(Task):
         check_room(
             self.num_herders,
             world_params.herder_radius,
-            self._herder_limit(),
+            self.herder_start_radius,
             "num_herders",
             "the herders' start disc (start_herder_radius, inside the wall)",
         )
         self._role = Role("herder", "herder", num_herders, world_params.herder_max_speed)
-        self._obs_space = self._make_observation_space()
-        self._state_space = self._make_state_space()
+        speed = world_params.herder_max_speed
+        r = world_params.arena_radius
+        symbols = {"R": r, "D": 2.0 * r, "V": 2.0 * speed, "M": num_herders}
+        self.observation_columns = OBSERVATION.resolve(symbols | {"K": self.observed_sheep})
+        """The herder's observation layout with this task's bounds and sizes."""
+        fastest = max(flock_params.sheep_max_speed, speed)
+        self.state_columns = STATE.resolve(symbols | {"N": num_sheep, "W": 2.0 * fastest})
+        """The global state's layout with this task's bounds and sizes."""
+        self._obs_space = self.observation_columns.box()
+        high = self.state_columns.high
+        self._state_space = spaces.Box(-high.astype(np.float32), high.astype(np.float32))
         self._prev_d2 = 0.0
         self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
         self._scratch = np.empty((1, num_herders, self.obs_size))
@@ -204,39 +277,14 @@ class HerdingTask(Task):
     @property
     def obs_size(self) -> int:
         """Length of a herder's observation vector."""
-        return 12 + 2 * (self.num_herders - 1) + 2 * self.observed_sheep
+        return self.observation_columns.size
 
     def observation_bounds(self) -> tuple[FloatArray, FloatArray]:
-        """Per-index (low, high) of the observation, in the documented layout."""
-        r = self.world_params.arena_radius
-        d = 2.0 * r
-        v = 2.0 * self.world_params.herder_max_speed
-        low = [-r, -r, -v, -v, -d, -d, -d, -d, 0.0, 0.0, 0.0, -math.pi]
-        high = [r, r, v, v, d, d, d, d, r, d, d, math.pi]
-        rest = 2 * (self.num_herders - 1) + 2 * self.observed_sheep
-        return (
-            np.array(low + [-d] * rest, dtype=np.float64),
-            np.array(high + [d] * rest, dtype=np.float64),
-        )
-
-    def _make_observation_space(self) -> spaces.Box:
-        low, high = self.observation_bounds()
-        self._obs_low, self._obs_high = low, high
-        return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        """Per-index (low, high) of the observation (:data:`OBSERVATION`)."""
+        return self.observation_columns.low, self.observation_columns.high
 
     def observation_space(self, role: Role) -> spaces.Box:
         return self._obs_space
-
-    def _make_state_space(self) -> spaces.Box:
-        r = self.world_params.arena_radius
-        vh = 2.0 * self.world_params.herder_max_speed
-        vs = 2.0 * max(self.flock_params.sheep_max_speed, self.world_params.herder_max_speed)
-        m, n = self.num_herders, self.num_sheep
-        high = np.concatenate(
-            [np.full(2 * m, r), np.full(2 * m, vh), np.full(2 * n, r), np.full(2 * n, vs), [r, r]]
-        )
-        self._state_high = high
-        return spaces.Box(-high.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
     def state_space(self) -> spaces.Box:
         return self._state_space
@@ -279,7 +327,8 @@ class HerdingTask(Task):
             reason="away from the goal",
         )
 
-    def _herder_limit(self) -> float:
+    @property
+    def herder_start_radius(self) -> float:
         """Radius (m) of the disc the herders' start positions are drawn in."""
         wp = self.world_params
         return min(self.params.start_herder_radius, wp.arena_radius - wp.herder_radius)
@@ -308,7 +357,7 @@ class HerdingTask(Task):
                 return "touching another herder (num_herders, herder_radius)"
             return None
 
-        return place_bodies(rng, self.num_herders, self._herder_limit(), free, log=log)
+        return place_bodies(rng, self.num_herders, self.herder_start_radius, free, log=log)
 
     def agent_body(self, agent: str) -> tuple[str, int]:
         return "herder", self._agent_index[agent]
@@ -388,6 +437,7 @@ class HerdingTask(Task):
         p = self.params
         obs = self._scratch  # float64 work rows (a batch of one env); never handed out
         obs32 = np.empty(obs.shape, _FLOAT32)
+        columns = self.observation_columns
         herding_observation(
             _FIRST_ENV,
             world.herder_positions[None],
@@ -395,8 +445,8 @@ class HerdingTask(Task):
             world.sheep_positions[None],
             self.goal,
             self.observed_sheep,
-            self._obs_low,
-            self._obs_high,
+            columns.low,
+            columns.high,
             obs,
             obs32,
             self._d2,
@@ -409,9 +459,8 @@ class HerdingTask(Task):
             if success:
                 reward += p.success_bonus
         self._prev_d2 = d2
-        # d1, d2 and theta are the observation's indices 9, 10 and 11 (d1 and theta are never
-        # clipped by their bounds); one tolist gives them as plain floats
-        features = obs[0, :, 9:12].tolist()
+        # d1 and theta are never clipped by their bounds; one tolist gives plain floats
+        features = obs[0, :, FEATURES].tolist()
         escapes = world.escapes
         observations: dict[str, NDArray[np.float32]] = {}
         infos: dict[str, dict[str, Any]] = {}
@@ -458,7 +507,8 @@ class HerdingTask(Task):
             ],
             axis=1,
         )
-        return np.clip(state, -self._state_high, self._state_high).astype(np.float32)
+        high = self.state_columns.high
+        return np.clip(state, -high, high).astype(np.float32)
 
     def draw(self, ax: Any, world: World) -> None:
         import matplotlib.patches as mpatches
@@ -509,15 +559,15 @@ def observe_one(
         theta = np.arctan2(ghx * gcy - ghy * gcx, ghx * gcx + ghy * gcy)
         if theta >= np.pi:
             theta -= 2.0 * np.pi
-        row[4] = ghx
-        row[5] = ghy
-        row[6] = cx - hx
-        row[7] = cy - hy
-        row[8] = spread
-        row[9] = np.sqrt(ghx * ghx + ghy * ghy)
-        row[10] = d2
-        row[11] = theta
-        c = fill_others_minus_own(row, 12, herders, i, hx, hy)
+        row[_GOAL] = ghx
+        row[_GOAL + 1] = ghy
+        row[_COM] = cx - hx
+        row[_COM + 1] = cy - hy
+        row[_SPREAD] = spread
+        row[_D1] = np.sqrt(ghx * ghx + ghy * ghy)
+        row[_D2] = d2
+        row[_THETA] = theta
+        c = fill_others_minus_own(row, _OTHERS, herders, i, hx, hy)
         fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist)
         clip_row(row, low, high)
         for c in range(row.shape[0]):

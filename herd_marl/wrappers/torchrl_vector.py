@@ -24,7 +24,7 @@ The team reward is the same for every herder, and all herders of a sub-env end t
 the root done flags are those of any herder (``PettingZooWrapper``'s ``done_on_any`` for
 parallel envs). ``group_map`` is ``{"herder": ["herder_0", ..., "herder_{M-1}"]}``. Infos are
 float32, as ``PettingZooWrapper`` and ``VmasEnv`` store them; at a reset ``d1``, ``d2`` and
-``theta`` are read from the observation (indices 9, 10, 11 of herding_v0's observation table),
+``theta`` are read from the observation (the columns of herding_v0's observation layout),
 ``success`` and ``escapes`` are 0.
 
 ``state=True`` adds the global state of every sub-env (laid out as
@@ -59,13 +59,15 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from herd_marl.tasks.herding import OBSERVATION
+
 __all__ = ["GROUP", "INFO_KEYS", "HerdingTorchRLEnv"]
 
 GROUP = "herder"
 """The one agent group."""
 INFO_KEYS = ("d1", "d2", "theta", "success", "escapes")
 """The entries of ``(GROUP, "info")``."""
-_OBS_INFO_INDEX = {"d1": 9, "d2": 10, "theta": 11}
+_OBS_INFO_INDEX = {name: OBSERVATION.fixed_start(name) for name in ("d1", "d2", "theta")}
 """Where herding_v0's observation holds d1, d2 and theta (its module docstring's table)."""
 _DONE_KEYS = ("done", "terminated", "truncated")
 
