@@ -22,6 +22,7 @@ training alone has no wall clock of its own; this is the wall time of a perfect 
 are summed over the invocations that trained (a resumed run reports its whole training).
 
     python -m benchmarks.backends --docs docs
+    python -m benchmarks.backends --figure-only --docs docs   # redraw backends.png only
 """
 
 from __future__ import annotations
@@ -38,10 +39,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
+from benchmarks.curves import window_curve, window_label
 from benchmarks.outputs import unusable_folder
 from benchmarks.single_herder.__main__ import main as single_herder
-from benchmarks.single_herder.figures import moving_mean, read_trials
+from benchmarks.single_herder.figures import read_trials
 from benchmarks.single_herder.job import job_dir
 
 __all__ = ["compare", "main", "student_ci"]
@@ -158,23 +161,36 @@ def to_markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot(out: Path, methods: Sequence[str], window: int, path: Path) -> None:
-    """Training success (moving mean over ``window`` trials, mean and range over seeds) of
-    both backends, one panel per method."""
-    fig, axes = plt.subplots(1, len(methods), figsize=(4.2 * len(methods), 3.2), squeeze=False)
+def draw(out: Path, methods: Sequence[str], window: int) -> Figure:
+    """Training success of both backends, one panel per method: the moving mean over
+    ``window`` trials (mean over seeds, band: the seeds' range), from trial ``window`` on, the
+    first full window (earlier points would average fewer trials)."""
+    fig, axes = plt.subplots(1, len(methods), figsize=(4.2 * len(methods), 3.5), squeeze=False)
     for backend, colour in zip(BACKENDS, ("tab:blue", "tab:orange"), strict=True):
         trials = read_trials(out / backend)
         for ax, method in zip(axes[0], methods, strict=True):
-            curves = np.array([moving_mean(j["success"], window) for j in trials[method].values()])
-            x = np.arange(1, curves.shape[1] + 1)
-            ax.plot(x, curves.mean(axis=0), color=colour, label=backend)
-            ax.fill_between(x, curves.min(axis=0), curves.max(axis=0), color=colour, alpha=0.2)
+            curves = [window_curve(j["success"], window) for j in trials[method].values()]
+            x = curves[0][0]
+            values = np.array([c[1] for c in curves])
+            ax.plot(x, values.mean(axis=0), color=colour, label=f"{backend} (mean over seeds)")
+            ax.fill_between(x, values.min(axis=0), values.max(axis=0), color=colour, alpha=0.2)
             ax.set_title(method)
             ax.set_xlabel("trial")
+            ax.set_xlim(0, x[-1])
             ax.set_ylim(0, 1)
-    axes[0][0].set_ylabel(f"training success ({window}-trial mean)")
-    axes[0][0].legend(loc="lower right")
+    axes[0][0].set_ylabel(f"training success\n(moving {window:,}-trial window)")
+    axes[0][0].legend(loc="lower right", fontsize=8)
+    fig.suptitle(
+        f"Training success on both backends; {window_label(window)}; band: range over seeds",
+        fontsize=10,
+    )
     fig.tight_layout()
+    return fig
+
+
+def plot(out: Path, methods: Sequence[str], window: int, path: Path) -> None:
+    """Write :func:`draw`'s figure to ``path``."""
+    fig = draw(out, methods, window)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -224,6 +240,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--docs", type=Path, default=None, help="folder for backends.md/.png; None: not copied"
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    parser.add_argument(
+        "--figure-only",
+        action="store_true",
+        help="run nothing: redraw backends.png (in --out, and in --docs if given) from the "
+        "finished runs in --out/pymunk and --out/vector",
+    )
     args = parser.parse_args(argv)
     if not 1 <= args.window <= args.trials or any(
         not args.window <= a <= args.trials for a in args.at
@@ -236,6 +258,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         problem = None if folder is None else unusable_folder(folder)
         if problem is not None:
             parser.error(f"{folder} is not usable: {problem}")
+    if args.figure_only:
+        missing = [b for b in BACKENDS if not (args.out / b / "trials.csv").exists()]
+        if missing:
+            parser.error(
+                f"--figure-only: no finished run in {[str(args.out / b) for b in missing]}"
+            )
+        for folder in (args.out, args.docs):
+            if folder is not None:
+                folder.mkdir(parents=True, exist_ok=True)
+                plot(args.out, args.methods, args.window, folder / "backends.png")
+        return 0
     common = [
         "--methods",
         *args.methods,
