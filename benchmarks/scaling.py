@@ -523,57 +523,25 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
 
 
 def plot(rows: list[dict[str, Any]], args: argparse.Namespace, path: Path) -> None:
-    """One heat map of the success rate per policy, M down and N across, values written in."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    """One heat map of the success rate per policy, M down and N across, values written in, a
+    grey cell where the policy did not run (:func:`benchmarks.scaling_figure.draw_heatmap`)."""
     import matplotlib.pyplot as plt
 
-    policies = list(args.policies)
-    by_key = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in rows}
-    cols = min(4, len(policies))
-    lines = math.ceil(len(policies) / cols)
-    fig, axes = plt.subplots(
-        lines, cols, figsize=(3.4 * cols, 3.0 * lines + 0.3), squeeze=False, sharey=True
-    )
-    for ax in axes.flat[len(policies) :]:
-        ax.set_visible(False)
-    for ax, policy in zip(axes.flat, policies, strict=False):
-        grid = np.array(
-            [
-                [
-                    by_key[(policy, m, n)]["success_rate"] if (policy, m, n) in by_key else np.nan
-                    for n in args.sheep
-                ]
-                for m in args.herders
-            ]
-        )
-        cmap = plt.get_cmap("viridis").with_extremes(bad="lightgrey")
-        ax.imshow(np.ma.masked_invalid(grid), vmin=0.0, vmax=1.0, cmap=cmap, origin="upper")
-        for i in range(len(args.herders)):
-            for j in range(len(args.sheep)):
-                value = grid[i, j]
-                if np.isnan(value):
-                    continue
-                ax.text(
-                    j,
-                    i,
-                    f"{value:.2f}",
-                    ha="center",
-                    va="center",
-                    color="black" if value > 0.6 else "white",
-                    fontsize=9,
-                )
-        ax.set_xticks(range(len(args.sheep)), [str(n) for n in args.sheep])
-        ax.set_yticks(range(len(args.herders)), [str(m) for m in args.herders])
-        ax.set_xlabel("N sheep")
-        ax.set_title(policy)
-    for row in axes:
-        row[0].set_ylabel("M herders")
-    fig.suptitle(f"success rate over {args.episodes} held-out starts per cell", fontsize=10)
-    fig.tight_layout()
+    from benchmarks.scaling_figure import draw_heatmap
+
+    fig = draw_heatmap(rows, args.policies, args.herders, args.sheep, args.episodes)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def figure_from_table(table: Path, path: Path) -> list[dict[str, Any]]:
+    """Draw ``path`` (``scaling.png``) from a table this module wrote (``scaling.md``), which
+    holds every number the heat map shows; returns the rows read back."""
+    from benchmarks.scaling_figure import read_table
+
+    rows, table_args = read_table(table)
+    plot(rows, table_args, path)
+    return rows
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
@@ -600,6 +568,14 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--out", default="results/scaling", help="output folder")
     parser.add_argument(
         "--docs", default=None, help="also write scaling.md and scaling.png here; None: not copied"
+    )
+    parser.add_argument(
+        "--figure-from",
+        type=Path,
+        default=None,
+        metavar="TABLE",
+        help="run nothing: redraw scaling.png (into --docs, else --out) from a table this "
+        "benchmark wrote (e.g. docs/scaling.md), with the cells and policies of its command",
     )
     parser.add_argument(
         "--table-only",
@@ -670,6 +646,15 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> None:
     args = parse_args(argv)
+    if args.figure_from is not None:
+        folder = Path(args.docs or args.out)
+        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            rows = figure_from_table(args.figure_from, folder / "scaling.png")
+        except (OSError, ValueError) as error:
+            raise SystemExit(f"--figure-from {args.figure_from}: {error}") from error
+        print(f"{folder / 'scaling.png'}: {len(rows)} cells from {args.figure_from}")
+        return
     rows = run(args)
     text = to_markdown(rows, args)
     out = Path(args.out)
