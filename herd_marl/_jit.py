@@ -17,22 +17,41 @@ Another package whose kernels call herd_marl's (``policies``: the lockstep train
 the vector env's step) registers its folder with :func:`cache_sources_of` and decorates them
 with this :func:`njit`: their entries are stamped with the sources of herd_marl and of that
 package, so an edit of either recompiles them.
+
+Compiling the vector env's kernels takes about a minute, once per edit of the sources (the
+step kernel alone some 20-30 s on a laptop core). So that a first ``herding_v0.vector_env``
+does not look hung, the first real compilation of a kernel of one of
+:data:`VECTOR_MODULES` in a process logs :data:`VECTOR_NOTICE` (a warning of the
+``herd_marl`` logger: on stderr unless logging is configured otherwise), before it compiles.
+It is told by numba's ``numba:compile`` event, which numba sends only when it compiles, not
+when it loads a kernel from the cache: with a warm cache nothing is logged.
+:func:`notice_compiles` adds such a notice for other modules.
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numba
-from numba.core import caching
+from numba.core import caching, event
 
-__all__ = ["CACHED", "cache_sources_of", "njit", "njit_batched", "package_digest"]
+__all__ = [
+    "CACHED",
+    "VECTOR_MODULES",
+    "VECTOR_NOTICE",
+    "cache_sources_of",
+    "njit",
+    "njit_batched",
+    "notice_compiles",
+    "package_digest",
+]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -137,6 +156,65 @@ def _make_locator() -> type | None:
 _LOCATOR = _make_locator()
 CACHED = _LOCATOR is not None
 """True if herd_marl's kernels are cached (stamped with :func:`package_digest`)."""
+
+
+VECTOR_MODULES = ("herd_marl.vector_env", "herd_marl.vector_starts")
+"""The modules of the vector env's kernels (its step and score kernels, its start sampler);
+the lockstep loop of ``policies`` compiles the step kernel as its callee, so it is noticed too."""
+
+VECTOR_NOTICE = (
+    "herd_marl: compiling the vector env's numba kernels; on first use this takes about a "
+    "minute, "
+    + (
+        f"and they are cached afterwards (in {os.path.join(_cache_root(), 'herd_marl')}; only "
+        "an edit of herd_marl's sources compiles them again)"
+        if CACHED
+        else "in every new process (numba's on-disk cache is not usable here)"
+    )
+)
+"""What :func:`notice_compiles` logs for :data:`VECTOR_MODULES` (module docstring)."""
+
+_LOG = logging.getLogger("herd_marl")
+
+
+class _CompileNotices(event.Listener):
+    """Listener of numba's ``numba:compile`` events: logs the notice of a kernel's module the
+    first time a kernel of that module really compiles, before it compiles (once per notice)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.notices: dict[str, str] = {}
+        """Module name -> notice."""
+        self.logged: set[str] = set()
+
+    def on_start(self, fired: Any) -> None:
+        """A compilation starts: log its module's notice if this is the first."""
+        func = getattr(fired.data.get("dispatcher"), "py_func", None)
+        notice = self.notices.get(getattr(func, "__module__", None) or "")
+        if notice is not None and notice not in self.logged:
+            self.logged.add(notice)
+            _LOG.warning(notice)
+
+    def on_end(self, fired: Any) -> None:
+        """Nothing to do when a compilation ends."""
+
+
+_NOTICES = _CompileNotices()
+event.register("numba:compile", _NOTICES)
+
+
+def notice_compiles(modules: Sequence[str], notice: str) -> None:
+    """Log ``notice`` (a warning of the ``herd_marl`` logger) once per process, the first time
+    a kernel defined in one of ``modules`` (module names, as ``__name__``) really compiles:
+    not when numba loads it from its cache."""
+    if isinstance(modules, str):
+        raise TypeError(f"modules must be a sequence of module names, got the string {modules!r}")
+    if not notice:
+        raise ValueError("notice must be a non-empty message")
+    _NOTICES.notices.update(dict.fromkeys(modules, notice))
+
+
+notice_compiles(VECTOR_MODULES, VECTOR_NOTICE)
 
 
 def njit(*args: Any, **kwargs: Any) -> Any:
