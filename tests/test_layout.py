@@ -10,7 +10,7 @@ import pytest
 
 from herd_marl.envs import herding_v0
 from herd_marl.tasks.herding import FEATURES, OBSERVATION, STATE
-from herd_marl.tasks.layout import Block, Layout, evaluate
+from herd_marl.tasks.layout import Block, Layout, Record, evaluate
 
 PAIR = Layout(
     (
@@ -65,11 +65,39 @@ def test_the_table_writes_every_block_with_its_columns_and_bounds():
     lines = PAIR.table().splitlines()
     assert lines[0] == "| columns | meaning | min | max |"
     assert lines[2:] == [
-        "| 0, 1 | own x, y (m) | -R | R |",
-        "| 2 | speed (m/s) | 0 | 2 V |",
-        "| 3 : 3 + 2 (M - 1) | others x, y (m) | -D | D |",
-        "| 3 + 2 (M - 1) : 4 + 2 (M - 1) | a flag | 0 | 1 |",
+        "| 0, 1 | own x, y (m) | $-R$ | $R$ |",
+        "| 2 | speed (m/s) | $0$ | $2 V$ |",
+        "| 3 : 3 + 2 (M - 1) | others x, y (m) | $-D$ | $D$ |",
+        "| 3 + 2 (M - 1) : 4 + 2 (M - 1) | a flag | $0$ | $1$ |",
     ]
+
+
+def test_a_record_repeats_its_fields_and_the_table_lists_them_within_one_record():
+    layout = Layout(
+        (
+            Block("own", "own x, y (m)", "-R", "R", width=2),
+            Record(
+                "prey",
+                "one record per prey",
+                (
+                    Block("offset", "prey minus own (m)", "-D", "D", width=2),
+                    Block("free", "1 if free", "0", "1"),
+                ),
+                repeat="K",
+            ),
+        ),
+        notation={"D": "2 R"},
+    )
+    columns = layout.resolve({"R": 1.0, "D": 2.0, "K": 2})
+    assert columns.low.tolist() == [-1.0, -1.0, -2.0, -2.0, 0.0, -2.0, -2.0, 0.0]
+    assert columns.slice("prey") == slice(2, 8) and layout.part("prey").field_offset("free") == 2
+    assert layout.table().splitlines()[3:] == [
+        "| 2 : 2 + 3 K | one record per prey: K records of 3 columns | | |",
+        "| +0, +1 | prey minus own (m) | $-2 R$ | $2 R$ |",
+        "| +2 | 1 if free | $0$ | $1$ |",
+    ]
+    with pytest.raises(ValueError, match="must not repeat on their own"):
+        Record("r", "", (Block("a", "", "0", "1", repeat="K"),))
 
 
 @pytest.mark.parametrize(("m", "n"), [(1, 5), (3, 10)])

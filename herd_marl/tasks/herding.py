@@ -77,7 +77,7 @@ START_DISTRIBUTIONS = ("constrained", "unconstrained")
 OBSERVATION = Layout(
     (
         Block("own_position", "own position x, y (m)", "-R", "R", width=2),
-        Block("own_velocity", "own velocity x, y (m/s)", "-V", "V", width=2),
+        Block("own_velocity", "own velocity x, y (m/s)", "-2 * v_h", "2 * v_h", width=2),
         Block("goal_offset", "goal minus own position (m)", "-D", "D", width=2),
         Block("com_offset", "flock COM minus own position (m)", "-D", "D", width=2),
         Block("spread", "flock spread, the mean sheep distance to the COM (m)", "0", "R"),
@@ -107,21 +107,22 @@ OBSERVATION = Layout(
         ),
     )
 )
-"""A herder's observation. Symbols: R the arena radius, D its diameter, V twice the herders'
-top speed (contacts can push a body faster than it drives itself), M herders, K observed
-sheep."""
+"""A herder's observation. Symbols: R the arena radius, D its diameter, v_h the herders' top
+speed (velocities are bounded by twice it: contacts can push a body faster than it drives
+itself), M herders, K observed sheep."""
 
 STATE = Layout(
     (
         Block("herder_positions", "herder positions x, y, in agent order (m)", "-R", "R", 2, "M"),
-        Block("herder_velocities", "herder velocities x, y (m/s)", "-V", "V", 2, "M"),
+        Block("herder_velocities", "herder velocities x, y (m/s)", "-2 * v_h", "2 * v_h", 2, "M"),
         Block("sheep_positions", "sheep positions x, y (m)", "-R", "R", 2, "N"),
-        Block("sheep_velocities", "sheep velocities x, y (m/s)", "-W", "W", 2, "N"),
+        Block("sheep_velocities", "sheep velocities x, y (m/s)", "-2 * v_f", "2 * v_f", 2, "N"),
         Block("goal", "the goal x, y (m)", "-R", "R", 2),
-    )
+    ),
+    notation={"v_f": r"\max(v_m, v_h)"},
 )
-"""The global state. Symbols as :data:`OBSERVATION`'s, N sheep and W twice the larger of the
-sheep's and the herders' top speeds (a herder can push a sheep at its own speed)."""
+"""The global state. Symbols as :data:`OBSERVATION`'s, N sheep and v_f the larger of the
+sheep's top speed v_m and the herders' (a herder can push a sheep at its own speed)."""
 
 FEATURES = slice(OBSERVATION.fixed_start("d1"), OBSERVATION.fixed_start("theta") + 1)
 """The paper's state (d1, d2, theta) in a herder's observation: the tabular learners' point."""
@@ -248,11 +249,11 @@ class HerdingTask(Task):
         self._role = Role("herder", "herder", num_herders, world_params.herder_max_speed)
         speed = world_params.herder_max_speed
         r = world_params.arena_radius
-        symbols = {"R": r, "D": 2.0 * r, "V": 2.0 * speed, "M": num_herders}
+        symbols = {"R": r, "D": 2.0 * r, "v_h": speed, "M": num_herders}
         self.observation_columns = OBSERVATION.resolve(symbols | {"K": self.observed_sheep})
         """The herder's observation layout with this task's bounds and sizes."""
         fastest = max(flock_params.sheep_max_speed, speed)
-        self.state_columns = STATE.resolve(symbols | {"N": num_sheep, "W": 2.0 * fastest})
+        self.state_columns = STATE.resolve(symbols | {"N": num_sheep, "v_f": fastest})
         """The global state's layout with this task's bounds and sizes."""
         self._obs_space = self.observation_columns.box()
         high = self.state_columns.high

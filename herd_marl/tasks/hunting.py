@@ -44,18 +44,106 @@ from herd_marl.tasks._checks import check_count, herder_and_sheep_options
 from herd_marl.tasks._geometry import unit
 from herd_marl.tasks._kernels import clip_row, fill_others_minus_own, fill_own_state
 from herd_marl.tasks.base import Outcome, Role, Task
+from herd_marl.tasks.layout import Block, Layout, Record
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["CutOffAgainstWall", "HuntingParams", "HuntingTask"]
+__all__ = [
+    "HUNTER_OBSERVATION",
+    "PREY_OBSERVATION",
+    "STATE",
+    "CutOffAgainstWall",
+    "HuntingParams",
+    "HuntingTask",
+]
 
 FloatArray = NDArray[np.float64]
 
-HUNTER_PREY_SLOT = 5
-"""Entries per prey in a hunter's observation: dx, dy, vx, vy, present."""
-PREY_HUNTER_SLOT = 4
+_OWN = (
+    Block("own_position", "own position x, y (m)", "-R", "R", width=2),
+    Block("own_velocity", "own velocity x, y (m/s)", "-2 * v", "2 * v", width=2),
+)
+_OFFSET = "-D", "D"
+HUNTER_OBSERVATION = Layout(
+    (
+        *_OWN,
+        Block("free_fraction", "fraction of the prey still free", "0", "1"),
+        Block(
+            "other_hunters",
+            "other hunters minus own position, in agent order, self skipped (m)",
+            *_OFFSET,
+            width=2,
+            repeat="M - 1",
+        ),
+        Record(
+            "prey",
+            "one record per prey k, in index order (zeros once captured)",
+            (
+                Block("offset", "prey k minus own position (m)", *_OFFSET, width=2),
+                Block("velocity", "prey k's velocity x, y (m/s)", "-2 * v_p", "2 * v_p", 2),
+                Block("free", "1 if prey k is free, else 0", "0", "1"),
+            ),
+            repeat="K",
+        ),
+    ),
+    notation={"v": "v_h"},
+)
+"""A hunter's observation. Symbols: R the arena radius, D its diameter, v = v_h the hunters'
+top speed, v_p the larger of the prey's and the hunters' (a hunter can push a prey; velocities
+are bounded by twice them), M hunters, K prey."""
+
+PREY_OBSERVATION = Layout(
+    (
+        *_OWN,
+        Block("wall", r"own distance to the wall, $R - \lVert p \rVert$ (m)", "0", "R"),
+        Record(
+            "hunters",
+            "one record per hunter j, in agent order",
+            (
+                Block("offset", "hunter j minus own position (m)", *_OFFSET, width=2),
+                Block("velocity", "hunter j's velocity x, y (m/s)", "-2 * v_h", "2 * v_h", 2),
+            ),
+            repeat="M",
+        ),
+        Record(
+            "other_prey",
+            "one record per other prey, in index order, self skipped (zeros once captured)",
+            (
+                Block("offset", "that prey minus own position (m)", *_OFFSET, width=2),
+                Block("free", "1 if that prey is free, else 0", "0", "1"),
+            ),
+            repeat="K - 1",
+        ),
+    ),
+    notation={"v": "v_p"},
+)
+"""A learnable prey's observation; symbols as :data:`HUNTER_OBSERVATION`'s (v = v_p here)."""
+
+STATE = Layout(
+    (
+        Block("hunter_positions", "hunter positions x, y, in agent order (m)", "-R", "R", 2, "M"),
+        Block("hunter_velocities", "hunter velocities x, y (m/s)", "-2 * v_h", "2 * v_h", 2, "M"),
+        Block(
+            "prey_positions",
+            "prey positions x, y, by index (zeros once captured) (m)",
+            "-R",
+            "R",
+            2,
+            "K",
+        ),
+        Block("prey_velocities", "prey velocities x, y (m/s)", "-2 * v_p", "2 * v_p", 2, "K"),
+        Block("alive", "1 for each prey still free, else 0", "0", "1", 1, "K"),
+    )
+)
+"""The global state; symbols as :data:`HUNTER_OBSERVATION`'s."""
+
+HUNTER_PREY_SLOT = HUNTER_OBSERVATION.part("prey").width
+"""Entries per prey in a hunter's observation: dx, dy, vx, vy, free."""
+PREY_HUNTER_SLOT = PREY_OBSERVATION.part("hunters").width
 """Entries per hunter in a prey's observation: dx, dy, vx, vy."""
-PREY_PREY_SLOT = 3
-"""Entries per other prey in a prey's observation: dx, dy, present."""
+PREY_PREY_SLOT = PREY_OBSERVATION.part("other_prey").width
+"""Entries per other prey in a prey's observation: dx, dy, free."""
+_FREE = HUNTER_OBSERVATION.fixed_start("free_fraction")
+_HUNTERS = PREY_OBSERVATION.fixed_start("hunters")
 
 
 @dataclass(frozen=True)
@@ -140,18 +228,21 @@ class HuntingTask(Task):
         self._roles = [self._hunter_role] + ([self._prey_role] if self.learnable_prey else [])
         self._hunter_index = {a: i for i, a in enumerate(self._hunter_role.agents)}
         self._prey_index = {a: k for k, a in enumerate(self._prey_role.agents)}
-        self._hunter_low, self._hunter_high = self.hunter_observation_bounds()
-        self._prey_low, self._prey_high = self.prey_observation_bounds()
-        self._spaces = {
-            "hunter": _box(self._hunter_low, self._hunter_high),
-            "prey": _box(self._prey_low, self._prey_high),
-        }
-        self._state_high = self._make_state_high()
-        high32 = self._state_high.astype(np.float32)
-        # the last K entries are the alive flags, in [0, 1]
+        r = world_params.arena_radius
+        vh, vp = (
+            world_params.herder_max_speed,
+            max(flock_params.sheep_max_speed, world_params.herder_max_speed),
+        )
+        symbols = {"R": r, "D": 2.0 * r, "v_h": vh, "v_p": vp, "M": num_hunters, "K": num_prey}
+        self.hunter_columns = HUNTER_OBSERVATION.resolve(symbols | {"v": vh})
+        """A hunter's observation layout with this task's bounds and sizes."""
+        self.prey_columns = PREY_OBSERVATION.resolve(symbols | {"v": vp})
+        """A learnable prey's observation layout with this task's bounds and sizes."""
+        self.state_columns = STATE.resolve(symbols)
+        """The global state's layout with this task's bounds and sizes."""
+        self._spaces = {"hunter": self.hunter_columns.box(), "prey": self.prey_columns.box()}
+        self._state_space = self.state_columns.box()
         n = self.num_prey
-        low32 = np.concatenate([-high32[:-n], np.zeros(n, dtype=np.float32)])
-        self._state_space = spaces.Box(low32, high32, dtype=np.float32)
         # per-episode bookkeeping, indexed by the prey's original index k
         self._live: list[int] = list(range(n))
         self._alive = np.ones(n, dtype=bool)
@@ -178,58 +269,15 @@ class HuntingTask(Task):
     @property
     def hunter_obs_size(self) -> int:
         """Length of a hunter's observation vector."""
-        return 5 + 2 * (self.num_hunters - 1) + HUNTER_PREY_SLOT * self.num_prey
+        return self.hunter_columns.size
 
     @property
     def prey_obs_size(self) -> int:
         """Length of a learnable prey's observation vector."""
-        return 5 + PREY_HUNTER_SLOT * self.num_hunters + PREY_PREY_SLOT * (self.num_prey - 1)
-
-    def _speeds(self) -> tuple[float, float]:
-        """Observation bounds of hunter and prey velocities (m/s): twice the top speed, since
-        contacts can push a body faster than it drives itself."""
-        vh = 2.0 * self.world_params.herder_max_speed
-        vp = 2.0 * max(self.flock_params.sheep_max_speed, self.world_params.herder_max_speed)
-        return vh, vp
-
-    def hunter_observation_bounds(self) -> tuple[FloatArray, FloatArray]:
-        """Per-index (low, high) of a hunter's observation, in the documented layout."""
-        r = self.world_params.arena_radius
-        d = 2.0 * r
-        vh, vp = self._speeds()
-        low = [-r, -r, -vh, -vh, 0.0] + [-d] * (2 * (self.num_hunters - 1))
-        high = [r, r, vh, vh, 1.0] + [d] * (2 * (self.num_hunters - 1))
-        low += [-d, -d, -vp, -vp, 0.0] * self.num_prey
-        high += [d, d, vp, vp, 1.0] * self.num_prey
-        return np.array(low), np.array(high)
-
-    def prey_observation_bounds(self) -> tuple[FloatArray, FloatArray]:
-        """Per-index (low, high) of a learnable prey's observation, in the documented layout."""
-        r = self.world_params.arena_radius
-        d = 2.0 * r
-        vh, vp = self._speeds()
-        low = [-r, -r, -vp, -vp, 0.0] + [-d, -d, -vh, -vh] * self.num_hunters
-        high = [r, r, vp, vp, r] + [d, d, vh, vh] * self.num_hunters
-        low += [-d, -d, 0.0] * (self.num_prey - 1)
-        high += [d, d, 1.0] * (self.num_prey - 1)
-        return np.array(low), np.array(high)
+        return self.prey_columns.size
 
     def observation_space(self, role: Role) -> spaces.Box:
         return self._spaces[role.prefix]
-
-    def _make_state_high(self) -> FloatArray:
-        r = self.world_params.arena_radius
-        vh, vp = self._speeds()
-        m, n = self.num_hunters, self.num_prey
-        return np.concatenate(
-            [
-                np.full(2 * m, r),
-                np.full(2 * m, vh),
-                np.full(2 * n, r),
-                np.full(2 * n, vp),
-                np.ones(n),
-            ]
-        )
 
     def state_space(self) -> spaces.Box:
         return self._state_space
@@ -403,8 +451,8 @@ class HuntingTask(Task):
             prey_vel,
             self._alive,
             len(self._live) / self.num_prey,
-            self._hunter_low,
-            self._hunter_high,
+            self.hunter_columns.low,
+            self.hunter_columns.high,
             obs,
         )
         return obs.astype(np.float32)
@@ -422,8 +470,8 @@ class HuntingTask(Task):
             prey_vel,
             self._alive,
             self.world_params.arena_radius,
-            self._prey_low,
-            self._prey_high,
+            self.prey_columns.low,
+            self.prey_columns.high,
             obs,
         )
         return obs.astype(np.float32)
@@ -439,7 +487,8 @@ class HuntingTask(Task):
                 self._alive.astype(np.float64),
             ]
         )
-        return np.clip(state, -self._state_high, self._state_high).astype(np.float32)
+        columns = self.state_columns
+        return np.clip(state, columns.low, columns.high).astype(np.float32)
 
     def draw(self, ax: Any, world: World) -> None:
         for k in np.flatnonzero(~self._alive).tolist():
@@ -452,10 +501,6 @@ class HuntingTask(Task):
             va="top",
             fontsize=8,
         )
-
-
-def _box(low: FloatArray, high: FloatArray) -> spaces.Box:
-    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 @njit
@@ -503,8 +548,8 @@ def _hunter_observation(
     for i in range(m):
         row = out[i]
         hx, hy = fill_own_state(row, hunters, hunter_velocities, i)
-        row[4] = remaining
-        c = fill_others_minus_own(row, 5, hunters, i, hx, hy)
+        row[_FREE] = remaining
+        c = fill_others_minus_own(row, _FREE + 1, hunters, i, hx, hy)
         for k in range(n):
             if alive[k]:
                 row[c] = prey[k, 0] - hx
@@ -541,8 +586,8 @@ def _prey_observation(
     for k in range(n):
         row = out[k]
         px, py = fill_own_state(row, prey, prey_velocities, k)
-        row[4] = arena_radius - np.sqrt(px * px + py * py)
-        c = 5
+        row[_HUNTERS - 1] = arena_radius - np.sqrt(px * px + py * py)
+        c = _HUNTERS
         for j in range(m):
             row[c] = hunters[j, 0] - px
             row[c + 1] = hunters[j, 1] - py

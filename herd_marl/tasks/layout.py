@@ -19,13 +19,13 @@ from __future__ import annotations
 import ast
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-__all__ = ["Block", "Columns", "Layout", "evaluate"]
+__all__ = ["Block", "Columns", "Layout", "Record", "evaluate"]
 
 FloatArray = NDArray[np.float64]
 
@@ -69,6 +69,11 @@ def evaluate(expression: str, symbols: Mapping[str, float]) -> float:
     return value(ast.parse(expression, mode="eval").body)
 
 
+def _fixed(expression: str) -> bool:
+    """True when ``expression`` names no symbol."""
+    return not any(isinstance(n, ast.Name) for n in ast.walk(ast.parse(expression)))
+
+
 @dataclass(frozen=True)
 class Block:
     """Consecutive columns of one meaning: ``width`` columns, repeated ``repeat`` times.
@@ -91,7 +96,61 @@ class Block:
     @property
     def fixed(self) -> bool:
         """True when the block's length needs no symbol."""
-        return not any(isinstance(n, ast.Name) for n in ast.walk(ast.parse(self.repeat)))
+        return _fixed(self.repeat)
+
+    def bounds(self, symbols: Mapping[str, float]) -> tuple[list[float], list[float]]:
+        """(low, high) of one repeat's columns."""
+        low, high = evaluate(self.low, symbols), evaluate(self.high, symbols)
+        return [low] * self.width, [high] * self.width
+
+
+@dataclass(frozen=True)
+class Record:
+    """A record of several fields (each a one-repeat :class:`Block`), repeated ``repeat``
+    times: one record per prey of the hunters' observation, say. The field of record r is
+    found at ``start(name) + r * width + field_offset(field)``."""
+
+    name: str
+    meaning: str
+    fields: tuple[Block, ...]
+    repeat: str = "1"
+
+    def __post_init__(self) -> None:
+        bad = [f.name for f in self.fields if f.repeat != "1"]
+        if bad:
+            raise ValueError(f"record {self.name!r}: fields {bad} must not repeat on their own")
+
+    @property
+    def width(self) -> int:
+        """Columns per record."""
+        return sum(f.width for f in self.fields)
+
+    @property
+    def fixed(self) -> bool:
+        """True when the record's length needs no symbol."""
+        return _fixed(self.repeat)
+
+    def field_offset(self, field: str) -> int:
+        """The column of ``field`` inside one record."""
+        offset = 0
+        for f in self.fields:
+            if f.name == field:
+                return offset
+            offset += f.width
+        raise KeyError(f"record {self.name!r} has no field {field!r}")
+
+    def bounds(self, symbols: Mapping[str, float]) -> tuple[list[float], list[float]]:
+        """(low, high) of one record's columns."""
+        low: list[float] = []
+        high: list[float] = []
+        for f in self.fields:
+            a, b = f.bounds(symbols)
+            low += a
+            high += b
+        return low, high
+
+
+Part = Block | Record
 
 
 @dataclass(frozen=True)
@@ -124,15 +183,29 @@ class Columns:
 
 @dataclass(frozen=True)
 class Layout:
-    """The blocks of a vector, in order (see the module docstring)."""
+    """The blocks (and records) of a vector, in order (see the module docstring).
 
-    blocks: tuple[Block, ...]
+    Attributes:
+        blocks: the parts, in column order.
+        notation: how the documentation writes each symbol (``{"V": "2 v_h"}``); a symbol
+            left out is written as its name.
+    """
+
+    blocks: tuple[Part, ...]
+    notation: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [b.name for b in self.blocks]
         twice = sorted({n for n in names if names.count(n) > 1})
         if twice:
             raise ValueError(f"layout blocks must have distinct names; repeated: {twice}")
+
+    def part(self, name: str) -> Part:
+        """The block or record called ``name``."""
+        for block in self.blocks:
+            if block.name == name:
+                return block
+        raise KeyError(f"no block {name!r}; blocks: {[b.name for b in self.blocks]}")
 
     def resolve(self, symbols: Mapping[str, float]) -> Columns:
         """The layout's columns for these symbol values."""
@@ -147,29 +220,28 @@ class Layout:
                     f"block {block.name!r} repeats {block.repeat!r} = {repeat} times: expected "
                     "an integer >= 0"
                 )
-            count = block.width * int(repeat)
             starts[block.name] = len(low)
-            lengths[block.name] = count
-            low += [evaluate(block.low, symbols)] * count
-            high += [evaluate(block.high, symbols)] * count
+            lengths[block.name] = block.width * int(repeat)
+            one_low, one_high = block.bounds(symbols)
+            low += one_low * int(repeat)
+            high += one_high * int(repeat)
         return Columns(self, np.array(low), np.array(high), starts, lengths)
 
     def fixed_start(self, name: str) -> int:
         """The column of block ``name`` when every block before it has a fixed length (the
         same for every env of the task: what a compiled kernel may take as a constant)."""
-        if name not in {b.name for b in self.blocks}:
-            raise KeyError(f"no block {name!r}; blocks: {[b.name for b in self.blocks]}")
+        self.part(name)
         column = 0
         for block in self.blocks:
             if block.name == name:
-                return column
+                break
             if not block.fixed:
                 raise ValueError(
                     f"block {name!r} follows {block.name!r}, whose length varies "
                     f"({block.repeat!r}): its column is not fixed"
                 )
             column += block.width * int(evaluate(block.repeat, {}))
-        raise AssertionError("unreachable: the name was found above")
+        return column
 
     def _spans(self) -> list[tuple[str, str]]:
         """Each block's first column and the column after its last, as the documentation
@@ -189,17 +261,48 @@ class Layout:
         return spans
 
     def table(self) -> str:
-        """The specification table (Markdown): the columns ``a : b`` (a to b - 1), meaning,
-        min and max of every block."""
+        """The specification table (Markdown, bounds as MyST math): the columns ``a : b``
+        (a to b - 1), meaning, min and max of every block; a record's fields follow it, at
+        their columns within one record."""
         rows = ["| columns | meaning | min | max |", "|---|---|---|---|"]
         for block, (first, after) in zip(self.blocks, self._spans(), strict=True):
             if first.isdigit() and after.isdigit():
                 index = ", ".join(str(c) for c in range(int(first), int(after)))
             else:
                 index = f"{first} : {after}"
-            low, high = _shown(block.low), _shown(block.high)
+            if isinstance(block, Record):
+                rows.append(
+                    f"| {index} | {block.meaning}: {block.repeat} records of {block.width} "
+                    "columns | | |"
+                )
+                for f in block.fields:
+                    offset = block.field_offset(f.name)
+                    inner = ", ".join(f"+{c}" for c in range(offset, offset + f.width))
+                    rows.append(
+                        f"| {inner} | {f.meaning} | {self._math(f.low)} | {self._math(f.high)} |"
+                    )
+                continue
+            low, high = self._math(block.low), self._math(block.high)
             rows.append(f"| {index} | {block.meaning} | {low} | {high} |")
         return "\n".join(rows)
+
+    def _math(self, expression: str) -> str:
+        """A bound as MyST inline math, symbols in the layout's notation (``$-2 v_h$``)."""
+        tree = ast.parse(expression, mode="eval").body
+
+        def text(node: ast.AST) -> str:
+            if isinstance(node, ast.Constant):
+                return f"{node.value:g}"
+            if isinstance(node, ast.Name):
+                return "\\pi" if node.id == "pi" else self.notation.get(node.id, node.id)
+            if isinstance(node, ast.UnaryOp):
+                return f"-{text(node.operand)}"
+            if isinstance(node, ast.BinOp):
+                symbol = {ast.Add: " + ", ast.Sub: " - ", ast.Mult: " ", ast.Div: " / "}
+                return f"{text(node.left)}{symbol[type(node.op)]}{text(node.right)}"
+            raise ValueError(f"layout expression {expression!r} is invalid")
+
+        return f"${text(tree)}$"
 
 
 def _written(terms: Mapping[str, int]) -> str:
@@ -210,8 +313,3 @@ def _written(terms: Mapping[str, int]) -> str:
         if c
     ]
     return " + ".join(parts) or "0"
-
-
-def _shown(expression: str) -> str:
-    """A bound as the table shows it (``2 * V`` as ``2 V``)."""
-    return expression.replace(" * ", " ")

@@ -67,9 +67,78 @@ from herd_marl.tasks._kernels import (
     fill_own_state,
 )
 from herd_marl.tasks.base import Outcome, Role, Task
+from herd_marl.tasks.layout import Block, Layout
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["PursueAndSpread", "TrackingParams", "TrackingTask"]
+__all__ = ["OBSERVATION", "STATE", "PursueAndSpread", "TrackingParams", "TrackingTask"]
+
+OBSERVATION = Layout(
+    (
+        Block("own_position", "own position x, y (m)", "-R", "R", width=2),
+        Block("own_velocity", "own velocity x, y (m/s)", "-2 * v_h", "2 * v_h", width=2),
+        Block("target_offset", "target minus own position, $p_t - p$ (m)", "-D", "D", width=2),
+        Block("target_velocity", "target velocity x, y (m/s)", "-2 * v_t", "2 * v_t", width=2),
+        Block(
+            "target_distance",
+            r"distance from this tracker to the target, $\lVert p_t - p \rVert$ (m)",
+            "0",
+            "D",
+        ),
+        Block(
+            "target_wall",
+            r"the target's distance to the wall, $R - \lVert p_t \rVert$ (m)",
+            "0",
+            "R",
+        ),
+        Block(
+            "tracked",
+            "1 if the target is tracked (any tracker within the radius), else 0",
+            "0",
+            "1",
+        ),
+        Block(
+            "other_trackers",
+            "other trackers minus own position, in agent order, self skipped (m)",
+            "-D",
+            "D",
+            width=2,
+            repeat="M - 1",
+        ),
+        Block(
+            "nearest_sheep",
+            "the K nearest distractor sheep minus own position, nearest first (m)",
+            "-D",
+            "D",
+            width=2,
+            repeat="K",
+        ),
+    )
+)
+"""A tracker's observation. Symbols: R the arena radius, D its diameter, v_h the trackers' and
+v_t the target's top speed (velocities are bounded by twice them), M trackers, K observed
+distractor sheep."""
+
+STATE = Layout(
+    (
+        Block("tracker_positions", "tracker positions x, y, in agent order (m)", "-R", "R", 2, "M"),
+        Block("tracker_velocities", "tracker velocities x, y (m/s)", "-2 * v_h", "2 * v_h", 2, "M"),
+        Block("target_position", "target position x, y (m)", "-R", "R", 2),
+        Block("target_velocity", "target velocity x, y (m/s)", "-2 * v_t", "2 * v_t", 2),
+        Block("heading", r"the wander heading $(\cos \phi, \sin \phi)$", "-1", "1", 2),
+        Block("sheep_positions", "distractor sheep positions x, y (m)", "-R", "R", 2, "N"),
+        Block(
+            "sheep_velocities",
+            "distractor sheep velocities x, y (m/s)",
+            "-2 * v_f",
+            "2 * v_f",
+            2,
+            "N",
+        ),
+    ),
+    notation={"v_f": r"\max(v_m, v_h)"},
+)
+"""The global state. Symbols as :data:`OBSERVATION`'s, N distractor sheep and v_f the larger of
+the sheep's top speed v_m and the trackers'."""
 
 FloatArray = NDArray[np.float64]
 
@@ -194,13 +263,17 @@ class TrackingTask(Task):
         self.observed_sheep = min(params.observed_sheep, self.num_sheep)
         self._role = Role("tracker", "herder", self.num_trackers, world_params.herder_max_speed)
         self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
-        self._obs_low, self._obs_high = self.observation_bounds()
-        self._obs_space = spaces.Box(
-            self._obs_low.astype(np.float32), self._obs_high.astype(np.float32), dtype=np.float32
-        )
-        self._state_high = self._make_state_high()
-        high32 = self._state_high.astype(np.float32)
-        self._state_space = spaces.Box(-high32, high32, dtype=np.float32)
+        speed = world_params.herder_max_speed
+        r = world_params.arena_radius
+        symbols = {"R": r, "D": 2.0 * r, "v_h": speed, "v_t": params.target_max_speed}
+        symbols |= {"M": self.num_trackers, "K": self.observed_sheep, "N": self.num_sheep}
+        self.observation_columns = OBSERVATION.resolve(symbols)
+        """The tracker's observation layout with this task's bounds and sizes."""
+        fastest = max(flock_params.sheep_max_speed, speed)
+        self.state_columns = STATE.resolve(symbols | {"v_f": fastest})
+        """The global state's layout with this task's bounds and sizes."""
+        self._obs_space = self.observation_columns.box()
+        self._state_space = self.state_columns.box()
         # OU decay of the turn rate over one control step, and the matching noise scale
         decay = math.exp(-world_params.dt / params.wander_tau)
         self._ou_decay = decay
@@ -227,40 +300,14 @@ class TrackingTask(Task):
     @property
     def obs_size(self) -> int:
         """Length of a tracker's observation vector."""
-        return 11 + 2 * (self.num_trackers - 1) + 2 * self.observed_sheep
+        return self.observation_columns.size
 
     def observation_bounds(self) -> tuple[FloatArray, FloatArray]:
-        """Per-index (low, high) of the observation, in the documented layout."""
-        r = self.world_params.arena_radius
-        d = 2.0 * r
-        v = 2.0 * self.world_params.herder_max_speed
-        vt = 2.0 * self.params.target_max_speed
-        low = [-r, -r, -v, -v, -d, -d, -vt, -vt, 0.0, 0.0, 0.0]
-        high = [r, r, v, v, d, d, vt, vt, d, r, 1.0]
-        rest = 2 * (self.num_trackers - 1) + 2 * self.observed_sheep
-        return (
-            np.array(low + [-d] * rest, dtype=np.float64),
-            np.array(high + [d] * rest, dtype=np.float64),
-        )
+        """Per-index (low, high) of the observation (:data:`OBSERVATION`)."""
+        return self.observation_columns.low, self.observation_columns.high
 
     def observation_space(self, role: Role) -> spaces.Box:
         return self._obs_space
-
-    def _make_state_high(self) -> FloatArray:
-        r = self.world_params.arena_radius
-        vh = 2.0 * self.world_params.herder_max_speed
-        vt = 2.0 * self.params.target_max_speed
-        vs = 2.0 * max(self.flock_params.sheep_max_speed, self.world_params.herder_max_speed)
-        m, n = self.num_trackers, self.num_sheep
-        return np.concatenate(
-            [
-                np.full(2 * m, r),
-                np.full(2 * m, vh),
-                [r, r, vt, vt, 1.0, 1.0],
-                np.full(2 * n, r),
-                np.full(2 * n, vs),
-            ]
-        )
 
     def state_space(self) -> spaces.Box:
         return self._state_space
@@ -451,8 +498,8 @@ class TrackingTask(Task):
             self.observed_sheep,
             self.world_params.arena_radius,
             float(self._tracked),
-            self._obs_low,
-            self._obs_high,
+            self.observation_columns.low,
+            self.observation_columns.high,
             obs,
         )
         return obs
@@ -469,7 +516,8 @@ class TrackingTask(Task):
                 world.sheep_velocities.ravel(),
             ]
         )
-        return np.clip(state, -self._state_high, self._state_high).astype(np.float32)
+        columns = self.state_columns
+        return np.clip(state, columns.low, columns.high).astype(np.float32)
 
     def draw(self, ax: Any, world: World) -> None:
         import matplotlib.patches as mpatches
