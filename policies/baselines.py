@@ -1,8 +1,8 @@
 """The scripted baseline of each env module: which policy of ``policies.heuristic`` drives it.
 
-The interactive mode (``python -m herd_marl.play``) lets these drive every agent the user does
-not, and ``python -m benchmarks.env_gifs`` records each env's docs GIF with them. Every
-baseline acts through the continuous action type (``action_type="continuous"``).
+``python -m benchmarks.env_gifs`` records each env's docs GIF with them (the interactive mode,
+``python -m herd_marl.play``, takes the same heuristics straight from each env's ``ENTRY``).
+Every baseline acts through the continuous action type (``action_type="continuous"``).
 """
 
 from __future__ import annotations
