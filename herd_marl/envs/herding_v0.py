@@ -1,50 +1,70 @@
-"""herding_v0: M herders drive a flock of N scripted sheep to a goal in a circular arena.
+r"""herding_v0: M herders drive a flock of N scripted sheep to a goal in a circular arena.
 
 ### Description
 The task of Mao & Ray, *Hierarchical State Representation and Action Abstractions in
-Q-Learning for Agent-Based Herding*. A circular arena of diameter D = 7 m is centred at the
-origin; the goal P_G = (0, -2.8) m. Sheep are scripted: every control step each sheep takes the
-velocity of the potential field of eq. 1-4 (attraction/repulsion among sheep, repulsion from
-every herder and from the wall, speed capped at v_m = 0.5 m/s). Herders are the learnable
-agents `herder_0 ... herder_{M-1}` (top speed 1.5 m/s). pymunk resolves contacts between
-sheep (radius 0.1 m), herders (radius 0.15 m) and the wall. Control runs at f = 20 Hz.
+Q-Learning for Agent-Based Herding*. A circular arena of diameter $D = 7$ m is centred at the
+origin; the goal is $P_G = (0, -2.8)$ m. Sheep are scripted: every control step each sheep $k$
+takes the velocity of the potential field of eq. 1-4 (docs/design.md, "The flock model"),
+
+$$
+\begin{aligned}
+v_k &= c_1 - c_2 - c_3, \\
+c_1 &= \sum_i \left[ \frac{K_1}{(\lVert d_{A_i} \rVert + s)^2}
+      - \frac{K_2}{\lVert d_{A_i} \rVert^2} \right] \hat d_{A_i}, \\
+c_2 &= \sum_j \frac{K_3}{\lVert d_{H_j} \rVert^2} \, \hat d_{H_j}, \qquad
+c_3 = \frac{K_4}{\lVert d_B \rVert^2} \, \hat d_B,
+\end{aligned}
+$$
+
+with $d_{A_i}$ from sheep $k$ to sheep $i$, $d_{H_j}$ from sheep $k$ to herder $j$, $d_B$ from
+sheep $k$ to the nearest point of the wall and $\hat d = d / \lVert d \rVert$; $K_1 = K_3 = 1$,
+$K_2 = 0.8$, $K_4 = 0.02$, $s = 0.05$ m (attraction among sheep at long range, repulsion at
+short range, repulsion from every herder and from the wall), the speed capped at
+$v_m = 0.5$ m/s. Herders are the learnable agents `herder_0 ... herder_{M-1}` (top speed
+1.5 m/s). pymunk resolves contacts between sheep (radius 0.1 m), herders (radius 0.15 m) and
+the wall. Control runs at $f = 20$ Hz.
 
 ### Action Space
 `action_type` chooses, for every herder:
 - `"abstract"` (default): `Discrete(6)`, the paper's sheepdog commands: 0 go toward the flock
   COM, 1 approach from the left (+45 deg), 2 approach from the right (-45 deg), 3 go around
-  from the left, 4 go around from the right (along the circle of radius 1.5 m about the COM),
-  5 stop.
-- `"concrete"`: `Discrete(33)`: action k < 32 heads at top speed along the herder-to-COM
-  bearing rotated by 2 pi k / 32 counter-clockwise; 32 stops.
+  from the left, 4 go around from the right (along the circle of radius $r_c = 1.5$ m about the
+  COM), 5 stop.
+- `"concrete"`: `Discrete(33)`: action $k < 32$ heads at top speed along the herder-to-COM
+  bearing rotated by $2 \pi k / 32$ counter-clockwise; 32 stops.
 - `"continuous"`: `Box(-1, 1, (2,), float32)`: velocity as a fraction of the top speed
   (clipped to the box, norm capped at 1).
 
 ### Observation Space
-Each herder observes a `Box(float32)` vector of length 12 + 2 (M - 1) + 2 K, with
-K = min(observed_sheep, N) (observed_sheep = 5). Positions in metres, velocities in m/s,
-angles in radians; R = D / 2. Values are clipped to the bounds.
+Each herder observes a `Box(float32)` vector of length $12 + 2 (M - 1) + 2 K$, with
+$K = \min(k_o, N)$ ($k_o$ = `observed_sheep` = 5). Positions in metres, velocities in m/s,
+angles in radians; $R = D / 2$; $p$ is the herder's position and $\bar p$ the flock's centre
+of mass (COM). Values are clipped to the bounds.
 
 | index | observation | min | max |
 |---|---|---|---|
-| 0, 1 | own position x, y | -R | R |
-| 2, 3 | own velocity x, y | -3 | 3 |
-| 4, 5 | goal minus own position | -D | D |
-| 6, 7 | flock COM minus own position | -D | D |
-| 8 | flock spread (mean sheep distance to the COM) | 0 | R |
-| 9 | d1, herder-to-goal distance | 0 | D |
-| 10 | d2, COM-to-goal distance | 0 | D |
-| 11 | theta, signed angle from (goal - herder) to (goal - COM), [-pi, pi) | -pi | pi |
-| 12 ... 12 + 2(M-1) - 1 | other herders minus own position, in agent order, self skipped | -D | D |
-| then 2 K | the K nearest sheep minus own position, nearest first | -D | D |
+| 0, 1 | own position x, y | $-R$ | $R$ |
+| 2, 3 | own velocity x, y | $-3$ | $3$ |
+| 4, 5 | goal minus own position, $P_G - p$ | $-D$ | $D$ |
+| 6, 7 | flock COM minus own position, $\bar p - p$ | $-D$ | $D$ |
+| 8 | flock spread, the mean sheep distance to the COM | $0$ | $R$ |
+| 9 | $d_1 = \lVert P_G - p \rVert$, the herder-to-goal distance | $0$ | $D$ |
+| 10 | $d_2 = \lVert P_G - \bar p \rVert$, the COM-to-goal distance | $0$ | $D$ |
+| 11 | $\theta$, signed angle from $P_G - p$ to $P_G - \bar p$, in $[-\pi, \pi)$ | $-\pi$ | $\pi$ |
+| 12 ... 11 + 2(M-1) | other herders minus own position, agent order, self skipped | $-D$ | $D$ |
+| then 2 K | the K nearest sheep minus own position, nearest first | $-D$ | $D$ |
 
 All herders have identical observation and action spaces (parameter sharing works as is).
 
 ### Rewards
 One shared team reward per step, the same for every herder:
-`-0.01 + 10 (d2_prev - d2) + 10 [success]` (step penalty, progress of the COM toward the
-goal, success bonus; defaults `step_penalty`, `progress_weight`, `success_bonus` of
-docs/design.md, "Decided defaults").
+
+$$
+r_t = -0.01 + 10 \, (d_{2,t-1} - d_{2,t}) + 10 \cdot \mathbb{1}[\text{success at } t]
+$$
+
+(step penalty, progress of the COM toward the goal, success bonus; defaults `step_penalty`,
+`progress_weight`, `success_bonus` of docs/design.md, "Decided defaults").
 
 ### Starting State
 `start="constrained"` (training, as in the paper): the flock is a settled formation (eq. 1-2 at
@@ -56,8 +76,8 @@ of the goal-to-COM direction behind the flock, so the flock lies between herder 
 a wrong shape or a point outside the arena raises `ValueError`; unknown keys give a warning.
 
 ### Episode End
-All herders terminate when the COM is within d_G = 0.25 m of the goal (success). All are
-truncated after `max_cycles` steps (400 = T_f of 20 s).
+All herders terminate when the COM is within $d_G = 0.25$ m of the goal, $d_2 \le d_G$
+(success). All are truncated after `max_cycles` steps (400 = $T_f$ of 20 s).
 
 ### Info
 `infos[agent]`: `d1`, `d2`, `theta` (that herder's paper state), `success` (bool) and `escapes`

@@ -1,19 +1,19 @@
-"""hunting_v0: M hunters capture K fleeing prey by touching them; captured prey leave the world.
+r"""hunting_v0: M hunters capture K fleeing prey by touching them; captured prey leave the world.
 
 ## Description
 The second follow-up task of Mao & Ray (multi-agent hunting), on the same world as `herding_v0`:
-a circular arena of diameter D = 7 m centred at the origin, pymunk contacts between all bodies
-and the wall, control at f = 20 Hz. The learnable agents `hunter_0 ... hunter_{M-1}` are herder
-bodies (radius 0.15 m, top speed 1.5 m/s). The K prey are sheep bodies (radius 0.1 m) that by
-default move with the paper's flock model (eq. 1-4: they keep together and flee every hunter,
-speed capped at v_m = 0.5 m/s). A **capture** is a pymunk contact between a hunter and a prey
-during the step, reported by a collision handler (not a distance check): a hunter placed
-touching a prey and moving into it captures it on the next step, one 0.5 m away does not. A
-captured prey is removed from the world at the end of the step.
+a circular arena of diameter $D = 7$ m centred at the origin, pymunk contacts between all
+bodies and the wall, control at $f = 20$ Hz. The learnable agents `hunter_0 ... hunter_{M-1}`
+are herder bodies (radius 0.15 m, top speed 1.5 m/s). The K prey are sheep bodies (radius
+0.1 m) that by default move with the paper's flock model (eq. 1-4: they keep together and flee
+every hunter, speed capped at $v_m = 0.5$ m/s). A **capture** is a pymunk contact between a
+hunter and a prey during the step, reported by a collision handler (not a distance check): a
+hunter placed touching a prey and moving into it captures it on the next step, one 0.5 m away
+does not. A captured prey is removed from the world at the end of the step.
 
 With `learnable_prey=True` the prey are agents too, `prey_0 ... prey_{K-1}`, with their own
 observation space and the same action type (heterogeneous roles, as in MPE's `simple_tag`);
-their top speed is v_m. A captured prey agent terminates and leaves `env.agents`.
+their top speed is $v_m$. A captured prey agent terminates and leaves `env.agents`.
 
 ## Action Space
 `action_type` chooses, for every agent, exactly as in `herding_v0` but with a per-agent reference
@@ -25,42 +25,50 @@ point: the nearest live prey for a hunter, the nearest hunter for a prey. `"abst
 (norm capped at 1).
 
 ## Observation Space
-Positions in metres, velocities in m/s; R = D / 2, v_h = 1.5 m/s (hunters), v_p = max(v_m, v_h)
-(prey can be pushed). Values are clipped to the bounds. Prey keep their slot (their index k)
-for the whole episode; the slot of a captured prey is all zeros, so sizes never change.
+Positions in metres, velocities in m/s; $R = D / 2$, $v_h = 1.5$ m/s (hunters),
+$v_p = \max(v_m, v_h)$ (prey can be pushed); $p$ is the observing agent's position. Values
+are clipped to the bounds. Prey keep their slot (their index k) for the whole episode; the slot
+of a captured prey is all zeros, so sizes never change.
 
-Each hunter observes a `Box(float32)` vector of length 5 + 2 (M - 1) + 5 K:
-
-| index | observation | min | max |
-|---|---|---|---|
-| 0, 1 | own position x, y | -R | R |
-| 2, 3 | own velocity x, y | -2 v_h | 2 v_h |
-| 4 | fraction of the prey still free | 0 | 1 |
-| 5 ... 5 + 2(M-1) - 1 | other hunters minus own position, in agent order, self skipped | -D | D |
-| o + 5k, o + 5k + 1 | prey k minus own position (o = 5 + 2(M-1), k = 0 ... K-1) | -D | D |
-| o + 5k + 2, o + 5k + 3 | prey k's velocity x, y | -2 v_p | 2 v_p |
-| o + 5k + 4 | 1 if prey k is free, else 0 | 0 | 1 |
-
-Each learnable prey observes a `Box(float32)` vector of length 5 + 4 M + 3 (K - 1):
+Each hunter observes a `Box(float32)` vector of length $5 + 2 (M - 1) + 5 K$:
 
 | index | observation | min | max |
 |---|---|---|---|
-| 0, 1 | own position x, y | -R | R |
-| 2, 3 | own velocity x, y | -2 v_p | 2 v_p |
-| 4 | own distance to the wall, R - abs(position) | 0 | R |
-| 5 + 4j, 6 + 4j | hunter j minus own position (j = 0 ... M-1) | -D | D |
-| 7 + 4j, 8 + 4j | hunter j's velocity x, y | -2 v_h | 2 v_h |
-| q + 3i, q + 3i + 1 | i-th other prey minus own position (q = 5 + 4M; self skipped) | -D | D |
-| q + 3i + 2 | 1 if that prey is free, else 0 | 0 | 1 |
+| 0, 1 | own position x, y | $-R$ | $R$ |
+| 2, 3 | own velocity x, y | $-2 v_h$ | $2 v_h$ |
+| 4 | fraction of the prey still free | $0$ | $1$ |
+| 5 ... 4 + 2(M-1) | other hunters minus own position, in agent order, self skipped | $-D$ | $D$ |
+| o + 5k, o + 5k + 1 | prey k minus own position ($o = 5 + 2(M-1)$, $k < K$) | $-D$ | $D$ |
+| o + 5k + 2, o + 5k + 3 | prey k's velocity x, y | $-2 v_p$ | $2 v_p$ |
+| o + 5k + 4 | 1 if prey k is free, else 0 | $0$ | $1$ |
+
+Each learnable prey observes a `Box(float32)` vector of length $5 + 4 M + 3 (K - 1)$:
+
+| index | observation | min | max |
+|---|---|---|---|
+| 0, 1 | own position x, y | $-R$ | $R$ |
+| 2, 3 | own velocity x, y | $-2 v_p$ | $2 v_p$ |
+| 4 | own distance to the wall, $R - \lVert p \rVert$ | $0$ | $R$ |
+| 5 + 4j, 6 + 4j | hunter j minus own position ($j < M$) | $-D$ | $D$ |
+| 7 + 4j, 8 + 4j | hunter j's velocity x, y | $-2 v_h$ | $2 v_h$ |
+| q + 3i, q + 3i + 1 | other prey i minus own position ($q = 5 + 4M$, self skipped) | $-D$ | $D$ |
+| q + 3i + 2 | 1 if that prey is free, else 0 | $0$ | $1$ |
 
 A captured prey's last observation is taken from where it was captured, with zero velocity.
 `state()` is a `Box(float32)` vector: hunter positions (2M) and velocities (2M), prey
 positions (2K) and velocities (2K), zero for captured prey, then one free flag per prey (K).
 
 ## Rewards
-Every hunter gets `capture_reward` (1) per prey captured on the step (a team reward; several
-captures on one step add up), 0 otherwise. A learnable prey gets `-capture_reward` on the step
-it is captured and 0 otherwise. There is no shaping.
+Every hunter gets `capture_reward` $c = 1$ per prey captured on the step (a team reward;
+several captures on one step add up), 0 otherwise; a learnable prey gets $-c$ on the step it is
+captured and 0 otherwise:
+
+$$
+r^{\text{hunter}}_t = c \, n_t, \qquad
+r^{\text{prey } k}_t = -c \cdot \mathbb{1}[\text{prey } k \text{ captured at } t],
+$$
+
+with $n_t$ the number of prey captured on step $t$. There is no shaping.
 
 ## Starting State
 The prey form a settled flock (eq. 1-2 at rest), randomly rotated, with its COM uniform in a
@@ -89,7 +97,7 @@ and `raw_env(...)` take the same arguments and give the AEC API. `params` overri
 `TypeError` listing the valid ones, a bad value raises `ValueError`. `behaviour` replaces the
 scripted prey's potential field with any `herd_marl.flock.SheepBehaviour`. The world is
 `env.unwrapped.world` (`herder_positions` M x 2; `sheep_positions` the free prey, n x 2 with
-n <= K shrinking as prey are captured).
+$n \le K$ shrinking as prey are captured).
 
 ## Version History
 - v0: initial release (herd_marl 0.1.0).

@@ -1,18 +1,23 @@
-"""tracking_v0: M trackers keep a fast, fleeing, wandering target within a tracking radius.
+r"""tracking_v0: M trackers keep a fast, fleeing, wandering target within a tracking radius.
 
 ## Description
 The first follow-up task of Mao & Ray (multi-agent tracking), on the same world as `herding_v0`:
-a circular arena of diameter D = 7 m centred at the origin, pymunk contacts between all bodies
-and the wall, control at f = 20 Hz. The learnable agents `tracker_0 ... tracker_{M-1}` are herder
-bodies (radius 0.15 m, top speed 1.5 m/s). The target is one scripted body (a sheep body:
-radius 0.1 m, 1 kg). Each step its desired velocity is
+a circular arena of diameter $D = 7$ m centred at the origin, pymunk contacts between all
+bodies and the wall, control at $f = 20$ Hz. The learnable agents `tracker_0 ... tracker_{M-1}`
+are herder bodies (radius 0.15 m, top speed 1.5 m/s). The target is one scripted body (a sheep
+body: radius 0.1 m, 1 kg). Each step its desired velocity is
 
-    v = - sum_j K3t / |d_j|^2 unit(d_j) - K4 / |d_B|^2 unit(p) + w (cos phi, sin phi)
+$$
+v = -\sum_j \frac{K_{3t}}{\lVert d_j \rVert^2} \, \hat d_j
+    - \frac{K_4}{\lVert d_B \rVert^2} \, \hat p + w \, (\cos \phi, \sin \phi)
+$$
 
-(eq. 3 with the target's own gain K3t = `flee_gain` = 3.5 m^3/s over d_j from the target to
-tracker j; eq. 4 with the flock's K4 = 0.02 m^3/s; a wander of speed w = `wander_speed` =
-0.5 m/s), capped at `target_max_speed` = 2.5 m/s. The wander heading phi turns at a rate that
-is an Ornstein-Uhlenbeck process (mean 0, time constant `wander_tau` = 1 s, stationary standard
+(eq. 3 with the target's own gain $K_{3t}$ = `flee_gain` = 3.5 m³/s over $d_j$ from the target
+to tracker $j$; eq. 4 with the flock's $K_4 = 0.02$ m³/s, $d_B$ from the target to the nearest
+point of the wall and $\hat p$ the outward direction of the target's position; a wander of
+speed $w$ = `wander_speed` = 0.5 m/s; $\hat d = d / \lVert d \rVert$), capped at
+`target_max_speed` = 2.5 m/s. The wander heading $\phi$ turns at a rate that is an
+Ornstein-Uhlenbeck process (mean 0, time constant `wander_tau` = 1 s, stationary standard
 deviation `wander_turn_std` = 1.5 rad/s) drawn from the env's Generator. Within `slide_distance`
 = 0.25 m of the wall, an outward push is turned along the wall at the same speed, the way the
 tangential part points (a cornered target runs along the wall instead of being pinned).
@@ -35,32 +40,38 @@ tracker-to-target bearing, then stop; `"continuous"` `Box(-1, 1, (2,), float32)`
 a fraction of the top speed (norm capped at 1).
 
 ## Observation Space
-Each tracker observes a `Box(float32)` vector of length 11 + 2 (M - 1) + 2 K, with
-K = min(observed_sheep, N) (observed_sheep = 5; K = 0 without distractors). Positions in metres,
-velocities in m/s; R = D / 2, v_h = 1.5 m/s, v_t = 2.5 m/s. Values are clipped to the bounds.
+Each tracker observes a `Box(float32)` vector of length $11 + 2 (M - 1) + 2 K$, with
+$K = \min(k_o, N)$ ($k_o$ = `observed_sheep` = 5; $K = 0$ without distractors). Positions in
+metres, velocities in m/s; $R = D / 2$, $v_h = 1.5$ m/s, $v_t = 2.5$ m/s; $p$ is the tracker's
+position and $p_t$ the target's. Values are clipped to the bounds.
 
 | index | observation | min | max |
 |---|---|---|---|
-| 0, 1 | own position x, y | -R | R |
-| 2, 3 | own velocity x, y | -2 v_h | 2 v_h |
-| 4, 5 | target minus own position | -D | D |
-| 6, 7 | target velocity x, y | -2 v_t | 2 v_t |
-| 8 | distance from this tracker to the target | 0 | D |
-| 9 | the target's distance to the wall, R - abs(target) | 0 | R |
-| 10 | 1 if the target is tracked (any tracker within the radius), else 0 | 0 | 1 |
-| 11 ... 11 + 2(M-1) - 1 | other trackers minus own position, agent order, self skipped | -D | D |
-| then 2 K | the K nearest distractor sheep minus own position, nearest first | -D | D |
+| 0, 1 | own position x, y | $-R$ | $R$ |
+| 2, 3 | own velocity x, y | $-2 v_h$ | $2 v_h$ |
+| 4, 5 | target minus own position, $p_t - p$ | $-D$ | $D$ |
+| 6, 7 | target velocity x, y | $-2 v_t$ | $2 v_t$ |
+| 8 | distance from this tracker to the target, $\lVert p_t - p \rVert$ | $0$ | $D$ |
+| 9 | the target's distance to the wall, $R - \lVert p_t \rVert$ | $0$ | $R$ |
+| 10 | 1 if the target is tracked (any tracker within the radius), else 0 | $0$ | $1$ |
+| 11 ... 10 + 2(M-1) | other trackers minus own position, agent order, self skipped | $-D$ | $D$ |
+| then 2 K | the K nearest distractor sheep minus own position, nearest first | $-D$ | $D$ |
 
 All trackers have identical observation and action spaces (parameter sharing works as is).
 `state()` is a `Box(float32)` vector: tracker positions (2M) and velocities (2M), target
-position (2) and velocity (2), the wander heading (cos phi, sin phi), then sheep positions (2N)
-and velocities (2N).
+position (2) and velocity (2), the wander heading $(\cos \phi, \sin \phi)$, then sheep
+positions (2N) and velocities (2N).
 
 ## Rewards
 One shared team reward per step, the same for every tracker:
-`1 [d_min <= 1.0] - 0.01 max(0, d_min - 1.0)`, where d_min is the distance from the target to
-the nearest tracker (m): a point per tracked step, and a small shaping term that leads the
-trackers in from afar (`tracked_reward`, `distance_penalty`, `tracking_radius`).
+
+$$
+r_t = \mathbb{1}[d_{\min} \le 1] - 0.01 \max(0, d_{\min} - 1),
+$$
+
+where $d_{\min}$ is the distance from the target to the nearest tracker (m): a point per
+tracked step, and a small shaping term that leads the trackers in from afar (`tracked_reward`
+= 1, `distance_penalty` = 0.01, `tracking_radius` = 1 m).
 
 ## Starting State
 The target is uniform in a disc of radius 2.5 m. Distractor sheep form a settled flock
@@ -76,7 +87,7 @@ outside the arena raises `ValueError`; unknown keys give a warning.
 The task never terminates. All trackers are truncated after `max_cycles` steps (400 = 20 s).
 
 ## Info
-`infos[agent]`: `distance` (this tracker to the target, m), `nearest_distance` (d_min, m),
+`infos[agent]`: `distance` (this tracker to the target, m), `nearest_distance` ($d_{\min}$, m),
 `tracked` (bool, this step), `tracked_fraction` (tracked steps / steps so far this episode; the
 task's metric, 0 right after reset) and `escapes` (bodies projected back inside the wall so far
 this episode; 0 in normal runs).
