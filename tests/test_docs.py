@@ -1,5 +1,6 @@
-"""The repository stands alone: the design notes every docstring and the README cite are in
-it (docs/design.md), each cited section exists, and the declared license file is there."""
+"""The repository stands alone: the design notes every docstring, the README and the
+contributor's guide cite are in it (docs/design.md), each cited section exists, and the declared
+license file is there."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ CITATION = re.compile(r'docs/design\.md\)?,? \(?"([^"]+)"')
 
 
 def _sources() -> list[Path]:
-    files = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    files = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").rglob("*.md"))]
     for folder in ("herd_marl", "policies", "benchmarks", "examples", "tests"):
         files += sorted((ROOT / folder).rglob("*.py"))
     return [f for f in files if f != Path(__file__).resolve()]  # this file shows the forms
