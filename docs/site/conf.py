@@ -35,6 +35,9 @@ release = version = herd_marl.__version__
 
 extensions = [
     "myst_parser",
+    # formulas: MyST's dollarmath turns $...$ and $$...$$ into math nodes, which MathJax renders
+    # (named here although Sphinx loads it by default, so that the choice is visible)
+    "sphinx.ext.mathjax",
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.napoleon",
@@ -88,4 +91,6 @@ highlight_language = "text"
 
 html_theme = "furo"
 html_title = "herd_marl"
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+html_css_files = ["herd.css"]
+"""The site's styles: wide benchmark tables scroll sideways, one line per cell (_static/herd.css)."""

@@ -5,7 +5,10 @@ line, then ``##`` or ``###`` sections: Description, Action Space, ...). When the
 this extension writes every such docstring to ``_generated/envs/<module>.md`` with its headings
 moved to start at ``##`` (the page's own title is the ``#``), and each env page includes that
 file through MyST's ``{include}``: the specification on the site is the docstring itself, never
-a copy kept by hand. ``_generated/`` is rebuilt on every build and not committed.
+a copy kept by hand. Beside it, ``_generated/envs/<module>_summary.md`` is the summary table
+PettingZoo's env pages open with (import, action and observation spaces, agents, state shape),
+read off envs the extension builds with the module's defaults (one per action type), so the
+table cannot drift from the code. ``_generated/`` is rebuilt on every build and not committed.
 
 In the API reference (autodoc), the env modules' docstrings are replaced by a link to their
 page, and the AEC factories ``env`` / ``raw_env`` (whose docstrings append the module's) keep
@@ -34,7 +37,13 @@ import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+import herd_marl.actions
 import herd_marl.envs
+import herd_marl.play
+from herd_marl.registry import discover
 
 if TYPE_CHECKING:  # Sphinx is the docs extra's; the tests import this module without it
     from sphinx.application import Sphinx
@@ -84,18 +93,143 @@ def specification_markdown(doc: str) -> str:
     return "\n".join(out) + "\n"
 
 
+def action_types() -> list[str]:
+    """The names of the action types every env accepts (``action_type=...``), as
+    :func:`herd_marl.actions.make_action_type` knows them."""
+    return list(herd_marl.actions._ACTION_TYPES)
+
+
+def _role(agent: str) -> str:
+    """An agent's role, the prefix of its name (``herder`` of ``herder_0``)."""
+    return agent.rpartition("_")[0] or agent
+
+
+def _shape(space: spaces.Space[Any]) -> str:
+    return f"`{space.shape}`"
+
+
+def _values(space: spaces.Space[Any]) -> str:
+    """A space's values as PettingZoo's tables give them: ``Discrete(6)``, a uniform ``Box`` by
+    its repr, a Box with per-index bounds by its overall range."""
+    if isinstance(space, spaces.Box):
+        low, high = float(space.low.min()), float(space.high.max())
+        if (space.low == low).all() and (space.high == high).all():
+            return f"`{space!r}`"
+        return f"[{low:g}, {high:g}] (per index: Observation Space below)"
+    return f"`{space!r}`"
+
+
+def _arguments(kwargs: dict[str, Any]) -> str:
+    return ", ".join(f"{key}={value!r}" for key, value in kwargs.items())
+
+
+def _by_action_type(cells: dict[str, str]) -> str:
+    """``cell (abstract, concrete), other (continuous)``: action types grouped by equal cells."""
+    groups: dict[str, list[str]] = {}
+    for action_type, cell in cells.items():
+        groups.setdefault(cell, []).append(f'`"{action_type}"`')
+    return "; ".join(f"{cell} ({', '.join(names)})" for cell, names in groups.items())
+
+
+def summary_markdown(name: str) -> str:
+    """The summary table of env module ``name``, as a MyST ``list-table``: PettingZoo's rows
+    (Import, Actions, Parallel API, Manual control, Agents, Agents count, Action shape, Action
+    values, Observation shape, Observation values, State shape), read off the env built with
+    the module's defaults and once per action type; a role that only a declared variant of the
+    module's ``ENTRY`` has (hunting_v0's learnable prey) gets its own agent and observation
+    rows, built with that variant's arguments."""
+    registered = discover()[name]
+    make = registered.module.parallel_env
+    default_type = inspect.signature(make).parameters["action_type"].default
+    types = [default_type, *sorted(t for t in action_types() if t != default_type)]
+    envs = {t: make(action_type=t) for t in types}
+    env = envs[default_type]
+    if not isinstance(env, ParallelEnv):
+        raise TypeError(f"{name}.parallel_env() is not a PettingZoo ParallelEnv: {type(env)}")
+    agents = list(env.possible_agents)
+    roles = {_role(a): a for a in agents}
+    extra: dict[str, tuple[dict[str, Any], ParallelEnv]] = {}  # role -> (variant, env)
+    for variant in registered.entry.variants:
+        variant_env = make(**variant)
+        for agent in variant_env.possible_agents:
+            if _role(agent) not in roles and _role(agent) not in extra:
+                extra[_role(agent)] = (dict(variant), variant_env)
+
+    def per_role(cell: Any) -> str:
+        if len(roles) == 1:
+            return str(cell(env.observation_space(agents[0])))
+        return "; ".join(f"{cell(env.observation_space(a))} (`{r}_*`)" for r, a in roles.items())
+
+    kind = {
+        t: "discrete" if isinstance(e.action_space(agents[0]), spaces.Discrete) else "continuous"
+        for t, e in envs.items()
+    }
+    first = agents[0]
+    rows = [
+        ("Import", f"`from herd_marl.envs import {name}`"),
+        ("Actions", _by_action_type({t: k.capitalize() for t, k in kind.items()})),
+        ("Parallel API", f"Yes (`{name}.parallel_env()`; the AEC API: `{name}.env()`)"),
+        (
+            "Manual control",
+            f"Yes (`python -m herd_marl.play {name}`)"
+            if name in herd_marl.play.env_names()
+            else "No",
+        ),
+        ("Agents", f"`agents= {agents}`"),
+        ("Agents count", f"{len(agents)} (`{registered.entry.team_argument}`)"),
+        (
+            "Action shape",
+            _by_action_type({t: _shape(e.action_space(first)) for t, e in envs.items()}),
+        ),
+        (
+            "Action values",
+            _by_action_type({t: _values(e.action_space(first)) for t, e in envs.items()}),
+        ),
+        ("Observation shape", per_role(_shape)),
+        ("Observation values", per_role(_values)),
+        ("State shape", f"`{env.state_space.shape}`"),
+    ]
+    for role, (variant, variant_env) in extra.items():
+        agent = next(a for a in variant_env.possible_agents if _role(a) == role)
+        with_args = f"with `{_arguments(variant)}`"
+        rows += [
+            (f"Agents (`{role}_*`)", f"`agents= {list(variant_env.possible_agents)}` {with_args}"),
+            (f"Observation shape (`{role}_*`)", _shape(variant_env.observation_space(agent))),
+            (f"Observation values (`{role}_*`)", _values(variant_env.observation_space(agent))),
+        ]
+    for e in (*envs.values(), *(v for _, v in extra.values())):
+        e.close()
+    lines = [
+        # a colon fence: a backtick fence's info string may not contain backticks
+        f":::{{list-table}} `{name}.parallel_env()` with its defaults "
+        f'(`action_type="{default_type}"`; the rows on actions give every action type)',
+        ":header-rows: 0",
+        ":stub-columns: 1",
+        ":widths: 1 3",
+        ":class: env-summary",
+        "",
+    ]
+    for key, value in rows:
+        lines += [f"* - {key}", f"  - {value}"]
+    return "\n".join([*lines, ":::", ""])
+
+
+def _write_if_changed(path: Path, text: str) -> None:
+    if not path.exists() or path.read_text() != text:  # unchanged files keep the cache
+        path.write_text(text)
+
+
 def _write_specifications(app: Sphinx) -> None:
-    """``builder-inited``: write ``_generated/envs/<module>.md`` for every env module."""
+    """``builder-inited``: write ``_generated/envs/<module>.md`` (the specification) and
+    ``_generated/envs/<module>_summary.md`` (the summary table) for every env module."""
     folder = Path(app.srcdir) / GENERATED / "envs"
     folder.mkdir(parents=True, exist_ok=True)
     for name in env_modules():
         module = importlib.import_module(f"herd_marl.envs.{name}")
         if not module.__doc__:
             raise ValueError(f"herd_marl.envs.{name} has no docstring: its page would be empty")
-        text = specification_markdown(module.__doc__)
-        path = folder / f"{name}.md"
-        if not path.exists() or path.read_text() != text:  # unchanged files keep the cache
-            path.write_text(text)
+        _write_if_changed(folder / f"{name}.md", specification_markdown(module.__doc__))
+        _write_if_changed(folder / f"{name}_summary.md", summary_markdown(name))
 
 
 def _env_docstrings(
