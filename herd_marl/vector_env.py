@@ -40,6 +40,7 @@ from herd_marl.tasks.base import option_array
 from herd_marl.tasks.herding import (
     FEATURES,
     OBSERVATION,
+    HerdingScore,
     HerdingTask,
     herder_velocities_one,
     herding_observation,
@@ -47,6 +48,7 @@ from herd_marl.tasks.herding import (
     herding_velocities,
     herding_velocities_parallel,
     observe_one,
+    team_reward,
 )
 from herd_marl.vector_starts import StartRules, sample_starts
 from herd_marl.world import World
@@ -92,7 +94,8 @@ def _step_numba(
     dist: FloatArray,
     d2: FloatArray,
     escapes: NDArray[np.int64],
-    score: FloatArray,
+    score: HerdingScore,
+    max_cycles: int,
     prev_d2: FloatArray,
     cycles: NDArray[np.int64],
     reward: NDArray[np.float32],
@@ -113,7 +116,8 @@ def _step_numba(
     reward run sub-env by sub-env (decoding with ``sqrt`` for CPython's ``hypot``: equal to
     rounding). ``touch``, ``lane_escapes`` (groups, W), ``pairs`` and ``data`` (groups,
     capacity, ...) are the physics' scratch, ``dist`` (B, N) the observation's; ``physics``
-    holds (arena radius, substep, bias coefficient), ``score`` what :func:`_score_one` takes.
+    holds (arena radius, substep, bias coefficient), ``score`` and ``max_cycles`` what
+    :func:`_score_one` takes.
     """
     envs = pos.shape[0]
     bodies = pos.shape[1]
@@ -191,7 +195,7 @@ def _step_numba(
                 out32[b],
                 dist[b],
             )
-            _score_one(b, out, d2, score, prev_d2, cycles, reward, flags, success, info)
+            _score_one(b, out, d2, score, max_cycles, prev_d2, cycles, reward, flags, success, info)
 
 
 _step_serial, _step_parallel = njit_batched(_step_numba)
@@ -206,7 +210,8 @@ def _score_one(
     b: int,
     obs: FloatArray,
     d2: FloatArray,
-    score: FloatArray,
+    score: HerdingScore,
+    max_cycles: int,
     prev_d2: FloatArray,
     cycles: NDArray[np.int64],
     reward: NDArray[np.float32],
@@ -214,22 +219,17 @@ def _score_one(
     success: NDArray[np.bool_],
     info: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """Sub-env b's step outcome from its new d2 and observation ``obs`` (B, M, D): success
-    (d2 < goal radius), the team reward ``-step_penalty + progress_weight (d2_prev - d2) +
-    success_bonus [success]`` (computed in float64, as the PettingZoo env does, then stored as
-    float32) and truncation at ``max_cycles``, written for every herder: ``reward`` (B, M),
-    ``flags`` (2, B, M) (terminated, truncated), ``success`` (B,) and ``info`` (3, B, M) (d1,
-    d2, theta). ``score`` = (goal radius, step penalty, progress weight, success bonus,
-    max_cycles)."""
+    """Sub-env b's step outcome from its new d2 and observation ``obs`` (B, M, D): success and
+    the team reward (:func:`~herd_marl.tasks.herding.team_reward`, in float64 as the PettingZoo
+    env computes it, then stored as float32) and truncation at ``max_cycles``, written for
+    every herder: ``reward`` (B, M), ``flags`` (2, B, M) (terminated, truncated), ``success``
+    (B,) and ``info`` (3, B, M) (d1, d2, theta)."""
     value = d2[b]
-    hit = value < score[0]
-    r = -score[1] + score[2] * (prev_d2[b] - value)
-    if hit:
-        r += score[3]
+    r, hit = team_reward(prev_d2[b], value, score)
     success[b] = hit
     prev_d2[b] = value
     cycles[b] += 1
-    cut = cycles[b] >= score[4]
+    cut = cycles[b] >= max_cycles
     for i in range(reward.shape[1]):
         reward[b, i] = r
         flags[0, b, i] = hit
@@ -242,7 +242,8 @@ def _score_one(
 def _score(
     obs: FloatArray,
     d2: FloatArray,
-    score: FloatArray,
+    score: HerdingScore,
+    max_cycles: int,
     prev_d2: FloatArray,
     cycles: NDArray[np.int64],
     reward: NDArray[np.float32],
@@ -252,7 +253,7 @@ def _score(
 ) -> None:  # pragma: no cover - compiled
     """:func:`_score_one` for every sub-env (the pymunk backend's step)."""
     for b in prange(d2.shape[0]):
-        _score_one(b, obs, d2, score, prev_d2, cycles, reward, flags, success, info)
+        _score_one(b, obs, d2, score, max_cycles, prev_d2, cycles, reward, flags, success, info)
 
 
 _score_serial, _score_parallel = njit_batched(_score)
@@ -322,11 +323,6 @@ class HerdingVectorEnv:
         self._cycles = np.zeros(b, dtype=np.int64)
         self._escapes = np.zeros(b, dtype=np.int64)
         self._dist = np.zeros((b, n))
-        p = task.params
-        self._score = np.array(
-            [p.goal_radius, p.step_penalty, p.progress_weight, p.success_bonus, self.max_cycles],
-            dtype=np.float64,
-        )
         self._field = np.array(task.behaviour.kernel_args)
         self._all = np.arange(b, dtype=np.intp)
         self._no_moves = np.zeros((b, 0, 2))  # the moves of discrete actions: none
@@ -695,7 +691,8 @@ class HerdingVectorEnv:
             self._dist,
             self._d2,
             self._escapes,
-            self._score,
+            self.task.score,
+            self.max_cycles,
             self._prev_d2,
             self._cycles,
             *outcome,
@@ -760,7 +757,15 @@ class HerdingVectorEnv:
             self._read_world(b)
         self._observe(self._all)
         kernel = _score_parallel if self.num_envs >= PARALLEL_FROM else _score_serial
-        kernel(self._obs, self._d2, self._score, self._prev_d2, self._cycles, *outcome)
+        kernel(
+            self._obs,
+            self._d2,
+            self.task.score,
+            self.max_cycles,
+            self._prev_d2,
+            self._cycles,
+            *outcome,
+        )
 
     def close(self) -> None:
         """Release the sub-envs' worlds (pymunk backend); the env cannot be reset or stepped

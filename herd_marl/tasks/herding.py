@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
@@ -63,6 +63,7 @@ __all__ = [
     "STATE",
     "DriveFromBehind",
     "HerdingParams",
+    "HerdingScore",
     "HerdingTask",
 ]
 
@@ -194,6 +195,42 @@ class HerdingParams:
         return (self.goal_x, self.goal_y)
 
 
+class HerdingScore(NamedTuple):
+    """The numbers of herding's reward and success, as the compiled kernels take them (a named
+    bundle: :func:`team_reward` reads ``score.goal_radius``, not ``score[0]``)."""
+
+    goal_radius: float
+    step_penalty: float
+    progress_weight: float
+    success_bonus: float
+
+    @classmethod
+    def of(cls, params: HerdingParams) -> HerdingScore:
+        return cls(
+            params.goal_radius, params.step_penalty, params.progress_weight, params.success_bonus
+        )
+
+
+@njit(inline="always")
+def team_reward(prev_d2: float, d2: float, score: HerdingScore) -> tuple[float, bool]:
+    """The team reward of a step that moved the flock's COM from ``prev_d2`` to ``d2`` metres
+    from the goal, and whether it reached the goal (d2 < goal radius):
+    ``-step_penalty + progress_weight (d2_prev - d2) + success_bonus [success]``, in float64.
+
+    The one statement of herding's reward: the vector env's kernels inline it, the PettingZoo
+    env runs the same source as Python (``team_reward.py_func``), so the two agree bit for bit.
+    """
+    hit = d2 < score.goal_radius
+    reward = -score.step_penalty + score.progress_weight * (prev_d2 - d2)
+    if hit:
+        reward += score.success_bonus
+    return reward, hit
+
+
+_team_reward = team_reward.py_func
+""":func:`team_reward` as plain Python, for the PettingZoo env's one env per call."""
+
+
 class HerdingTask(Task):
     """M herders (learnable) and N sheep (scripted by ``behaviour``, eq. 1-4 by default).
 
@@ -255,6 +292,8 @@ class HerdingTask(Task):
         fastest = max(flock_params.sheep_max_speed, speed)
         self.state_columns = STATE.resolve(symbols | {"N": num_sheep, "v_f": fastest})
         """The global state's layout with this task's bounds and sizes."""
+        self.score = HerdingScore.of(params)
+        """The reward's and success's numbers (:func:`team_reward`)."""
         self._obs_space = self.observation_columns.box()
         high = self.state_columns.high
         self._state_space = spaces.Box(-high.astype(np.float32), high.astype(np.float32))
@@ -435,7 +474,6 @@ class HerdingTask(Task):
         return {"sheep": self.behaviour(sheep, world.sheep_velocities, world.herder_positions, rng)}
 
     def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
-        p = self.params
         obs = self._scratch  # float64 work rows (a batch of one env); never handed out
         obs32 = np.empty(obs.shape, _FLOAT32)
         columns = self.observation_columns
@@ -453,12 +491,9 @@ class HerdingTask(Task):
             self._d2,
         )
         d2 = float(self._d2[0])
-        success = d2 < p.goal_radius
-        reward = 0.0
-        if not first:
-            reward = -p.step_penalty + p.progress_weight * (self._prev_d2 - d2)
-            if success:
-                reward += p.success_bonus
+        reward, success = _team_reward(self._prev_d2, d2, self.score)
+        if first:
+            reward = 0.0
         self._prev_d2 = d2
         # d1 and theta are never clipped by their bounds; one tolist gives plain floats
         features = obs[0, :, FEATURES].tolist()
