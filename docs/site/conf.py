@@ -93,4 +93,4 @@ html_theme = "furo"
 html_title = "herd_marl"
 html_static_path = ["_static"]
 html_css_files = ["herd.css"]
-"""The site's styles: wide benchmark tables scroll sideways, one line per cell (_static/herd.css)."""
+"""The site's styles (_static/herd.css): wide benchmark tables scroll sideways, a line per cell."""
