@@ -146,3 +146,26 @@ def test_herding_state_is_laid_out_as_its_layout_says():
     )
     np.testing.assert_allclose(state[columns.slice("goal")], task.goal, atol=1e-6)
     assert OBSERVATION.fixed_start("d1") == 9 and STATE.blocks[-1].name == "goal"
+
+
+@pytest.mark.parametrize("name", ["herding_v0", "tracking_v0", "hunting_v0"])
+def test_every_env_specification_states_its_layouts_tables(name):
+    import importlib
+
+    module = importlib.import_module(f"herd_marl.envs.{name}")
+    task = importlib.import_module(f"herd_marl.tasks.{name.removesuffix('_v0')}")
+    layouts = [v for v in vars(task).values() if isinstance(v, Layout)]
+    assert len(layouts) >= 2
+    for layout in layouts:
+        assert layout.table() in module.__doc__
+    assert "{{" not in module.__doc__ and module.env.__doc__.endswith(module.__doc__)
+
+
+def test_fill_tables_refuses_a_missing_or_unknown_marker():
+    from herd_marl.tasks.layout import fill_tables
+
+    assert fill_tables("a\n{{x table}}\nb", {"x": PAIR}) == f"a\n{PAIR.table()}\nb"
+    with pytest.raises(ValueError, match=r"has no \{\{y table\}\}"):
+        fill_tables("{{x table}}", {"y": PAIR})
+    with pytest.raises(ValueError, match=r"marker \{\{z table\}\} names no layout"):
+        fill_tables("{{x table}} {{z table}}", {"x": PAIR})

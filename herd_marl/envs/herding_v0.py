@@ -38,23 +38,15 @@ the wall. Control runs at $f = 20$ Hz.
 ### Observation Space
 Each herder observes a `Box(float32)` vector of length $12 + 2 (M - 1) + 2 K$, with
 $K = \min(k_o, N)$ ($k_o$ = `observed_sheep` = 5). Positions in metres, velocities in m/s,
-angles in radians; $R = D / 2$; $p$ is the herder's position and $\bar p$ the flock's centre
-of mass (COM). Values are clipped to the bounds.
+angles in radians; $R = D / 2$, $v_h = 1.5$ m/s the herders' top speed; $p$ is the herder's
+position and $\bar p$ the flock's centre of mass (COM). Values are clipped to the bounds.
 
-| index | observation | min | max |
-|---|---|---|---|
-| 0, 1 | own position x, y | $-R$ | $R$ |
-| 2, 3 | own velocity x, y | $-3$ | $3$ |
-| 4, 5 | goal minus own position, $P_G - p$ | $-D$ | $D$ |
-| 6, 7 | flock COM minus own position, $\bar p - p$ | $-D$ | $D$ |
-| 8 | flock spread, the mean sheep distance to the COM | $0$ | $R$ |
-| 9 | $d_1 = \lVert P_G - p \rVert$, the herder-to-goal distance | $0$ | $D$ |
-| 10 | $d_2 = \lVert P_G - \bar p \rVert$, the COM-to-goal distance | $0$ | $D$ |
-| 11 | $\theta$, signed angle from $P_G - p$ to $P_G - \bar p$, in $[-\pi, \pi)$ | $-\pi$ | $\pi$ |
-| 12 ... 11 + 2(M-1) | other herders minus own position, agent order, self skipped | $-D$ | $D$ |
-| then 2 K | the K nearest sheep minus own position, nearest first | $-D$ | $D$ |
+{{observation table}}
 
 All herders have identical observation and action spaces (parameter sharing works as is).
+`state()` is a `Box(float32)` vector, clipped to its bounds ($v_m$ the sheep's top speed):
+
+{{state table}}
 
 ### Rewards
 One shared team reward per step, the same for every herder:
@@ -113,12 +105,15 @@ from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
 from herd_marl.registry import EnvEntry
-from herd_marl.tasks.herding import DriveFromBehind, HerdingParams, HerdingTask
+from herd_marl.tasks.herding import OBSERVATION, STATE, DriveFromBehind, HerdingParams, HerdingTask
+from herd_marl.tasks.layout import fill_tables
 from herd_marl.vector_env import HerdingVectorEnv
 
 __all__ = ["ENTRY", "env", "make_task", "parallel_env", "raw_env", "torchrl_env", "vector_env"]
 
 NAME = "herding_v0"
+
+__doc__ = fill_tables(__doc__, {"observation": OBSERVATION, "state": STATE})
 
 
 def parallel_env(

@@ -32,31 +32,16 @@ of a captured prey is all zeros, so sizes never change.
 
 Each hunter observes a `Box(float32)` vector of length $5 + 2 (M - 1) + 5 K$:
 
-| index | observation | min | max |
-|---|---|---|---|
-| 0, 1 | own position x, y | $-R$ | $R$ |
-| 2, 3 | own velocity x, y | $-2 v_h$ | $2 v_h$ |
-| 4 | fraction of the prey still free | $0$ | $1$ |
-| 5 ... 4 + 2(M-1) | other hunters minus own position, in agent order, self skipped | $-D$ | $D$ |
-| o + 5k, o + 5k + 1 | prey k minus own position ($o = 5 + 2(M-1)$, $k < K$) | $-D$ | $D$ |
-| o + 5k + 2, o + 5k + 3 | prey k's velocity x, y | $-2 v_p$ | $2 v_p$ |
-| o + 5k + 4 | 1 if prey k is free, else 0 | $0$ | $1$ |
+{{hunter observation table}}
 
 Each learnable prey observes a `Box(float32)` vector of length $5 + 4 M + 3 (K - 1)$:
 
-| index | observation | min | max |
-|---|---|---|---|
-| 0, 1 | own position x, y | $-R$ | $R$ |
-| 2, 3 | own velocity x, y | $-2 v_p$ | $2 v_p$ |
-| 4 | own distance to the wall, $R - \lVert p \rVert$ | $0$ | $R$ |
-| 5 + 4j, 6 + 4j | hunter j minus own position ($j < M$) | $-D$ | $D$ |
-| 7 + 4j, 8 + 4j | hunter j's velocity x, y | $-2 v_h$ | $2 v_h$ |
-| q + 3i, q + 3i + 1 | other prey i minus own position ($q = 5 + 4M$, self skipped) | $-D$ | $D$ |
-| q + 3i + 2 | 1 if that prey is free, else 0 | $0$ | $1$ |
+{{prey observation table}}
 
 A captured prey's last observation is taken from where it was captured, with zero velocity.
-`state()` is a `Box(float32)` vector: hunter positions (2M) and velocities (2M), prey
-positions (2K) and velocities (2K), zero for captured prey, then one free flag per prey (K).
+`state()` is a `Box(float32)` vector, clipped to its bounds (captured prey read zero):
+
+{{state table}}
 
 ## Rewards
 Every hunter gets `capture_reward` $c = 1$ per prey captured on the step (a team reward;
@@ -113,11 +98,28 @@ from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
 from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
-from herd_marl.tasks.hunting import CutOffAgainstWall, HuntingParams, HuntingTask
+from herd_marl.tasks.hunting import (
+    HUNTER_OBSERVATION,
+    PREY_OBSERVATION,
+    STATE,
+    CutOffAgainstWall,
+    HuntingParams,
+    HuntingTask,
+)
+from herd_marl.tasks.layout import fill_tables
 
 __all__ = ["ENTRY", "env", "parallel_env", "raw_env"]
 
 NAME = "hunting_v0"
+
+__doc__ = fill_tables(
+    __doc__,
+    {
+        "hunter observation": HUNTER_OBSERVATION,
+        "prey observation": PREY_OBSERVATION,
+        "state": STATE,
+    },
+)
 
 
 def parallel_env(

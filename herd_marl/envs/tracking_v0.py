@@ -45,22 +45,12 @@ $K = \min(k_o, N)$ ($k_o$ = `observed_sheep` = 5; $K = 0$ without distractors). 
 metres, velocities in m/s; $R = D / 2$, $v_h = 1.5$ m/s, $v_t = 2.5$ m/s; $p$ is the tracker's
 position and $p_t$ the target's. Values are clipped to the bounds.
 
-| index | observation | min | max |
-|---|---|---|---|
-| 0, 1 | own position x, y | $-R$ | $R$ |
-| 2, 3 | own velocity x, y | $-2 v_h$ | $2 v_h$ |
-| 4, 5 | target minus own position, $p_t - p$ | $-D$ | $D$ |
-| 6, 7 | target velocity x, y | $-2 v_t$ | $2 v_t$ |
-| 8 | distance from this tracker to the target, $\lVert p_t - p \rVert$ | $0$ | $D$ |
-| 9 | the target's distance to the wall, $R - \lVert p_t \rVert$ | $0$ | $R$ |
-| 10 | 1 if the target is tracked (any tracker within the radius), else 0 | $0$ | $1$ |
-| 11 ... 10 + 2(M-1) | other trackers minus own position, agent order, self skipped | $-D$ | $D$ |
-| then 2 K | the K nearest distractor sheep minus own position, nearest first | $-D$ | $D$ |
+{{observation table}}
 
 All trackers have identical observation and action spaces (parameter sharing works as is).
-`state()` is a `Box(float32)` vector: tracker positions (2M) and velocities (2M), target
-position (2) and velocity (2), the wander heading $(\cos \phi, \sin \phi)$, then sheep
-positions (2N) and velocities (2N).
+`state()` is a `Box(float32)` vector, clipped to its bounds ($v_m$ the sheep's top speed):
+
+{{state table}}
 
 ## Rewards
 One shared team reward per step, the same for every tracker:
@@ -115,11 +105,20 @@ from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
 from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
-from herd_marl.tasks.tracking import PursueAndSpread, TrackingParams, TrackingTask
+from herd_marl.tasks.layout import fill_tables
+from herd_marl.tasks.tracking import (
+    OBSERVATION,
+    STATE,
+    PursueAndSpread,
+    TrackingParams,
+    TrackingTask,
+)
 
 __all__ = ["ENTRY", "env", "parallel_env", "raw_env"]
 
 NAME = "tracking_v0"
+
+__doc__ = fill_tables(__doc__, {"observation": OBSERVATION, "state": STATE})
 
 
 def parallel_env(

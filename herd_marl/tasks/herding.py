@@ -65,6 +65,7 @@ __all__ = [
     "HerdingParams",
     "HerdingScore",
     "HerdingTask",
+    "team_reward",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -79,14 +80,14 @@ OBSERVATION = Layout(
     (
         Block("own_position", "own position x, y (m)", "-R", "R", width=2),
         Block("own_velocity", "own velocity x, y (m/s)", "-2 * v_h", "2 * v_h", width=2),
-        Block("goal_offset", "goal minus own position (m)", "-D", "D", width=2),
-        Block("com_offset", "flock COM minus own position (m)", "-D", "D", width=2),
+        Block("goal_offset", "goal minus own position, $P_G - p$ (m)", "-D", "D", width=2),
+        Block("com_offset", r"flock COM minus own position, $\bar p - p$ (m)", "-D", "D", width=2),
         Block("spread", "flock spread, the mean sheep distance to the COM (m)", "0", "R"),
-        Block("d1", "d1, the herder-to-goal distance (m)", "0", "D"),
-        Block("d2", "d2, the COM-to-goal distance (m)", "0", "D"),
+        Block("d1", r"$d_1 = \lVert P_G - p \rVert$, the herder-to-goal distance (m)", "0", "D"),
+        Block("d2", r"$d_2 = \lVert P_G - \bar p \rVert$, the COM-to-goal distance (m)", "0", "D"),
         Block(
             "theta",
-            "theta, the signed angle from (goal - herder) to (goal - COM), in [-pi, pi) (rad)",
+            r"$\theta$, the signed angle from $P_G - p$ to $P_G - \bar p$, in $[-\pi, \pi)$ (rad)",
             "-pi",
             "pi",
         ),

@@ -25,7 +25,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-__all__ = ["Block", "Columns", "Layout", "Record", "evaluate"]
+__all__ = ["Block", "Columns", "Layout", "Record", "evaluate", "fill_tables"]
 
 FloatArray = NDArray[np.float64]
 
@@ -313,3 +313,22 @@ def _written(terms: Mapping[str, int]) -> str:
         if c
     ]
     return " + ".join(parts) or "0"
+
+
+def fill_tables(doc: str, layouts: Mapping[str, Layout]) -> str:
+    """``doc`` with each marker ``{{NAME table}}`` replaced by the table of ``layouts[NAME]``:
+    how an env module's docstring (its specification, rendered on its documentation page)
+    states its observation and state layouts without a hand-kept copy.
+
+    Raises:
+        ValueError: a layout has no marker in ``doc``, or a marker names no layout.
+    """
+    for name, layout in layouts.items():
+        marker = f"{{{{{name} table}}}}"
+        if marker not in doc:
+            raise ValueError(f"the docstring has no {marker} for the {name!r} layout")
+        doc = doc.replace(marker, layout.table())
+    if "{{" in doc:
+        left = doc[doc.index("{{") :].split("}}", 1)[0] + "}}"
+        raise ValueError(f"the docstring's marker {left} names no layout; given: {list(layouts)}")
+    return doc
