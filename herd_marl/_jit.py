@@ -18,10 +18,11 @@ the vector env's step) registers its folder with :func:`cache_sources_of` and de
 with this :func:`njit`: their entries are stamped with the sources of herd_marl and of that
 package, so an edit of either recompiles them.
 
-Compiling the vector env's kernels takes about a minute, once per edit of the sources (the
-step kernel alone some 20-30 s on a laptop core). So that a first ``herding_v0.vector_env``
-does not look hung, the first real compilation of a kernel of one of
-:data:`VECTOR_MODULES` in a process logs :data:`VECTOR_NOTICE` (a warning of the
+Compiling the vector env's kernels takes 30-60 s, once per edit of the sources: the README's
+vector snippet (one action type, one batch size) takes 28 s from an empty cache on this
+project's 2-core machine, against 1.1 s once cached (``python -m benchmarks.first_use``). So
+that a first ``herding_v0.vector_env`` does not look hung, the first real compilation of a
+kernel of one of :data:`VECTOR_MODULES` in a process logs :data:`VECTOR_NOTICE` (a warning of the
 ``herd_marl`` logger: on stderr unless logging is configured otherwise), before it compiles.
 It is told by numba's ``numba:compile`` event, which numba sends only when it compiles, not
 when it loads a kernel from the cache: with a warm cache nothing is logged.
@@ -163,8 +164,8 @@ VECTOR_MODULES = ("herd_marl.vector_env", "herd_marl.vector_starts")
 the lockstep loop of ``policies`` compiles the step kernel as its callee, so it is noticed too."""
 
 VECTOR_NOTICE = (
-    "herd_marl: compiling the vector env's numba kernels; on first use this takes about a "
-    "minute, "
+    "herd_marl: compiling the vector env's numba kernels; on first use this takes 30-60 s "
+    "(about 30 s for one action type on a 2-core machine), "
     + (
         f"and they are cached afterwards (in {os.path.join(_cache_root(), 'herd_marl')}; only "
         "an edit of herd_marl's sources compiles them again)"

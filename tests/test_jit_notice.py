@@ -2,7 +2,7 @@
 compiles a kernel of a noticed module, and not when the kernel loads from a warm cache.
 
 A tiny kernel in a temporary folder (registered with ``cache_sources_of``, so it is cached as
-herd_marl's kernels are) stands in for the vector env's, whose compilation takes a minute;
+herd_marl's kernels are) stands in for the vector env's, whose compilation takes 30-60 s;
 each run is a new interpreter with its own ``NUMBA_CACHE_DIR``.
 """
 
@@ -64,7 +64,7 @@ def test_the_notice_is_logged_when_compiling_and_not_from_a_warm_cache(tmp_path)
 def test_the_vector_env_modules_carry_the_notice():
     assert set(_jit.VECTOR_MODULES) <= set(_jit._NOTICES.notices)
     assert all(_jit._NOTICES.notices[m] == _jit.VECTOR_NOTICE for m in _jit.VECTOR_MODULES)
-    assert "about a minute" in _jit.VECTOR_NOTICE
+    assert "on first use this takes 30-60 s" in _jit.VECTOR_NOTICE
     assert ("cached afterwards" in _jit.VECTOR_NOTICE) == _jit.CACHED
     for name in _jit.VECTOR_MODULES:  # the names are the kernels' real modules
         assert (ROOT / Path(*name.split("."))).with_suffix(".py").exists(), name
