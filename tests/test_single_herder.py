@@ -49,6 +49,13 @@ def test_smoke_run_writes_every_output(tmp_path, capsys):
     # 3 + 3 evaluation episodes (eval_episodes=3, both start kinds) and the six cases
     assert "| 12/12 [" in printed.err
     assert printed.out.splitlines()[-1] == f"results written to {out}{os.sep}"
+    assert "the run so far: " in printed.out.splitlines()[-2]
+    timing = json.loads((out / "timing.json").read_text())
+    assert timing["backend"] == "pymunk" and timing["lockstep_training_seconds"] == 0.0
+    assert timing["jobs_seconds"] > 0 and timing["outputs_seconds"] > 0
+    assert timing["total_seconds"] == pytest.approx(
+        timing["jobs_seconds"] + timing["outputs_seconds"]
+    )
     for name in (
         "config.json",
         "trials.csv",

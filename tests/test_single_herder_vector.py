@@ -83,6 +83,17 @@ def test_a_crashed_vector_run_resumes_to_identical_results(tmp_path, monkeypatch
         assert (a / "trials.csv").read_bytes() == (b / "trials.csv").read_bytes(), job
         assert _result(a) == _result(b), job
     assert (straight / "trials.csv").read_bytes() == (crashed / "trials.csv").read_bytes()
+    # a rerun of a finished run re-renders its outputs: no training time is added, and the
+    # command's own timing sums every invocation
+    before = json.loads((straight / "timing.json").read_text())
+    assert before["lockstep_training_seconds"] == summary["training_wall_seconds"]
+    assert main([*ARGS, "--out", str(straight)]) == 0
+    after = json.loads((straight / "timing.json").read_text())
+    assert after["lockstep_training_seconds"] == before["lockstep_training_seconds"]
+    assert after["outputs_seconds"] > before["outputs_seconds"]
+    assert after["total_seconds"] == pytest.approx(
+        after["lockstep_training_seconds"] + after["jobs_seconds"] + after["outputs_seconds"]
+    )
     # a vector run folder is not resumed as a pymunk run
     assert main([*ARGS[2:], "--out", str(crashed)]) == 2
 

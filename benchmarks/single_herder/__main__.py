@@ -218,7 +218,8 @@ def _run_all(
 
 def _train_vector(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any]) -> float:
     """``--backend vector``: train every method's seeds in lockstep (one vector env per
-    method, the methods in parallel); returns the wall time of this training, in seconds."""
+    method, the methods in parallel); returns the wall time of this training, in seconds (0
+    when every job had finished training: a rerun that only re-renders adds no time)."""
     from .lockstep_jobs import GroupSpec, train_group
 
     groups = [
@@ -236,8 +237,8 @@ def _train_vector(args: argparse.Namespace, methods: list[Any], settings: dict[s
     # the slowest groups first, so that a pool of two is not left waiting on one of them
     groups.sort(key=lambda g: METHODS[g.method].representation != "tree")
     started = time.perf_counter()
-    _run_all(train_group, groups, args.workers, args.ray_address)
-    return time.perf_counter() - started
+    trained = _run_all(train_group, groups, args.workers, args.ray_address)
+    return time.perf_counter() - started if any(trained) else 0.0
 
 
 def _add_training_time(out: Path, seconds: float) -> dict[str, Any]:
@@ -322,6 +323,7 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
     }
     results = [done[(s.method, s.seed)] for s in specs]
     elapsed = time.perf_counter() - started
+    jobs_seconds = elapsed - (training["training_wall_seconds"] if training else 0.0)
     _merge_trials(args.out, specs)
     from .figures import make_figures
     from .report import eval_set, write_summary
@@ -339,9 +341,43 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
         smallest = smallest_tree_markdown(results, trees, eval_set(results))
         if smallest is not None:
             (args.out / "smallest_tree.md").write_text(smallest)
+    timing = _add_timing(
+        args.out, args.backend, jobs_seconds, time.perf_counter() - started - elapsed
+    )
     print(summary)
+    print(
+        f"this invocation: {time.perf_counter() - started:.0f} s; the run so far: "
+        f"{timing['total_seconds']:.0f} s (timing.json)"
+    )
     print(f"results written to {args.out}{os.sep}")
     return 0
+
+
+def _add_timing(out: Path, backend: str, jobs: float, outputs: float) -> dict[str, Any]:
+    """Add this invocation's wall times to the run folder's ``timing.json`` (sums over the
+    invocations): ``--backend vector``'s lockstep training (from ``training.json``), the jobs
+    (training on pymunk, the greedy evaluation), the outputs (summary, figures, GIFs, tree
+    exports) and their total: what the whole command costs, resumed or not."""
+    path = out / "timing.json"
+    keys = ("jobs_seconds", "outputs_seconds")
+    timing = {"backend": backend, **dict.fromkeys(keys, 0.0)}
+    if path.exists():
+        timing = read_json(path, ("backend", *keys))
+    timing["jobs_seconds"] += jobs
+    timing["outputs_seconds"] += outputs
+    lockstep = out / "training.json"
+    timing["lockstep_training_seconds"] = (
+        read_json(lockstep, ("training_wall_seconds",))["training_wall_seconds"]
+        if lockstep.exists()
+        else 0.0
+    )
+    timing["total_seconds"] = (
+        timing["lockstep_training_seconds"] + timing["jobs_seconds"] + timing["outputs_seconds"]
+    )
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(timing, indent=1))
+    os.replace(tmp, path)
+    return timing
 
 
 class _Steps:

@@ -31,8 +31,10 @@ OPTIONAL = (
     "smallest_tree.md",
     "episode_case1.gif",
     "episode_unconstrained.gif",
+    "timing.json",
 )
-"""Written only by runs with a tree method (the GIFs: by runs since they were added)."""
+"""Written only by runs with a tree method (the GIFs and timing.json: by runs since they were
+added)."""
 
 
 def publish(run: Path, docs: Path) -> list[Path]:
