@@ -100,8 +100,8 @@ def test_vectorised_herding_section_states_measured_numbers_and_links_its_site_p
     for adapter in ("gymnasium.make_vec", "herding_v0.torchrl_env", "cleanrl_ippo_vector.py"):
         assert adapter in section
     bullets = [b for b in re.split(r"\n- ", section.split("\n\nMore on")[0])[1:] if "docs/" in b]
-    # throughput, the contact model's fidelity, multi-herder time, tabular learners in lockstep
-    assert len(bullets) == 4
+    # first use, throughput, the contact model's fidelity, multi-herder time, tabular learners
+    assert len(bullets) == 5
     for bullet in bullets:
         _check_bullet_numbers(bullet)
     assert "throughput_vector.png" in section and (ROOT / "docs" / "throughput_vector.png").exists()
@@ -110,13 +110,14 @@ def test_vectorised_herding_section_states_measured_numbers_and_links_its_site_p
 
 
 def test_vector_backend_section_states_its_measured_times_and_agreement():
-    section = _section("The single-herder benchmark in a minute")
+    section = _section("The single-herder benchmark on the vector env")
     assert "--backend vector" in section and "BatchedTreeLearners" in section
     items = [b.split("\n\n")[0] for b in re.split(r"\n- ", section)[1:]]
     bullets = [b for b in items if "docs/" in b]
-    assert len(bullets) == 2  # the training times, the agreement
-    for bullet in bullets:
-        _check_bullet_numbers(bullet)
+    # the whole command's time (read from its timing.json in test_readme_claims), then the
+    # training times and the agreement of the backends
+    assert len(bullets) == 2 and "timing.json" in bullets[0]
+    _check_bullet_numbers(bullets[1])
     assert (ROOT / "docs" / "backends.png").exists()
 
 
