@@ -10,11 +10,14 @@ that moves a cell fails here until the README says so.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+from benchmarks.scaling_figure import read_table
 
 ROOT = Path(__file__).resolve().parents[1]
 README = " ".join((ROOT / "README.md").read_text().split())
@@ -40,33 +43,21 @@ class Entry:
         return f"{self.rate:.2f} [{self.low:.2f}, {self.high:.2f}]"
 
 
-_ENTRY = re.compile(r"(\d\.\d\d) \[(\d\.\d\d), (\d\.\d\d)\](?:, (\d+\.\d) s)?$")
+def read_entries(path: Path) -> dict[tuple[str, int, int], Entry]:
+    """Every (policy, M, N) entry of the scaling page's tables ("-", not run, left out), read
+    by the study's own table reader."""
+    rows, _ = read_table(path)
+    return {
+        (r["policy"], r["num_herders"], r["num_sheep"]): Entry(
+            r["success_rate"],
+            *r["success_ci"],
+            None if math.isnan(r["time_to_goal_s"]) else r["time_to_goal_s"],
+        )
+        for r in rows
+    }
 
 
-def parse_tables(text: str) -> dict[tuple[str, int, int], Entry]:
-    """Every (policy, M, N) entry of every table of a scaling page; "-" (not run) left out."""
-    table: dict[tuple[str, int, int], Entry] = {}
-    for block in text.split("\n\n"):
-        lines = [line for line in block.splitlines() if line.startswith("|")]
-        if len(lines) < 3 or not lines[0].startswith("| M herders | N sheep |"):
-            continue
-        policies = [cell.strip() for cell in lines[0].strip("|").split("|")][2:]
-        for line in lines[2:]:
-            cells = [cell.strip() for cell in line.strip("|").split("|")]
-            m, n = int(cells[0]), int(cells[1])
-            for policy, cell in zip(policies, cells[2:], strict=True):
-                if cell == "-":
-                    continue
-                match = _ENTRY.match(cell)
-                assert match, f"unreadable cell {cell!r} ({policy}, M = {m}, N = {n})"
-                rate, low, high, seconds = match.groups()
-                table[(policy, m, n)] = Entry(
-                    float(rate), float(low), float(high), float(seconds) if seconds else None
-                )
-    return table
-
-
-TABLE = parse_tables((ROOT / "docs" / "scaling.md").read_text())
+TABLE = read_entries(ROOT / "docs" / "scaling.md")
 
 
 def best_scripted(m: int, n: int) -> Entry:
@@ -222,23 +213,6 @@ def test_the_backends_part_where_bodies_crowd():
     )
 
 
-@pytest.mark.parametrize(
-    ("text", "expected"),
-    [
-        ("| M herders | N sheep | a |\n|---|---|---|\n| 1 | 5 | 0.50 [0.40, 0.60], 6.1 s |", 0.5),
-        ("| M herders | N sheep | a |\n|---|---|---|\n| 1 | 5 | - |", None),
-    ],
-)
-def test_the_parser_reads_an_entry_and_skips_a_dash(text, expected):
-    table = parse_tables(text)
-    assert (table[("a", 1, 5)].rate if table else None) == expected
-
-
-def test_the_parser_refuses_a_cell_it_cannot_read():
-    with pytest.raises(AssertionError, match="unreadable cell"):
-        parse_tables("| M herders | N sheep | a |\n|---|---|---|\n| 1 | 5 | about half |")
-
-
 def test_the_vector_commands_time_is_its_timing_file():
     import json
 
@@ -256,3 +230,37 @@ def test_the_vector_commands_time_is_its_timing_file():
     assert "--backend vector" in command and "--seeds 0 1 2 3 4" in command
     summary = json.loads((ROOT / "docs" / "single_herder_vector" / "summary.json").read_text())
     assert len(summary["methods"]) * 5 == 15
+
+
+def test_the_single_herder_headlines_are_the_published_summary():
+    import json
+
+    methods = json.loads((ROOT / "docs" / "single_herder" / "summary.json").read_text())["methods"]
+    aa, ca = (methods[m]["training_success_at_2000"]["mean"] for m in ("AA", "CA"))
+    assert aa > ca
+    said(f"is {aa:.2f} for AA and {ca:.2f} for CA (5 seeds;")
+    assert all(len(methods[m]["seeds"]) == 5 for m in ("AA", "CA"))
+    leaves = methods["AA:distilled"]["leaves"]
+    held = [
+        methods["AA:distilled"][f"greedy_held_out_{k}"]["mean"]
+        for k in ("constrained", "unconstrained")
+    ]
+    grid = methods["AA"]["greedy_held_out_unconstrained"]["mean"]
+    assert held[1] > grid
+    said(
+        f"(`AA:distilled`, {leaves['mean']:.0f} [{leaves['min']:.0f}, {leaves['max']:.0f}] leaves)"
+        f" succeeds on {held[0]:.2f} of the held-out constrained starts and {held[1]:.2f} of the "
+        f"unconstrained ones, where AA's grid gets {grid:.2f}"
+    )
+
+
+def test_the_backends_ratio_is_the_quotient_of_its_times():
+    text = " ".join((ROOT / "docs" / "backends.md").read_text().split())
+    match = re.search(r"vector ([\d.]+) s \(wall\), pymunk ([\d.]+) s .*?, ([\d.]+)x", text)
+    assert match, "the training-time line of docs/backends.md"
+    vector, pymunk, ratio = (float(g) for g in match.groups())
+    assert round(pymunk / vector, 1) == ratio
+    said(f"took {vector} s on the vector env and {pymunk} s on the pymunk env, {ratio}x")
+    overlap = re.search(r"(\d+) of (\d+) quantities overlap", text)
+    assert overlap and overlap.group(1) == overlap.group(2)
+    said(f"{overlap.group(1)} of {overlap.group(2)} quantities")
