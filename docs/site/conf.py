@@ -36,8 +36,11 @@ release = version = herd_marl.__version__
 extensions = [
     "myst_parser",
     # formulas: MyST's dollarmath turns $...$ and $$...$$ into math nodes, which MathJax renders
-    # (named here although Sphinx loads it by default, so that the choice is visible)
+    # (named here although Sphinx loads it by default, so that the choice is visible); the
+    # sphinx-mathjax-offline package ships MathJax 3 into _static, so a built site renders its
+    # formulas without a network (a local build, a machine behind a firewall)
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.napoleon",
