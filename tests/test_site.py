@@ -443,7 +443,8 @@ def test_wide_tables_scroll_one_line_per_cell(built_site):
     table = container[: container.index("</table>")]
     assert "aa-independent" in table and "ippo-cleanrl" in table  # the 11-column table
     single = (built_site / "benchmarks" / "single_herder.html").read_text()
-    assert single.count('class="wide-table sticky-first') == 3
+    # the summaries of the published run, the vector run, the validation sweep and the variants
+    assert single.count('class="wide-table sticky-first') == 4
 
 
 def test_no_page_speaks_of_how_the_project_is_run(built_site):
