@@ -35,13 +35,21 @@ in distribution (the fidelity tests compare success rates, times to goal and flo
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit
 
-__all__ = ["CONTACT_SLOP", "ContactModel", "advance_lanes", "bias_coefficient", "contact_capacity"]
+__all__ = [
+    "CONTACT_SLOP",
+    "ContactModel",
+    "StepConstants",
+    "advance_lanes",
+    "bias_coefficient",
+    "contact_capacity",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -62,6 +70,15 @@ def contact_capacity(bodies: int) -> int:
     """Room for contacts per env: circles touch at most 6 of their size, so 4 pairs per body
     plus one wall contact each is ample; contacts beyond it are dropped (never seen)."""
     return 5 * bodies + 8
+
+
+class StepConstants(NamedTuple):
+    """The scalars of :func:`advance_lanes` as a compiled step passes them on, by name."""
+
+    arena_radius: float
+    substep_dt: float
+    substeps: int
+    bias_coef: float
 
 
 class ContactModel:
@@ -90,6 +107,11 @@ class ContactModel:
         self.substeps = int(substeps)
         self.bias_coef = bias_coefficient(substep_dt)
         self.capacity = contact_capacity(len(self.radius))
+
+    @property
+    def constants(self) -> StepConstants:
+        """The model's scalars as one named bundle."""
+        return StepConstants(self.arena_radius, self.substep_dt, self.substeps, self.bias_coef)
 
 
 @njit(inline="always")

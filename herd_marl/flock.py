@@ -27,7 +27,7 @@ the simulation uses every step and that a test pins to the reference.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +38,7 @@ from herd_marl.config import FlockParams
 __all__ = [
     "EPS",
     "LANES",
+    "FieldConstants",
     "PotentialField",
     "SheepBehaviour",
     "cap_speed",
@@ -316,9 +317,26 @@ def field_lanes(
     _herders_wall_cap(bodies, m, k3, k4, max_speed, arena_radius, eps, out)
 
 
-def _kernel_args(params: FlockParams, arena_radius: float) -> tuple[float, ...]:
+class FieldConstants(NamedTuple):
+    """The constants of eq. 1-4 as the compiled field takes them: a named bundle, so a kernel
+    reads ``field.k3``, not ``field[2]``; in this order they are also the scalar arguments of
+    :func:`field_into`, :func:`field_lanes` and :func:`_field_kernel` (``*field``)."""
+
+    k1: float
+    k2: float
+    k3: float
+    k4: float
+    shift: float
+    max_speed: float
+    """The sheep's top speed v_m (m/s)."""
+    arena_radius: float
+    eps: float
+    """The floor under distances that divide (m)."""
+
+
+def _kernel_args(params: FlockParams, arena_radius: float) -> FieldConstants:
     """The scalar arguments of :func:`_field_kernel` after the two position arrays."""
-    return (
+    return FieldConstants(
         params.k1,
         params.k2,
         params.k3,
@@ -384,8 +402,8 @@ class PotentialField:
         return self._arena_radius
 
     @property
-    def kernel_args(self) -> tuple[float, ...]:
-        """The scalars :func:`field_into` takes after the two position arrays."""
+    def kernel_args(self) -> FieldConstants:
+        """The scalars :func:`field_into` takes after the two position arrays, by name."""
         return self._args
 
     def __call__(

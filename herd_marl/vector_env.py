@@ -33,8 +33,8 @@ from numpy.typing import NDArray
 
 from herd_marl._jit import njit, njit_batched
 from herd_marl.actions import CONTINUOUS, make_action_type
-from herd_marl.circle_physics import ContactModel, advance_lanes
-from herd_marl.flock import LANES, field_lanes
+from herd_marl.circle_physics import ContactModel, StepConstants, advance_lanes
+from herd_marl.flock import LANES, FieldConstants, field_lanes
 from herd_marl.starts import flock_com_limit, settled_formation
 from herd_marl.tasks.base import option_array
 from herd_marl.tasks.herding import (
@@ -74,15 +74,14 @@ def _step_numba(
     moves: FloatArray,
     table: FloatArray,
     coefficients: FloatArray,
-    field: FloatArray,
+    field: FieldConstants,
     lanes: FloatArray,
     herder_moves: FloatArray,
     touch: NDArray[np.int64],
     lane_escapes: NDArray[np.int64],
     radius: FloatArray,
     inv_mass: FloatArray,
-    physics: FloatArray,
-    substeps: int,
+    physics: StepConstants,
     pairs: NDArray[np.int64],
     data: FloatArray,
     goal: FloatArray,
@@ -116,7 +115,8 @@ def _step_numba(
     reward run sub-env by sub-env (decoding with ``sqrt`` for CPython's ``hypot``: equal to
     rounding). ``touch``, ``lane_escapes`` (groups, W), ``pairs`` and ``data`` (groups,
     capacity, ...) are the physics' scratch, ``dist`` (B, N) the observation's; ``physics``
-    holds (arena radius, substep, bias coefficient), ``score`` and ``max_cycles`` what
+    the contact model's scalars (:class:`~herd_marl.circle_physics.StepConstants`), ``field``
+    eq. 1-4's (:class:`~herd_marl.flock.FieldConstants`), ``score`` and ``max_cycles`` what
     :func:`_score_one` takes.
     """
     envs = pos.shape[0]
@@ -146,14 +146,14 @@ def _step_numba(
         field_lanes(
             lp,
             m,
-            field[0],
-            field[1],
-            field[2],
-            field[3],
-            field[4],
-            field[5],
-            field[6],
-            field[7],
+            field.k1,
+            field.k2,
+            field.k3,
+            field.k4,
+            field.shift,
+            field.max_speed,
+            field.arena_radius,
+            field.eps,
             ld,
             lanes[g, 4],
         )
@@ -164,10 +164,10 @@ def _step_numba(
             ld,
             radius,
             inv_mass,
-            physics[0],
-            physics[1],
-            substeps,
-            physics[2],
+            physics.arena_radius,
+            physics.substep_dt,
+            physics.substeps,
+            physics.bias_coef,
             size,
             touch[g],
             pairs[g],
@@ -323,7 +323,7 @@ class HerdingVectorEnv:
         self._cycles = np.zeros(b, dtype=np.int64)
         self._escapes = np.zeros(b, dtype=np.int64)
         self._dist = np.zeros((b, n))
-        self._field = np.array(task.behaviour.kernel_args)
+        self._field = task.behaviour.kernel_args
         self._all = np.arange(b, dtype=np.intp)
         self._no_moves = np.zeros((b, 0, 2))  # the moves of discrete actions: none
         self._rules = self._start_rules(task)
@@ -338,7 +338,7 @@ class HerdingVectorEnv:
                 wp.substeps,
             )
             self._model = model
-            self._physics = np.array([model.arena_radius, model.substep_dt, model.bias_coef])
+            self._physics = model.constants
             width = min(LANES, b)  # a batch smaller than a group pads nothing
             groups = -(-b // width)
             self._lanes = np.zeros((groups, 5, 2, m + n, width))
@@ -679,7 +679,6 @@ class HerdingVectorEnv:
             self._model.radius,
             self._model.inv_mass,
             self._physics,
-            self._model.substeps,
             self._pairs,
             self._data,
             self.task.goal,

@@ -20,6 +20,7 @@ out (a start that needs many redraws) is drawn again, larger, from the same Gene
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import prange
@@ -28,7 +29,7 @@ from numpy.typing import NDArray
 from herd_marl._jit import njit, njit_batched
 from herd_marl.starts import BODY_TRIES, MAX_START_TRIES
 
-__all__ = ["StartRules", "sample_starts"]
+__all__ = ["StartRules", "StartScalars", "sample_starts"]
 
 FloatArray = NDArray[np.float64]
 
@@ -67,20 +68,35 @@ class StartRules:
         constrained: bool,
     ) -> None:
         self.offsets = np.ascontiguousarray(offsets, dtype=np.float64)
-        self.scalars = np.array(
-            [
-                com_limit,
-                goal[0],
-                goal[1],
-                min_goal_distance,
-                herder_limit,
-                min_herder_com_distance,
-                cone_half_angle,
-                sheep_radius + herder_radius,
-                2.0 * herder_radius,
-                1.0 if constrained else 0.0,
-            ]
+        self.scalars = StartScalars(
+            float(com_limit),
+            float(goal[0]),
+            float(goal[1]),
+            float(min_goal_distance),
+            float(herder_limit),
+            float(min_herder_com_distance),
+            float(cone_half_angle),
+            float(sheep_radius + herder_radius),
+            float(2.0 * herder_radius),
+            bool(constrained),
         )
+
+
+class StartScalars(NamedTuple):
+    """The scalars of :class:`StartRules` as the compiled sampler reads them, by name."""
+
+    com_limit: float
+    goal_x: float
+    goal_y: float
+    min_goal_distance: float
+    herder_limit: float
+    min_herder_com_distance: float
+    cone_half_angle: float
+    sheep_gap: float
+    """The closest a herder's centre may start to a sheep's: the sum of their radii (m)."""
+    herder_gap: float
+    """The closest two herders' centres may start: twice the herder radius (m)."""
+    constrained: bool
 
 
 @njit(inline="always")
@@ -100,24 +116,24 @@ def _herder_free(
     placed: int,
     cx: float,
     cy: float,
-    s: FloatArray,
+    s: StartScalars,
 ) -> bool:  # pragma: no cover - compiled
     """Whether a herder at (hx, hy) satisfies every start rule (see the module docstring)."""
     ax = hx - cx
     ay = hy - cy
-    if math.sqrt(ax * ax + ay * ay) < s[5]:
+    if math.sqrt(ax * ax + ay * ay) < s.min_herder_com_distance:
         return False
-    if s[9] > 0.0:  # the cone behind the flock: angle from (COM - goal) to (herder - COM)
-        bx = cx - s[1]
-        by = cy - s[2]
+    if s.constrained:  # the cone behind the flock: angle from (COM - goal) to (herder - COM)
+        bx = cx - s.goal_x
+        by = cy - s.goal_y
         angle = math.atan2(bx * ay - by * ax, bx * ax + by * ay)
-        if abs(angle) > s[6]:
+        if abs(angle) > s.cone_half_angle:
             return False
     for j in range(sheep.shape[0]):
-        if math.sqrt((sheep[j, 0] - hx) ** 2 + (sheep[j, 1] - hy) ** 2) < s[7]:
+        if math.sqrt((sheep[j, 0] - hx) ** 2 + (sheep[j, 1] - hy) ** 2) < s.sheep_gap:
             return False
     for j in range(placed):
-        if math.sqrt((herders[j, 0] - hx) ** 2 + (herders[j, 1] - hy) ** 2) < s[8]:
+        if math.sqrt((herders[j, 0] - hx) ** 2 + (herders[j, 1] - hy) ** 2) < s.herder_gap:
             return False
     return True
 
@@ -126,7 +142,7 @@ def _herder_free(
 def _sample_one(
     u: FloatArray,
     offsets: FloatArray,
-    s: FloatArray,
+    s: StartScalars,
     fix_sheep: bool,
     fix_herders: bool,
     herders: FloatArray,
@@ -153,9 +169,9 @@ def _sample_one(
             for _ in range(MAX_START_TRIES):
                 if c + 2 > end:
                     return _SHORT
-                cx, cy = _in_disc(u, c, s[0])
+                cx, cy = _in_disc(u, c, s.com_limit)
                 c += 2
-                if math.sqrt((cx - s[1]) ** 2 + (cy - s[2]) ** 2) >= s[3]:
+                if math.sqrt((cx - s.goal_x) ** 2 + (cy - s.goal_y) ** 2) >= s.min_goal_distance:
                     found = True
                     break
             if not found:
@@ -177,7 +193,7 @@ def _sample_one(
             for _ in range(BODY_TRIES):
                 if c + 2 > end:
                     return _SHORT
-                hx, hy = _in_disc(u, c, s[4])
+                hx, hy = _in_disc(u, c, s.herder_limit)
                 c += 2
                 if _herder_free(hx, hy, sheep, herders, placed, cx, cy, s):
                     herders[placed, 0] = hx
@@ -196,7 +212,7 @@ def _sample(
     envs: NDArray[np.intp],
     u: FloatArray,
     offsets: FloatArray,
-    s: FloatArray,
+    s: StartScalars,
     fix_sheep: bool,
     fix_herders: bool,
     positions: FloatArray,

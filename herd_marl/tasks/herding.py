@@ -36,7 +36,7 @@ from herd_marl.config import (
     require,
 )
 from herd_marl.features import com_rows, com_xy, signed_angle
-from herd_marl.flock import PotentialField, SheepBehaviour, field_into
+from herd_marl.flock import FieldConstants, PotentialField, SheepBehaviour, field_into
 from herd_marl.starts import (
     PlacementLog,
     check_room,
@@ -468,7 +468,7 @@ class HerdingTask(Task):
         indices = np.zeros((1, 0 if continuous else m), dtype=np.int64)
         moves = np.zeros((1, m if continuous else 0, 2))
         out = np.empty((1, m + self.num_sheep, 2))
-        return (action_type, np.array(behaviour.kernel_args), indices, moves, out)
+        return (action_type, behaviour.kernel_args, indices, moves, out)
 
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
         sheep = world.sheep_positions
@@ -686,24 +686,24 @@ def velocities_one(
     moves: FloatArray,
     table: FloatArray,
     coefficients: FloatArray,
-    field: FloatArray,
+    field: FieldConstants,
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled; pinned to the numpy references by tests
     """Write one env's desired velocities into ``out`` (M + N, 2): the herders'
     (:func:`herder_velocities_one`), then the sheep's (eq. 1-4 with ``field`` =
-    :attr:`PotentialField.kernel_args` as an array)."""
+    :attr:`PotentialField.kernel_args`, a :class:`~herd_marl.flock.FieldConstants`)."""
     herder_velocities_one(herders, sheep, kind, indices, moves, table, coefficients, True, out)
     field_into(
         sheep,
         herders,
-        field[0],
-        field[1],
-        field[2],
-        field[3],
-        field[4],
-        field[5],
-        field[6],
-        field[7],
+        field.k1,
+        field.k2,
+        field.k3,
+        field.k4,
+        field.shift,
+        field.max_speed,
+        field.arena_radius,
+        field.eps,
         out[herders.shape[0] :],
     )
 
@@ -716,7 +716,7 @@ def _velocities(
     moves: FloatArray,
     table: FloatArray,
     coefficients: FloatArray,
-    field: FloatArray,
+    field: FieldConstants,
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     """:func:`velocities_one` for every env of a batch: positions (B, bodies, 2), ``indices``
