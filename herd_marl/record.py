@@ -1,18 +1,21 @@
-"""Episode videos: run one episode of any herd_marl env under any policy and write a GIF or MP4.
+"""Episode videos: run one episode of any herd_marl env under a policy and write a GIF or MP4.
 
 ``record_episode(env, policy, "episode.gif", seed=0)`` resets ``env``, steps it until every
 agent is done (or ``max_steps``), draws a frame after the reset and after every ``every``-th
 step with the env's own matplotlib drawing (:class:`herd_marl.render.Renderer`, whatever the
 env's ``render_mode``), and writes the frames with imageio at ``1 / (dt * every)`` frames per
-second, so the video plays in real time. The policy may be
+second, so the video plays in real time.
 
-- a learned :class:`policies.QLearner` (single-agent env) or :class:`policies.IndependentLearners`,
-  acting greedily on each agent's ``(d1, d2, theta)`` features, as the single-herder benchmark
-  evaluates them;
-- a callable on the env, ``policy(env) -> {agent: action}``: the scripted baselines of
-  ``policies.heuristic`` (``DriveFromBehind()``, ...) and ``benchmarks.tasks``;
-- :class:`ObservationPolicy` around a callable on the observations dict,
-  ``fn(observations) -> {agent: action}`` (e.g. a trained network's forward pass).
+A policy has one shape, the one the benchmarks call: ``act(env, observations, infos) ->
+{agent: action}``, given the env and the observations and infos of the live agents as
+``env.reset`` and ``env.step`` returned them. ``policy=None`` records the env's scripted
+baseline, the heuristic its module declares in ``ENTRY.heuristic``
+(:func:`herd_marl.registry.discover`; :func:`baseline_policy`), as the interactive mode does.
+Other forms are one lambda away: a heuristic ``h(env)`` is ``lambda env, observations, infos:
+h(env)``, a forward pass on the observations ``lambda env, observations, infos:
+fn(observations)``; a tabular learner acts greedily on each agent's info features
+(``policies.info_features(infos[agent])``). This module never imports the ``policies``
+package, so the envs and their videos work without the learners.
 
 GIFs are quantised to a few colours (the drawing has flat colours, so this costs no detail and
 keeps committed GIFs small). MP4 needs the ``video`` extra (imageio-ffmpeg).
@@ -28,24 +31,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from herd_marl.registry import discover
 from herd_marl.render import Renderer
 
-__all__ = ["ObservationPolicy", "Recording", "record_episode", "write_video"]
+__all__ = ["Policy", "Recording", "baseline_policy", "record_episode", "write_video"]
 
 Frame = NDArray[np.uint8]
-EnvPolicy = Callable[[Any], Mapping[str, Any]]
-
-
-@dataclass(frozen=True)
-class ObservationPolicy:
-    """A policy that sees only the observations: ``fn(observations) -> {agent: action}``.
-
-    Wrapping says which of the two callable forms a policy has (a bare callable is called with
-    the env, the form of the repository's scripted baselines); ``fn`` receives the observations
-    of the live agents, as ``env.reset`` and ``env.step`` returned them.
-    """
-
-    fn: Callable[[dict[str, Any]], Mapping[str, Any]]
+Policy = Callable[[Any, dict[str, Any], dict[str, dict[str, Any]]], Mapping[str, Any]]
+"""``act(env, observations, infos) -> {agent: action}``: the one policy shape of
+:func:`record_episode` (and of the benchmarks' episode loops)."""
 
 
 @dataclass(frozen=True)
@@ -73,38 +67,39 @@ class Recording:
     infos: dict[str, dict[str, Any]]
 
 
-def _actor(
-    env: Any, policy: Any
-) -> Callable[[dict[str, Any], dict[str, dict[str, Any]]], Mapping[str, Any]]:
-    """``act(observations, infos) -> actions`` for any accepted policy form."""
-    # policies is part of this distribution; imported here so herd_marl's core stays free of it
-    from policies import IndependentLearners, QLearner, features_by_agent
+def baseline_policy(env: Any) -> Policy:
+    """The scripted baseline of ``env``'s module as a :data:`Policy`: a new instance (its
+    defaults) of the heuristic the module declares in ``ENTRY.heuristic``, found by the env's
+    ``metadata["name"]`` among :func:`herd_marl.registry.discover`'s modules.
 
-    if isinstance(policy, QLearner):
-        agents = list(env.possible_agents)
-        if len(agents) != 1:
-            raise ValueError(
-                f"policy is a single QLearner but the env has {len(agents)} agents {agents}; "
-                "pass IndependentLearners"
-            )
-        policy = IndependentLearners({agents[0]: policy})
-    if isinstance(policy, IndependentLearners):
-        learners = policy
-
-        def greedy(_: dict[str, Any], infos: dict[str, dict[str, Any]]) -> Mapping[str, Any]:
-            features = features_by_agent(infos)
-            return learners.act({agent: features[agent] for agent in env.agents}, greedy=True)
-
-        return greedy
-    if isinstance(policy, ObservationPolicy):
-        fn = policy.fn
-        return lambda observations, _: fn(observations)
-    if callable(policy):
-        return lambda _observations, _infos: policy(env)
-    raise TypeError(
-        f"policy={policy!r} is not valid; expected a QLearner, IndependentLearners, a callable "
-        "policy(env) or an ObservationPolicy"
-    )
+    Raises:
+        ValueError: the env is not one of the registered env modules, its entry declares no
+            heuristic, or it does not act through ``action_type="continuous"`` (the type every
+            heuristic's actions are in).
+    """
+    base = env.unwrapped
+    name = base.metadata.get("name")
+    registered = discover()
+    if name not in registered:
+        raise ValueError(
+            f"policy=None records the env's scripted baseline, but env {name!r} is not an env "
+            f"module of herd_marl.envs (known: {sorted(registered)}); pass a policy"
+        )
+    heuristic_type = registered[name].entry.heuristic
+    if heuristic_type is None:
+        raise ValueError(
+            f"policy=None records the env's scripted baseline, but env {name!r} declares no "
+            "heuristic (ENTRY.heuristic is None); pass a policy"
+        )
+    action_type = getattr(base, "action_type", None)
+    if action_type != "continuous":
+        raise ValueError(
+            f"policy=None records {name!r}'s scripted baseline, which acts through "
+            f"action_type='continuous', but the env has action_type={action_type!r}; build it "
+            "with action_type='continuous' or pass a policy"
+        )
+    heuristic = heuristic_type()
+    return lambda env, _observations, _infos: heuristic(env)
 
 
 def _quantise(frames: list[Frame], colours: int) -> list[Frame]:
@@ -163,7 +158,7 @@ def _video_format(path: Path) -> str:
 
 def record_episode(
     env: Any,
-    policy: Any,
+    policy: Policy | None,
     path: str | Path,
     *,
     seed: int | None = None,
@@ -177,8 +172,9 @@ def record_episode(
 
     Args:
         env: a herd_marl ParallelEnv (``herding_v0.parallel_env(...)`` etc.), any render_mode.
-        policy: a QLearner / IndependentLearners (greedy on the info features), a callable
-            ``policy(env)``, or an :class:`ObservationPolicy` (module docstring).
+        policy: ``act(env, observations, infos) -> {agent: action}`` (:data:`Policy`), called
+            once per step with the observations and infos of the live agents; None: the env's
+            scripted baseline (:func:`baseline_policy`).
         path: the file to write; its suffix chooses the format.
         seed, options: passed to ``env.reset``.
         max_steps: stop after this many steps even if agents are live (short clips).
@@ -186,14 +182,27 @@ def record_episode(
             still plays in real time); the episode's last state is always a frame.
         size: frame side in pixels.
         colours: palette size of a GIF.
+
+    Raises:
+        TypeError: ``policy`` is neither None nor callable.
+        ValueError: a bad ``every``, ``max_steps`` or ``path`` suffix, or ``policy=None`` for
+            an env without a usable baseline (:func:`baseline_policy`); all before any step.
     """
     if every < 1:
         raise ValueError(f"every={every!r} is invalid: expected an integer >= 1")
     if max_steps is not None and max_steps < 0:
         raise ValueError(f"max_steps={max_steps!r} is invalid: expected None or >= 0")
     _video_format(Path(path))
+    if policy is None:
+        act = baseline_policy(env)
+    elif callable(policy):
+        act = policy
+    else:
+        raise TypeError(
+            f"policy={policy!r} is not valid; expected None (the env's scripted baseline) or a "
+            "callable act(env, observations, infos) -> {agent: action}"
+        )
     base = env.unwrapped
-    act = _actor(env, policy)
     renderer = Renderer("rgb_array", size)
     try:
         observations, infos = env.reset(seed=seed, options=options)
@@ -204,7 +213,7 @@ def record_episode(
         steps = 0
         drawn_at = 0
         while env.agents and (max_steps is None or steps < max_steps):
-            observations, rewards, _, _, infos = env.step(dict(act(observations, infos)))
+            observations, rewards, _, _, infos = env.step(dict(act(env, observations, infos)))
             steps += 1
             for agent, reward in rewards.items():
                 returns[agent] = returns.get(agent, 0.0) + float(reward)

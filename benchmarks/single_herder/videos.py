@@ -15,8 +15,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from herd_marl.record import Recording, record_episode
-from policies import load
+from herd_marl.record import Policy, Recording, record_episode
+from policies import IndependentLearners, QLearner, features_by_agent, load
 
 from .cases import CASES, case_options, evaluation_sets
 from .job import _make_env, policy_path
@@ -40,6 +40,25 @@ def _shown_result(results: list[dict[str, Any]]) -> dict[str, Any]:
     return (trees or results)[0]
 
 
+def _greedy(learner: QLearner | IndependentLearners) -> Policy:
+    """``learner``'s greedy actions on each live herder's ``(d1, d2, theta)`` from the infos,
+    as the evaluation acts, in :func:`herd_marl.record.record_episode`'s policy shape; a single
+    :class:`QLearner` drives the env's only agent."""
+
+    def act(env: Any, _observations: dict[str, Any], infos: dict[str, Any]) -> dict[str, int]:
+        features = features_by_agent({agent: infos[agent] for agent in env.agents})
+        if isinstance(learner, IndependentLearners):
+            return learner.act(features, greedy=True)
+        if len(env.possible_agents) != 1:
+            raise ValueError(
+                f"learner is a single QLearner but the env has agents {env.possible_agents}; "
+                "expected IndependentLearners"
+            )
+        return {agent: learner.act(f, greedy=True) for agent, f in features.items()}
+
+    return act
+
+
 def write_episode_gifs(
     out: Path,
     results: list[dict[str, Any]],
@@ -51,7 +70,7 @@ def write_episode_gifs(
     before each file is recorded (a progress bar naming it)."""
     shown = _shown_result(results)
     method = METHODS[shown["method"]]
-    learner = load(policy_path(out, shown["method"], shown["seed"]))
+    act = _greedy(load(policy_path(out, shown["method"], shown["seed"])))
     env = _make_env(method, settings)
     which = eval_set(results)
     start, seeds = evaluation_sets(1, which)[f"{which}_unconstrained"]
@@ -64,6 +83,6 @@ def write_episode_gifs(
         if on_gif is not None:
             on_gif(name)
         recordings.append(
-            record_episode(env, learner, out / name, seed=seed, options=options, every=2, size=240)
+            record_episode(env, act, out / name, seed=seed, options=options, every=2, size=240)
         )
     return recordings
