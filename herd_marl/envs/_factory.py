@@ -11,7 +11,7 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from herd_marl.env import HerdMarlEnv
 
-__all__ = ["aec_factories"]
+__all__ = ["aec_factories", "vector_factory"]
 
 
 def aec_factories(
@@ -33,3 +33,31 @@ def aec_factories(
     raw_env.__doc__ = f"AEC version of ``parallel_env`` (same arguments).\n\n{doc or ''}"
     env.__doc__ = f"AEC version with PettingZoo's order enforcing (same arguments).\n\n{doc or ''}"
     return raw_env, env
+
+
+def vector_factory(parallel_env: Callable[..., HerdMarlEnv], name: str) -> Callable[..., Any]:
+    """The ``vector_env`` of a module whose rules run only on the pymunk world: B sub-envs of
+    ``parallel_env(**kwargs)`` stepped together (:class:`herd_marl.task_vector_env.TaskVectorEnv`,
+    the array API of ``herding_v0.vector_env``)."""
+    from herd_marl.task_vector_env import TaskVectorEnv
+
+    def vector_env(
+        num_envs: int,
+        seed: int | None = None,
+        backend: str = "pymunk",
+        max_cycles: int = 400,
+        **kwargs: Any,
+    ) -> TaskVectorEnv:
+        if "render_mode" in kwargs:
+            raise ValueError(f"{name}.vector_env does not render: drop render_mode")
+        return TaskVectorEnv(
+            lambda: parallel_env(max_cycles=max_cycles, **kwargs), num_envs, seed, backend
+        )
+
+    vector_env.__doc__ = (
+        f"``num_envs`` sub-envs of ``{name}.parallel_env(max_cycles=..., **kwargs)`` stepped "
+        "together as arrays (same-step autoreset, ``final_obs``, ``_final``; reset options "
+        "``mask``, ``seeds`` and the env's placement keys with one row per sub-env): see "
+        ":class:`herd_marl.task_vector_env.TaskVectorEnv`. ``backend``: ``'pymunk'``."
+    )
+    return vector_env

@@ -84,6 +84,16 @@ scripted prey's potential field with any `herd_marl.flock.SheepBehaviour`. The w
 `env.unwrapped.world` (`herder_positions` M x 2; `sheep_positions` the free prey, n x 2 with
 $n \le K$ shrinking as prey are captured).
 
+`hunting_v0.vector_env(num_envs, seed=None, backend="pymunk", max_cycles=400, **kwargs)` steps
+`num_envs` of these envs (built with `kwargs`) together as arrays, (B, A, ...) per role: with
+scripted prey the hunters' arrays themselves, with `learnable_prey=True` dicts keyed `"hunter"`
+and `"prey"` (actions too). A captured prey keeps its row: terminated, reward 0 and zeros
+observed after the step it was captured in. Same-step autoreset (`infos["final_obs"]`,
+`infos["_final"]`), reset options `mask`, `seeds` (sub-env i starts as
+`parallel_env(...).reset(seed=seeds[i])`) and the placement keys above with one row per
+sub-env (`herd_marl.task_vector_env.TaskVectorEnv`; each sub-env is this env, so a step costs
+about B of its steps).
+
 ## Version History
 - v0: initial release (herd_marl 0.1.0).
 """
@@ -95,7 +105,7 @@ from typing import Any
 
 from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
-from herd_marl.envs._factory import aec_factories
+from herd_marl.envs._factory import aec_factories, vector_factory
 from herd_marl.flock import SheepBehaviour
 from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
 from herd_marl.tasks.hunting import (
@@ -108,7 +118,7 @@ from herd_marl.tasks.hunting import (
 )
 from herd_marl.tasks.layout import fill_tables
 
-__all__ = ["ENTRY", "env", "parallel_env", "raw_env"]
+__all__ = ["ENTRY", "env", "parallel_env", "raw_env", "vector_env"]
 
 NAME = "hunting_v0"
 
@@ -148,6 +158,7 @@ def parallel_env(
 
 
 raw_env, env = aec_factories(parallel_env, __doc__)
+vector_env = vector_factory(parallel_env, NAME)
 
 _BENCHMARK_PREY = 5
 """Scripted prey of every ``benchmarks.tasks`` episode."""

@@ -92,6 +92,14 @@ valid ones, a bad value raises `ValueError`. `behaviour` replaces the distractor
 potential field with any `herd_marl.flock.SheepBehaviour`. The world is `env.unwrapped.world`
 (`herder_positions` M x 2, `sheep_positions` N x 2, `positions("target")` 1 x 2).
 
+`tracking_v0.vector_env(num_envs, seed=None, backend="pymunk", max_cycles=400, **kwargs)` steps
+`num_envs` of these envs (built with `kwargs`) together as arrays: observations (B, M, D),
+actions (B, M) or (B, M, 2), rewards, terminations and truncations (B, M), same-step autoreset
+(`infos["final_obs"]`, `infos["_final"]`), reset options `mask`, `seeds` (sub-env i starts as
+`parallel_env(...).reset(seed=seeds[i])`) and the placement keys above with one row per
+sub-env (`herd_marl.task_vector_env.TaskVectorEnv`; each sub-env is this env, so a step costs
+about B of its steps).
+
 ## Version History
 - v0: initial release (herd_marl 0.1.0).
 """
@@ -102,7 +110,7 @@ from typing import Any
 
 from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
-from herd_marl.envs._factory import aec_factories
+from herd_marl.envs._factory import aec_factories, vector_factory
 from herd_marl.flock import SheepBehaviour
 from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
 from herd_marl.tasks.layout import fill_tables
@@ -114,7 +122,7 @@ from herd_marl.tasks.tracking import (
     TrackingTask,
 )
 
-__all__ = ["ENTRY", "env", "parallel_env", "raw_env"]
+__all__ = ["ENTRY", "env", "parallel_env", "raw_env", "vector_env"]
 
 NAME = "tracking_v0"
 
@@ -145,6 +153,7 @@ def parallel_env(
 
 
 raw_env, env = aec_factories(parallel_env, __doc__)
+vector_env = vector_factory(parallel_env, NAME)
 
 ENTRY = EnvEntry(
     task=TrackingTask,

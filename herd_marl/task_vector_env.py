@@ -1,0 +1,332 @@
+"""B sub-envs of any task as one batched env: the vector API for tracking_v0 and hunting_v0.
+
+A :class:`TaskVectorEnv` holds B PettingZoo envs of one task (each its own pymunk world and
+task state: the B = 1 case is the PettingZoo env itself, so no rule is written twice) and
+steps them together, with the array API of ``herding_v0.vector_env``:
+
+* observations, rewards, terminations and truncations as arrays, (B, A, ...) per role of
+  learnable agents in agent order; a task with one role (tracking, hunting with scripted prey)
+  returns the arrays themselves, a task with several (hunting with learnable prey) a dict of
+  them keyed by role (``"hunter"``, ``"prey"``), and takes its actions the same way;
+* an agent that has left its episode (a captured prey) keeps its row: zeros observed, reward 0,
+  terminated; its actions are ignored;
+* same-step autoreset: a sub-env whose episode ended (every agent terminated or truncated) is
+  reset in the step, its last observations in ``infos["final_obs"]`` and the mask in
+  ``infos["_final"]``;
+* seeding: sub-env i of ``seed=s`` draws from ``SeedSequence(s, spawn_key=(i,))``, so its
+  episodes do not depend on B; ``reset(options={"seeds": [s_0, ...]})`` resets sub-env i as
+  ``parallel_env(...).reset(seed=s_i)`` does, the same start and, under the same actions, the
+  same trajectory bit for bit.
+
+Only the pymunk backend exists for these tasks: their rules are the PettingZoo env's Python
+hooks, so a step costs about what B PettingZoo steps cost (herding_v0 alone also has compiled
+rules on the numba circle physics).
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from herd_marl.env import HerdMarlEnv
+from herd_marl.tasks.base import Role, option_array
+
+__all__ = ["BACKENDS", "TaskVectorEnv"]
+
+BACKENDS = ("pymunk",)
+Batch = NDArray[Any] | dict[str, NDArray[Any]]
+
+
+class TaskVectorEnv:
+    """B sub-envs of one task stepped together (module docstring).
+
+    Args:
+        make_env: builds one sub-env (a PettingZoo env of the task, ``render_mode=None``).
+        num_envs: B >= 1.
+        seed: seeds every sub-env's Generator (None: fresh entropy).
+        backend: ``"pymunk"`` (the only backend of these tasks).
+
+    Attributes:
+        record_final_state: when True, every step's infos also hold ``final_state`` (B, S),
+            each sub-env's state at the step's end before any autoreset.
+    """
+
+    record_final_state: bool = False
+
+    def __init__(
+        self,
+        make_env: Callable[[], HerdMarlEnv],
+        num_envs: int,
+        seed: int | None = None,
+        backend: str = "pymunk",
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} is invalid: expected an integer >= 1")
+        if backend not in BACKENDS:
+            raise ValueError(
+                f"backend={backend!r} is invalid: expected one of {list(BACKENDS)} (this task's "
+                "rules run on the pymunk world; herding_v0 also has backend='numba')"
+            )
+        self.num_envs = int(num_envs)
+        self.backend = backend
+        self.envs = [make_env() for _ in range(self.num_envs)]
+        first = self.envs[0]
+        self.metadata = dict(first.metadata)
+        self.roles: list[Role] = first.task.roles()
+        self.single_observation_spaces: dict[str, spaces.Space] = {
+            r.prefix: first.observation_space(r.agents[0]) for r in self.roles
+        }
+        self.single_action_spaces: dict[str, spaces.Space] = {
+            r.prefix: first.action_space(r.agents[0]) for r in self.roles
+        }
+        self.state_space: spaces.Box = first.state_space
+        self.max_cycles = first.max_cycles
+        self._option_keys = frozenset(first.task.option_keys)
+        self._was_reset = False
+        self._closed = False
+        self._current: list[Mapping[str, NDArray[np.float32]]] = [{} for _ in self.envs]
+        """Each sub-env's observations of its last reset or step, by agent."""
+        self._seed_all(seed)
+
+    # ------------------------------------------------------------------ spaces
+    @property
+    def single_observation_space(self) -> spaces.Space:
+        """The observation space of one agent of the task's only role."""
+        return self.single_observation_spaces[self._only_role().prefix]
+
+    @property
+    def single_action_space(self) -> spaces.Space:
+        """The action space of one agent of the task's only role."""
+        return self.single_action_spaces[self._only_role().prefix]
+
+    def _only_role(self) -> Role:
+        if len(self.roles) != 1:
+            raise AttributeError(
+                f"this task has roles {[r.prefix for r in self.roles]}: use "
+                "single_observation_spaces / single_action_spaces, keyed by role"
+            )
+        return self.roles[0]
+
+    # ------------------------------------------------------------------ episode
+    def _seed_all(self, seed: Any) -> None:
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0
+        ):
+            raise ValueError(f"seed={seed!r} is invalid: expected None or an integer >= 0")
+        entropy = np.random.SeedSequence(None if seed is None else int(seed)).entropy
+        for i, env in enumerate(self.envs):
+            sequence = np.random.SeedSequence(entropy, spawn_key=(i,))
+            env.np_random = np.random.Generator(np.random.PCG64(sequence))
+
+    def reset(
+        self, seed: int | None = None, options: Mapping[str, Any] | None = None
+    ) -> tuple[Batch, dict[str, Any]]:
+        """Reset every sub-env (or those of ``options["mask"]``); ``seed`` re-seeds them all.
+
+        ``options`` may hold ``"mask"`` (B,) bool, ``"seeds"`` (B,) integers >= 0 (sub-env i
+        is reset as ``parallel_env(...).reset(seed=seeds[i])``) and the task's own placement
+        keys with one row per sub-env (``options[key][i]`` goes to sub-env i). Rows of
+        sub-envs outside the mask are ignored.
+        """
+        self._check_open("reset")
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(
+                f"reset(options={options!r}) is invalid: expected None or a dict with keys "
+                f"among {sorted(self._option_keys | {'mask', 'seeds'})}, not a "
+                f"{type(options).__name__}"
+            )
+        options = dict(options or {})
+        known = self._option_keys | {"mask", "seeds"}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(
+                f"reset(options=...) got unknown key(s) {unknown}; known keys: {sorted(known)}"
+            )
+        envs = self._mask(options.pop("mask")) if "mask" in options else range(self.num_envs)
+        envs = list(envs)
+        if not self._was_reset and len(envs) < self.num_envs:
+            raise ValueError("the first reset() must reset every sub-env: drop options['mask']")
+        seeds = self._seeds(options.pop("seeds")) if "seeds" in options else None
+        rows = {key: self._rows(key, value) for key, value in options.items()}
+        if seed is not None:
+            self._seed_all(seed)
+        for b in envs:
+            self._current[b], _ = self.envs[b].reset(
+                seed=None if seeds is None else seeds[b],
+                options={key: value[b] for key, value in rows.items()} or None,
+            )
+        self._was_reset = True
+        return self._observe(), {}
+
+    def _mask(self, mask: Any) -> list[int]:
+        array = np.asarray(mask)
+        if array.dtype != np.bool_ or array.shape != (self.num_envs,):
+            raise ValueError(
+                f"options['mask'] is invalid: expected a bool array of shape ({self.num_envs},),"
+                f" got dtype {array.dtype} and shape {array.shape}"
+            )
+        return np.flatnonzero(array).tolist()
+
+    def _seeds(self, seeds: Any) -> list[int]:
+        array = np.asarray(seeds)
+        if (
+            array.shape != (self.num_envs,)
+            or array.dtype.kind not in "iu"
+            or (array.size and array.min() < 0)
+        ):
+            raise ValueError(
+                f"options['seeds'] is invalid: expected integers >= 0 of shape "
+                f"({self.num_envs},), got dtype {array.dtype} and shape {array.shape}"
+            )
+        return [int(s) for s in array.tolist()]
+
+    def _rows(self, key: str, value: Any) -> NDArray[np.float64]:
+        array = option_array(key, value)
+        if array.ndim < 1 or array.shape[0] != self.num_envs:
+            raise ValueError(
+                f"options[{key!r}] has shape {array.shape}: expected one row per sub-env, "
+                f"({self.num_envs}, ...)"
+            )
+        return array
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, actions: Batch) -> tuple[Batch, Batch, Batch, Batch, dict[str, Any]]:
+        """Advance every sub-env one control step; reset those whose episode ended.
+
+        Args:
+            actions: per role (an array for a task with one role, else a dict by role) of
+                shape (B, A) integers for discrete action types or (B, A, 2) reals for
+                "continuous"; the rows of agents that have left their episode are ignored.
+
+        Returns:
+            ``obs``, ``rewards`` (float32), ``terminations``, ``truncations`` (bool), each
+            (B, A, ...) per role, and ``infos``: ``final_obs`` (the step's observations before
+            the autoreset), ``_final`` (B,) and, with :attr:`record_final_state`,
+            ``final_state`` (B, S).
+
+        Raises:
+            ValueError: actions of the wrong shape or type, or outside their space; raised
+                before any sub-env moves.
+            RuntimeError: ``step`` before the first ``reset`` or after ``close``.
+        """
+        self._check_open("step")
+        if not self._was_reset:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        batch = self._check_actions(actions)
+        shape = {r.prefix: (self.num_envs, r.count) for r in self.roles}
+        rewards = {p: np.zeros(s, dtype=np.float32) for p, s in shape.items()}
+        terminated = {p: np.zeros(s, dtype=np.bool_) for p, s in shape.items()}
+        truncated = {p: np.zeros(s, dtype=np.bool_) for p, s in shape.items()}
+        done = np.zeros(self.num_envs, dtype=np.bool_)
+        for b, env in enumerate(self.envs):
+            live = list(env.agents)
+            step_actions = {a: batch[a][b] for a in live}
+            self._current[b], reward, term, trunc, _ = env.step(step_actions)
+            for role in self.roles:
+                for i, agent in enumerate(role.agents):
+                    if agent in reward:
+                        rewards[role.prefix][b, i] = reward[agent]
+                        terminated[role.prefix][b, i] = term[agent]
+                        truncated[role.prefix][b, i] = trunc[agent]
+                    elif agent not in live:  # left in an earlier step
+                        terminated[role.prefix][b, i] = True
+            done[b] = not env.agents
+        final_obs = self._observe()
+        infos: dict[str, Any] = {"final_obs": final_obs, "_final": done}
+        if self.record_final_state:
+            infos["final_state"] = self.state()
+        ended = np.flatnonzero(done).tolist()
+        for b in ended:
+            self._current[b], _ = self.envs[b].reset()
+        obs = self._observe() if ended else final_obs
+        return (
+            obs,
+            self._by_role(rewards),
+            self._by_role(terminated),
+            self._by_role(truncated),
+            infos,
+        )
+
+    def _check_actions(self, actions: Batch) -> dict[str, Any]:
+        """Every agent's action row by agent name, or a ValueError naming what was wrong."""
+        if len(self.roles) == 1:
+            actions = {self.roles[0].prefix: actions}
+        elif not isinstance(actions, Mapping) or set(actions) != {r.prefix for r in self.roles}:
+            raise ValueError(
+                f"actions must be a dict with one array per role {[r.prefix for r in self.roles]}"
+            )
+        by_agent: dict[str, Any] = {}
+        for role in self.roles:
+            space = self.single_action_spaces[role.prefix]
+            array = np.asarray(actions[role.prefix])
+            if isinstance(space, spaces.Discrete):
+                expected, kinds = (self.num_envs, role.count), "iu"
+            else:
+                expected, kinds = (self.num_envs, role.count, *space.shape), "fiu"
+            if array.shape != expected or array.dtype.kind not in kinds:
+                raise ValueError(
+                    f"actions of role {role.prefix!r}: shape {array.shape} and dtype "
+                    f"{array.dtype} given, expected {'integers' if kinds == 'iu' else 'reals'}"
+                    f" of shape {expected} (num_envs, agents{', 2' if kinds != 'iu' else ''})"
+                    f" for {space}"
+                )
+            if isinstance(space, spaces.Discrete):
+                bad = np.argwhere((array < 0) | (array >= space.n))
+                if bad.size:
+                    b, i = (int(v) for v in bad[0])
+                    raise ValueError(
+                        f"actions of role {role.prefix!r}[{b}, {i}] = {int(array[b, i])} is out "
+                        f"of range [0, {space.n}) of {space}"
+                    )
+                array = array.astype(np.int64)
+            else:
+                array = np.asarray(array, dtype=np.float64)
+                if not np.all(np.isfinite(array)):
+                    b, i = (int(v) for v in np.argwhere(~np.isfinite(array))[0][:2])
+                    raise ValueError(
+                        f"actions of role {role.prefix!r}[{b}, {i}] contain NaN or inf"
+                    )
+                array = np.clip(array, space.low, space.high).astype(np.float32)
+            for i, agent in enumerate(role.agents):
+                by_agent[agent] = array[:, i]
+        return by_agent
+
+    # ------------------------------------------------------------------ reading
+    def _observe(self) -> Batch:
+        """Every agent's observation of its sub-env's last reset or step (an agent that left
+        in that step: its last one), zeros for agents out of their episode."""
+        obs = {
+            r.prefix: np.zeros(
+                (self.num_envs, r.count, *self.single_observation_spaces[r.prefix].shape),
+                dtype=np.float32,
+            )
+            for r in self.roles
+        }
+        for b, current in enumerate(self._current):
+            for role in self.roles:
+                for i, agent in enumerate(role.agents):
+                    if agent in current:
+                        obs[role.prefix][b, i] = current[agent]
+        return self._by_role(obs)
+
+    def _by_role(self, values: dict[str, NDArray[Any]]) -> Batch:
+        return values[self.roles[0].prefix] if len(self.roles) == 1 else values
+
+    def state(self) -> NDArray[np.float32]:
+        """(B, S) global states, each laid out as ``parallel_env(...).state()``."""
+        return np.stack([env.state() for env in self.envs])
+
+    def close(self) -> None:
+        """Close every sub-env; the env cannot be reset or stepped after."""
+        for env in self.envs:
+            env.close()
+        self._closed = True
+
+    def _check_open(self, call: str) -> None:
+        if self._closed:
+            raise RuntimeError(f"{call}() called after close(); build a new env")
