@@ -4,13 +4,13 @@ Four comparisons, each on common starts for both backends of ``herding_v0.vector
 
 1. **No contact**: from starts where no bodies touch (settled flock, herder far off and still,
    then circling), the largest position gap between backends over 100 steps. Both integrate the
-   same velocities, so it should be rounding (target 1e-9 m).
+   same velocities, so it should be rounding (bound 1e-9 m).
 2. **Drive-from-behind**: the scripted heuristic (``policies.heuristic.DriveFromBehind``, with
    continuous actions) from the same starts on both backends: success rate and mean time to goal
-   with 95% CIs (targets: success within 0.03, mean time within 5%).
+   with 95% CIs (bounds: success within 0.03, mean time within 5%).
 3. **Flock spacing at rest**: flocks dropped as tight random clusters (so contacts push them
    apart first), left to settle with the herder far away: mean nearest-neighbour distance
-   (target within 0.01 m).
+   (bound 0.01 m).
 4. **AA training**: tabular Q-learning with the paper's abstract actions, ``--trials`` trials
    from the same starts and learner seeds on each backend (the pymunk side is
    ``herding_v0.parallel_env`` itself): success rate per block of trials with 95% CIs; the curves
@@ -339,7 +339,7 @@ def to_markdown(result: dict[str, Any]) -> str:
         "",
         "Regenerate: `python -m benchmarks.vector_fidelity --docs docs`.",
         "",
-        "| comparison | numba | pymunk | difference | target |",
+        "| comparison | numba | pymunk | difference | bound |",
         "|---|---|---|---|---|",
     ]
     nc = result.get("no_contact")
