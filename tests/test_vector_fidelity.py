@@ -1,5 +1,5 @@
 """The numba backend of the vector env against the pymunk world (benchmarks.vector_fidelity):
-the issue's fidelity targets, at full size where marked ``fidelity`` (CI runs those once)."""
+the fidelity bounds, at full size where marked ``fidelity`` (CI runs those once)."""
 
 from __future__ import annotations
 
