@@ -11,7 +11,7 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from herd_marl.env import HerdMarlEnv
 
-__all__ = ["aec_factories", "vector_factory"]
+__all__ = ["aec_factories", "torchrl_factory", "vector_factory"]
 
 
 def aec_factories(
@@ -61,3 +61,30 @@ def vector_factory(parallel_env: Callable[..., HerdMarlEnv], name: str) -> Calla
         ":class:`herd_marl.task_vector_env.TaskVectorEnv`. ``backend``: ``'pymunk'``."
     )
     return vector_env
+
+
+def torchrl_factory(vector_env: Callable[..., Any], name: str) -> Callable[..., Any]:
+    """The ``torchrl_env`` of a module whose ``vector_env`` is a
+    :class:`herd_marl.task_vector_env.TaskVectorEnv`: one TorchRL agent group per role
+    (:class:`herd_marl.wrappers.torchrl_tasks.TaskTorchRLEnv`)."""
+
+    def torchrl_env(
+        num_envs: int, device: str = "cpu", state: bool = False, **vector_env_kwargs: Any
+    ) -> Any:
+        try:
+            from herd_marl.wrappers.torchrl_tasks import TaskTorchRLEnv
+        except ModuleNotFoundError as error:
+            from herd_marl.extras import missing_extra
+
+            raise ModuleNotFoundError(
+                missing_extra(error, "torchrl", f"{name}.torchrl_env"), name=error.name
+            ) from error
+        return TaskTorchRLEnv(vector_env(num_envs, **vector_env_kwargs), device=device, state=state)
+
+    torchrl_env.__doc__ = (
+        f"``{name}.vector_env(num_envs, **vector_env_kwargs)`` as a TorchRL ``EnvBase``: batch "
+        "size [num_envs], one agent group per role; ``state=True`` adds the global state under "
+        "the root key ``'state'``. Layout: :mod:`herd_marl.wrappers.torchrl_tasks`. Needs the "
+        "``torchrl`` extra."
+    )
+    return torchrl_env

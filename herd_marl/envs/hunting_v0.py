@@ -92,7 +92,9 @@ observed after the step it was captured in. Same-step autoreset (`infos["final_o
 `infos["_final"]`), reset options `mask`, `seeds` (sub-env i starts as
 `parallel_env(...).reset(seed=seeds[i])`) and the placement keys above with one row per
 sub-env (`herd_marl.task_vector_env.TaskVectorEnv`; each sub-env is this env, so a step costs
-about B of its steps).
+about B of its steps). `hunting_v0.torchrl_env(num_envs, device="cpu", state=False, **kwargs)`
+wraps it as a TorchRL `EnvBase`, one agent group per role (the `torchrl` extra;
+`herd_marl.wrappers.torchrl_tasks`).
 
 ## Version History
 - v0: initial release (herd_marl 0.1.0).
@@ -105,7 +107,7 @@ from typing import Any
 
 from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
-from herd_marl.envs._factory import aec_factories, vector_factory
+from herd_marl.envs._factory import aec_factories, torchrl_factory, vector_factory
 from herd_marl.flock import SheepBehaviour
 from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
 from herd_marl.tasks.hunting import (
@@ -118,7 +120,7 @@ from herd_marl.tasks.hunting import (
 )
 from herd_marl.tasks.layout import fill_tables
 
-__all__ = ["ENTRY", "env", "parallel_env", "raw_env", "vector_env"]
+__all__ = ["ENTRY", "env", "parallel_env", "raw_env", "torchrl_env", "vector_env"]
 
 NAME = "hunting_v0"
 
@@ -159,6 +161,7 @@ def parallel_env(
 
 raw_env, env = aec_factories(parallel_env, __doc__)
 vector_env = vector_factory(parallel_env, NAME)
+torchrl_env = torchrl_factory(vector_env, NAME)
 
 _BENCHMARK_PREY = 5
 """Scripted prey of every ``benchmarks.tasks`` episode."""

@@ -98,7 +98,9 @@ actions (B, M) or (B, M, 2), rewards, terminations and truncations (B, M), same-
 (`infos["final_obs"]`, `infos["_final"]`), reset options `mask`, `seeds` (sub-env i starts as
 `parallel_env(...).reset(seed=seeds[i])`) and the placement keys above with one row per
 sub-env (`herd_marl.task_vector_env.TaskVectorEnv`; each sub-env is this env, so a step costs
-about B of its steps).
+about B of its steps). `tracking_v0.torchrl_env(num_envs, device="cpu", state=False, **kwargs)`
+wraps it as a TorchRL `EnvBase`, one agent group per role (the `torchrl` extra;
+`herd_marl.wrappers.torchrl_tasks`).
 
 ## Version History
 - v0: initial release (herd_marl 0.1.0).
@@ -110,7 +112,7 @@ from typing import Any
 
 from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
-from herd_marl.envs._factory import aec_factories, vector_factory
+from herd_marl.envs._factory import aec_factories, torchrl_factory, vector_factory
 from herd_marl.flock import SheepBehaviour
 from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
 from herd_marl.tasks.layout import fill_tables
@@ -122,7 +124,7 @@ from herd_marl.tasks.tracking import (
     TrackingTask,
 )
 
-__all__ = ["ENTRY", "env", "parallel_env", "raw_env", "vector_env"]
+__all__ = ["ENTRY", "env", "parallel_env", "raw_env", "torchrl_env", "vector_env"]
 
 NAME = "tracking_v0"
 
@@ -154,6 +156,7 @@ def parallel_env(
 
 raw_env, env = aec_factories(parallel_env, __doc__)
 vector_env = vector_factory(parallel_env, NAME)
+torchrl_env = torchrl_factory(vector_env, NAME)
 
 ENTRY = EnvEntry(
     task=TrackingTask,

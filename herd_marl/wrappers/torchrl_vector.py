@@ -61,7 +61,7 @@ from torchrl.envs import EnvBase
 
 from herd_marl.tasks.herding import OBSERVATION
 
-__all__ = ["GROUP", "INFO_KEYS", "HerdingTorchRLEnv"]
+__all__ = ["GROUP", "INFO_KEYS", "HerdingTorchRLEnv", "box_spec"]
 
 GROUP = "herder"
 """The one agent group."""
@@ -72,7 +72,7 @@ _OBS_INFO_INDEX = {name: OBSERVATION.fixed_start(name) for name in ("d1", "d2", 
 _DONE_KEYS = ("done", "terminated", "truncated")
 
 
-def _box_spec(space: spaces.Box, shape: tuple[int, ...], device: torch.device) -> Bounded:
+def box_spec(space: spaces.Box, shape: tuple[int, ...], device: torch.device) -> Bounded:
     """A Bounded spec of ``shape`` whose trailing dimensions are those of ``space``."""
     low = torch.as_tensor(space.low, dtype=torch.float32).expand(shape).clone()
     high = torch.as_tensor(space.high, dtype=torch.float32).expand(shape).clone()
@@ -124,17 +124,17 @@ class HerdingTorchRLEnv(EnvBase):
             shape=(m,),
         )
         group_obs = Composite(
-            {"observation": _box_spec(obs_space, (m, d), device), "info": info}, shape=(m,)
+            {"observation": box_spec(obs_space, (m, d), device), "info": info}, shape=(m,)
         )
         observations: dict[str, Any] = {GROUP: group_obs}
         if self._with_state:
             space = self._env.task.state_space()
-            observations["state"] = _box_spec(space, space.shape, device)
+            observations["state"] = box_spec(space, space.shape, device)
         self.full_observation_spec_unbatched = Composite(observations)
         if isinstance(act_space, spaces.Discrete):
             action = Categorical(int(act_space.n), shape=(m,), dtype=torch.int64, device=device)
         elif isinstance(act_space, spaces.Box):
-            action = _box_spec(act_space, (m, *act_space.shape), device)
+            action = box_spec(act_space, (m, *act_space.shape), device)
         else:
             raise TypeError(f"unsupported action space {act_space}")
         self.full_action_spec_unbatched = Composite(
