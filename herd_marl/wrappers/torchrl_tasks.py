@@ -34,16 +34,15 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
-from torchrl.envs import EnvBase
 
-from herd_marl.wrappers.torchrl_vector import box_spec
+from herd_marl.wrappers.torchrl_vector import VectorTorchRLEnv, box_spec
 
 __all__ = ["TaskTorchRLEnv"]
 
 _DONE_KEYS = ("done", "terminated", "truncated")
 
 
-class TaskTorchRLEnv(EnvBase):
+class TaskTorchRLEnv(VectorTorchRLEnv):
     """A :class:`herd_marl.task_vector_env.TaskVectorEnv` as a TorchRL env (module docstring).
 
     Args:
@@ -55,31 +54,18 @@ class TaskTorchRLEnv(EnvBase):
     def __init__(
         self, vector_env: Any, device: str | torch.device = "cpu", state: bool = False
     ) -> None:
-        batch = int(vector_env.num_envs)
-        super().__init__(device=device, batch_size=torch.Size([batch]))
-        self._env = vector_env
-        self._with_state = bool(state)
-        vector_env.record_final_state = self._with_state
-        self.num_envs = batch
-        self.roles = list(vector_env.roles)
+        roles = list(vector_env.roles)
+        super().__init__(vector_env, device, state, [r.prefix for r in roles])
+        self.roles = roles
         self.group_map: dict[str, list[str]] = {r.prefix: list(r.agents) for r in self.roles}
         self._make_specs()
         self._obs = {
             r.prefix: np.zeros(
-                (batch, r.count, *vector_env.single_observation_spaces[r.prefix].shape),
+                (self.num_envs, r.count, *vector_env.single_observation_spaces[r.prefix].shape),
                 dtype=np.float32,
             )
             for r in self.roles
         }
-        self._pending = np.zeros(batch, dtype=bool)
-        """Sub-envs the vector env already reset (autoreset, or set_seed) whose first
-        observation the next ``reset`` hands out."""
-        self.is_closed = False
-
-    @property
-    def vector_env(self) -> Any:
-        """The wrapped :class:`herd_marl.task_vector_env.TaskVectorEnv`."""
-        return self._env
 
     def _make_specs(self) -> None:
         device = self.device
@@ -123,9 +109,6 @@ class TaskTorchRLEnv(EnvBase):
         self.full_done_spec_unbatched = Composite(dones)
 
     # ------------------------------------------------------------------------ conversions
-    def _tensor(self, array: NDArray[Any], dtype: torch.dtype) -> torch.Tensor:
-        return torch.tensor(np.ascontiguousarray(array), dtype=dtype, device=self.device)
-
     def _by_role(self, values: Any) -> dict[str, NDArray[Any]]:
         """The vector env's per-role values as a dict (it returns a bare array for one role)."""
         return values if isinstance(values, dict) else {self.roles[0].prefix: values}
@@ -142,20 +125,6 @@ class TaskTorchRLEnv(EnvBase):
             batch_size=self.batch_size,
             device=self.device,
         )
-
-    def _reset_mask(self, tensordict: TensorDictBase | None) -> NDArray[np.bool_]:
-        """Sub-envs to reset: the root ``"_reset"`` or any group's (all when none is given)."""
-        if tensordict is None:
-            return np.ones(self.num_envs, dtype=bool)
-        keys = ["_reset", *((r.prefix, "_reset") for r in self.roles)]
-        found = [tensordict.get(k, None) for k in keys]
-        found = [f for f in found if f is not None]
-        if not found:
-            return np.ones(self.num_envs, dtype=bool)
-        mask = np.zeros(self.num_envs, dtype=bool)
-        for flags in found:
-            mask |= flags.reshape(self.num_envs, -1).any(-1).cpu().numpy()
-        return mask
 
     # ------------------------------------------------------------------------ EnvBase
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
@@ -225,9 +194,3 @@ class TaskTorchRLEnv(EnvBase):
         obs, _ = self._env.reset(seed=seed)
         self._obs = {p: np.array(o, dtype=np.float32) for p, o in self._by_role(obs).items()}
         self._pending[:] = True
-
-    def close(self, *, raise_if_closed: bool = True) -> None:
-        """Close the vector env."""
-        if not self.is_closed:
-            self._env.close()
-            self.is_closed = True

@@ -61,7 +61,7 @@ from torchrl.envs import EnvBase
 
 from herd_marl.tasks.herding import OBSERVATION
 
-__all__ = ["GROUP", "INFO_KEYS", "HerdingTorchRLEnv", "box_spec"]
+__all__ = ["GROUP", "INFO_KEYS", "HerdingTorchRLEnv", "VectorTorchRLEnv", "box_spec"]
 
 GROUP = "herder"
 """The one agent group."""
@@ -79,7 +79,66 @@ def box_spec(space: spaces.Box, shape: tuple[int, ...], device: torch.device) ->
     return Bounded(low=low, high=high, shape=shape, dtype=torch.float32, device=device)
 
 
-class HerdingTorchRLEnv(EnvBase):
+class VectorTorchRLEnv(EnvBase):
+    """What the TorchRL views of the vector envs share: batch size [B] over a vector env that
+    is closed with them, ``state=True`` recording each step's last states, tensors on
+    ``device``, and TorchRL's partial-reset keys (the root ``"_reset"`` or any group's).
+
+    Args:
+        vector_env: the vector env to wrap.
+        device: where the tensordicts live; the simulation runs on the CPU either way.
+        state: also give the global state under the root key ``"state"``.
+        groups: the agent groups' names, whose ``(group, "_reset")`` keys ask for a reset.
+    """
+
+    def __init__(
+        self,
+        vector_env: Any,
+        device: str | torch.device,
+        state: bool,
+        groups: list[str],
+    ) -> None:
+        batch = int(vector_env.num_envs)
+        super().__init__(device=device, batch_size=torch.Size([batch]))
+        self._env = vector_env
+        self._with_state = bool(state)
+        vector_env.record_final_state = self._with_state
+        self.num_envs = batch
+        self._groups_names = list(groups)
+        self._pending = np.zeros(batch, dtype=bool)
+        """Sub-envs the vector env already reset (autoreset, or set_seed) whose first
+        observation the next ``reset`` hands out."""
+        self.is_closed = False
+
+    @property
+    def vector_env(self) -> Any:
+        """The wrapped vector env."""
+        return self._env
+
+    def _tensor(self, array: NDArray[Any], dtype: torch.dtype) -> torch.Tensor:
+        return torch.tensor(np.ascontiguousarray(array), dtype=dtype, device=self.device)
+
+    def _reset_mask(self, tensordict: TensorDictBase | None) -> NDArray[np.bool_]:
+        """Sub-envs to reset: the root ``"_reset"`` or any group's (all when none is given)."""
+        if tensordict is None:
+            return np.ones(self.num_envs, dtype=bool)
+        keys = ["_reset", *((g, "_reset") for g in self._groups_names)]
+        found = [f for f in (tensordict.get(k, None) for k in keys) if f is not None]
+        if not found:
+            return np.ones(self.num_envs, dtype=bool)
+        mask = np.zeros(self.num_envs, dtype=bool)
+        for flags in found:
+            mask |= flags.reshape(self.num_envs, -1).any(-1).cpu().numpy()
+        return mask
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        """Close the vector env."""
+        if not self.is_closed:
+            self._env.close()
+        self.is_closed = True
+
+
+class HerdingTorchRLEnv(VectorTorchRLEnv):
     """A :class:`herd_marl.vector_env.HerdingVectorEnv` as a TorchRL env (see module docstring).
 
     Args:
@@ -91,27 +150,15 @@ class HerdingTorchRLEnv(EnvBase):
     def __init__(
         self, vector_env: Any, device: str | torch.device = "cpu", state: bool = False
     ) -> None:
-        batch = int(vector_env.num_envs)
-        super().__init__(device=device, batch_size=torch.Size([batch]))
-        self._env = vector_env
-        self._with_state = bool(state)
-        vector_env.record_final_state = self._with_state
-        self.num_envs = batch
+        super().__init__(vector_env, device, state, [GROUP])
         self.num_herders = int(vector_env.num_herders)
         self.group_map: dict[str, list[str]] = {
             GROUP: [f"herder_{j}" for j in range(self.num_herders)]
         }
         self._make_specs()
-        self._obs = np.zeros((batch, self.num_herders, int(vector_env.obs_size)), dtype=np.float32)
-        self._pending = np.zeros(batch, dtype=bool)
-        """Sub-envs the vector env already reset (autoreset, or set_seed) whose first
-        observation in ``_obs`` the next ``reset`` hands out."""
-        self.is_closed = False
-
-    @property
-    def vector_env(self) -> Any:
-        """The wrapped :class:`herd_marl.vector_env.HerdingVectorEnv`."""
-        return self._env
+        self._obs = np.zeros(
+            (self.num_envs, self.num_herders, int(vector_env.obs_size)), dtype=np.float32
+        )
 
     def _make_specs(self) -> None:
         m = self.num_herders
@@ -155,9 +202,6 @@ class HerdingTorchRLEnv(EnvBase):
         self.full_done_spec_unbatched = Composite({**root, GROUP: Composite(flags, shape=(m,))})
 
     # ------------------------------------------------------------------------ conversions
-    def _tensor(self, array: NDArray[Any], dtype: torch.dtype) -> torch.Tensor:
-        return torch.tensor(np.ascontiguousarray(array), dtype=dtype, device=self.device)
-
     def _per_herder(self, array: NDArray[Any]) -> NDArray[Any]:
         """A per-env (B,) array repeated for each herder, (B, M); (B, M) as it is."""
         values = np.asarray(array)
@@ -177,22 +221,6 @@ class HerdingTorchRLEnv(EnvBase):
             },
             batch_size=(self.num_envs, m),
         )
-
-    def _reset_mask(self, tensordict: TensorDictBase | None) -> NDArray[np.bool_]:
-        """Sub-envs to reset: the root ``"_reset"`` or any herder's ``("herder", "_reset")``
-        (all when neither is given)."""
-        if tensordict is None:
-            return np.ones(self.num_envs, dtype=bool)
-        root = tensordict.get("_reset", None)
-        group = tensordict.get((GROUP, "_reset"), None)
-        if root is None and group is None:
-            return np.ones(self.num_envs, dtype=bool)
-        mask = np.zeros(self.num_envs, dtype=bool)
-        if root is not None:
-            mask |= root.reshape(self.num_envs, -1).any(-1).cpu().numpy()
-        if group is not None:
-            mask |= group.reshape(self.num_envs, -1).any(-1).cpu().numpy()
-        return mask
 
     # ------------------------------------------------------------------------ EnvBase
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
@@ -248,9 +276,3 @@ class HerdingTorchRLEnv(EnvBase):
         obs, _ = self._env.reset(seed=seed)
         self._obs = np.array(obs, dtype=np.float32)
         self._pending[:] = True
-
-    def close(self, *, raise_if_closed: bool = True) -> None:
-        """Close the vector env."""
-        if not self.is_closed:
-            self._env.close()
-        self.is_closed = True
