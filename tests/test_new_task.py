@@ -163,7 +163,7 @@ ENV_FILE = '''
 
 from herd_marl.config import ActionParams, FlockParams, WorldParams, split_params
 from herd_marl.env import HerdMarlEnv
-from herd_marl.envs._factory import aec_factories
+from herd_marl.envs._factory import aec_factories, torchrl_factory, vector_factory
 from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
 from herd_marl.tasks.reach import GoToGoal, ReachParams, ReachTask
 
@@ -181,6 +181,8 @@ def parallel_env(num_herders=2, action_type="abstract", max_cycles=100, render_m
 
 
 raw_env, env = aec_factories(parallel_env, __doc__)
+vector_env = vector_factory(parallel_env, "reach_v0")
+torchrl_env = torchrl_factory(vector_env, "reach_v0")
 
 ENTRY = EnvEntry(
     task=ReachTask,
@@ -317,3 +319,44 @@ def test_the_generic_env_runs_its_rules(reach_v0):
     assert set(finished) == {"herder_0", "herder_1"}
     distance = np.hypot(*(env.unwrapped.world.herder_positions - [1.0, -1.0]).T)
     assert np.all(distance < 0.3 + 0.1)
+
+
+def test_its_vector_env_is_its_parallel_env_per_sub_env(reach_v0):
+    """The version module's one line gives the new task the vector API: each sub-env is the
+    PettingZoo env from its seed, and a herder that reached the goal keeps a zero row."""
+    vector = reach_v0.vector_env(2, max_cycles=60)
+    twins = [reach_v0.parallel_env(max_cycles=60) for _ in range(2)]
+    obs, _ = vector.reset(options={"seeds": np.array([3, 4])})
+    twin_obs = [twin.reset(seed=s)[0] for twin, s in zip(twins, (3, 4), strict=True)]
+    left = 0
+    for _ in range(80):
+        for b, twin in enumerate(twins):
+            for i, agent in enumerate(twin.possible_agents):
+                if agent in twin_obs[b]:
+                    np.testing.assert_array_equal(obs[b, i], twin_obs[b][agent])
+                else:
+                    assert not obs[b, i].any()
+                    left += 1
+        actions = np.zeros((2, 2), dtype=np.int64)  # "go toward" the goal
+        obs, rewards, terminations, _, infos = vector.step(actions)
+        for b, twin in enumerate(twins):
+            twin_obs[b], reward, term, _, _ = twin.step({a: 0 for a in twin.agents})
+            for i, agent in enumerate(twin.possible_agents):
+                if agent in reward:
+                    assert rewards[b, i] == np.float32(reward[agent])
+                    assert terminations[b, i] == term[agent]
+            if not twin.agents:
+                assert infos["_final"][b]
+                twin_obs[b], _ = twin.reset()
+    assert left > 0  # some herder reached the goal before the other and kept its zero row
+
+
+def test_its_torchrl_env_passes_torchrls_check(reach_v0):
+    pytest.importorskip(
+        "torchrl", reason="extra 'torchrl' not installed: pip install -e '.[torchrl]'"
+    )
+    from torchrl.envs.utils import check_env_specs
+
+    env = reach_v0.torchrl_env(num_envs=2, seed=0)
+    assert env.group_map == {"herder": ["herder_0", "herder_1"]}
+    check_env_specs(env)
