@@ -1,13 +1,15 @@
-"""herding_v0's vector env as a BenchMARL task, for BenchMARL's library-maintained learners.
+"""The envs' vector envs as BenchMARL tasks, for BenchMARL's library-maintained learners.
 
 BenchMARL (Bettini et al., 2024) builds an experiment from a *task*: a ``TaskClass``
 (``benchmarl.environments.common``) that makes TorchRL envs and names their specs.
-:class:`HerdingTaskClass` makes
-``herding_v0.torchrl_env`` (:mod:`herd_marl.wrappers.torchrl_vector`): one batched vector env of
-``num_envs`` sub-envs, one agent group ``"herder"``, continuous actions (BenchMARL's
-``prefer_continuous_actions``) or the 6 abstract actions, and, with ``state=True`` in the config,
-the global state at the root, which BenchMARL's MAPPO gives its centralised critic (without it,
-MAPPO's critic reads every herder's observation)::
+:class:`HerdMarlTaskClass` makes ``<env>.torchrl_env`` of the task it is named after
+(``HerdMarlTask.HERDING``: ``herding_v0``, :mod:`herd_marl.wrappers.torchrl_vector`, one agent
+group ``"herder"``; ``TRACKING``: ``tracking_v0``, group ``"tracker"``; ``HUNTING``:
+``hunting_v0``, group ``"hunter"`` and, with ``learnable_prey=True``, ``"prey"``:
+:mod:`herd_marl.wrappers.torchrl_tasks`): one batched vector env of ``num_envs`` sub-envs,
+continuous actions (BenchMARL's ``prefer_continuous_actions``) or the 6 abstract actions, and,
+with ``state=True`` in the config, the global state at the root, which BenchMARL's MAPPO gives
+its centralised critic (without it, MAPPO's critic reads every agent's observation)::
 
     from benchmarl.algorithms import MappoConfig
     from benchmarl.experiment import Experiment, ExperimentConfig
@@ -25,9 +27,11 @@ MAPPO's critic reads every herder's observation)::
     )
     experiment.run()
 
-The config holds ``herding_v0.vector_env``'s keyword arguments (``num_herders``, ``num_sheep``,
-``max_cycles``, ``backend``, ...), ``state`` and ``reward_scale`` (a factor on the rewards the
-learners see, through TorchRL's ``RewardScaling``; default 1); ``num_envs``, the action type and
+``tracking_task(num_trackers=2)`` and ``hunting_task(num_hunters=2, learnable_prey=True)`` are
+the same for the follow-up tasks. The config holds the env's ``vector_env`` keyword arguments
+(``num_herders``, ``num_sheep``, ``max_cycles``, ``backend``, ...), ``state`` and
+``reward_scale`` (a factor on the rewards the learners see, every group's, through TorchRL's
+``RewardScaling``; default 1); ``num_envs``, the action type and
 the seed come from BenchMARL. BenchMARL's evaluation rollouts run on the same vector env
 (``evaluation_episodes`` sub-envs), its ``create_json`` output is marl-eval's format.
 
@@ -43,10 +47,18 @@ from benchmarl.environments.common import Task, TaskClass
 from torchrl.data import Composite
 from torchrl.envs import EnvBase, RewardScaling, Transform
 
-from herd_marl.envs import herding_v0
-from herd_marl.wrappers.torchrl_vector import GROUP
+from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
 
-__all__ = ["HerdMarlTask", "HerdingTaskClass", "herding_task"]
+__all__ = [
+    "HerdMarlTask",
+    "HerdMarlTaskClass",
+    "herding_task",
+    "hunting_task",
+    "tracking_task",
+]
+
+_ENVS = {"HERDING": herding_v0, "TRACKING": tracking_v0, "HUNTING": hunting_v0}
+"""The env module of each task of :class:`HerdMarlTask`, by member name."""
 
 _RESERVED = ("num_envs", "action_type", "seed", "device")
 """Vector-env arguments BenchMARL sets itself, refused in a task config."""
@@ -54,18 +66,22 @@ _OWN = ("state", "reward_scale")
 """Config keys of the task itself (the rest go to ``herding_v0.vector_env``)."""
 
 
-def _observations_without(env: EnvBase, key: tuple[str, str]) -> Composite:
-    """The env's observation spec without ``key`` and the root ``"state"`` (BenchMARL takes
-    the observations, the infos and the state as three specs)."""
+def _observations_without(env: EnvBase, entry: str) -> Composite:
+    """The env's observation spec without every group's ``entry`` (``"info"`` or
+    ``"observation"``) and the root ``"state"``: BenchMARL takes the observations, the infos
+    and the state as three specs."""
     spec = env.full_observation_spec_unbatched.clone()
-    del spec[key]
+    for group in env.group_map:
+        if entry in spec[group].keys():
+            del spec[group, entry]
     if "state" in spec.keys():
         del spec["state"]
     return spec
 
 
-class HerdingTaskClass(TaskClass):
-    """BenchMARL's view of ``herding_v0.torchrl_env`` (module docstring)."""
+class HerdMarlTaskClass(TaskClass):
+    """BenchMARL's view of the ``torchrl_env`` of the task it is named after (module
+    docstring)."""
 
     def __init__(self, name: str, config: dict[str, Any] | None) -> None:
         config = dict(config or {})
@@ -86,7 +102,8 @@ class HerdingTaskClass(TaskClass):
         config = {k: v for k, v in self.config.items() if k not in _OWN}
         state = bool(self.config.get("state", False))
         action_type = "continuous" if continuous_actions else "abstract"
-        return lambda: herding_v0.torchrl_env(
+        module = _ENVS[self.name]
+        return lambda: module.torchrl_env(
             num_envs=num_envs,
             device=device,
             state=state,
@@ -99,7 +116,11 @@ class HerdingTaskClass(TaskClass):
         scale = float(self.config.get("reward_scale", 1.0))
         if scale == 1.0:
             return []
-        return [RewardScaling(loc=0.0, scale=scale, in_keys=[(GROUP, "reward")])]
+        return [
+            RewardScaling(
+                loc=0.0, scale=scale, in_keys=[(group, "reward") for group in env.group_map]
+            )
+        ]
 
     def supports_continuous_actions(self) -> bool:
         return True
@@ -117,10 +138,11 @@ class HerdingTaskClass(TaskClass):
         return dict(env.group_map)
 
     def observation_spec(self, env: EnvBase) -> Composite:
-        return _observations_without(env, (GROUP, "info"))
+        return _observations_without(env, "info")
 
     def info_spec(self, env: EnvBase) -> Composite | None:
-        return _observations_without(env, (GROUP, "observation"))
+        spec = _observations_without(env, "observation")
+        return spec if any(spec[group].keys() for group in env.group_map) else None
 
     def state_spec(self, env: EnvBase) -> Composite | None:
         spec = env.full_observation_spec_unbatched
@@ -140,17 +162,31 @@ class HerdingTaskClass(TaskClass):
 
 
 class HerdMarlTask(Task):
-    """The herd_marl tasks BenchMARL can run: ``HERDING`` (herding_v0 on the vector env)."""
+    """The herd_marl tasks BenchMARL can run: ``HERDING`` (herding_v0 on its vector env),
+    ``TRACKING`` (tracking_v0) and ``HUNTING`` (hunting_v0)."""
 
     HERDING = None
+    TRACKING = None
+    HUNTING = None
 
     @staticmethod
     def associated_class() -> type[TaskClass]:
-        return HerdingTaskClass
+        return HerdMarlTaskClass
 
 
-def herding_task(**config: Any) -> HerdingTaskClass:
+def herding_task(**config: Any) -> HerdMarlTaskClass:
     """The BenchMARL task of herding_v0 with ``config`` (vector-env keyword arguments,
     ``state`` and ``reward_scale``), e.g.
     ``herding_task(num_herders=2, num_sheep=30, state=True)``."""
     return HerdMarlTask.HERDING.get_task(config=config)  # type: ignore[return-value]
+
+
+def tracking_task(**config: Any) -> HerdMarlTaskClass:
+    """The BenchMARL task of tracking_v0 with ``config``, e.g. ``tracking_task(num_trackers=2)``."""
+    return HerdMarlTask.TRACKING.get_task(config=config)  # type: ignore[return-value]
+
+
+def hunting_task(**config: Any) -> HerdMarlTaskClass:
+    """The BenchMARL task of hunting_v0 with ``config``, e.g.
+    ``hunting_task(num_hunters=2, learnable_prey=True)`` (two agent groups)."""
+    return HerdMarlTask.HUNTING.get_task(config=config)  # type: ignore[return-value]
