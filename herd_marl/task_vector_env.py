@@ -34,7 +34,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from herd_marl.env import HerdMarlEnv
-from herd_marl.tasks.base import Role, option_array
+from herd_marl.tasks.base import Role, mask_rows, option_array
 
 __all__ = ["BACKENDS", "TaskVectorEnv"]
 
@@ -147,8 +147,9 @@ class TaskVectorEnv:
             raise ValueError(
                 f"reset(options=...) got unknown key(s) {unknown}; known keys: {sorted(known)}"
             )
-        envs = self._mask(options.pop("mask")) if "mask" in options else range(self.num_envs)
-        envs = list(envs)
+        everyone = np.arange(self.num_envs)
+        envs = mask_rows(options.pop("mask"), self.num_envs) if "mask" in options else everyone
+        envs = envs.tolist()
         if not self._was_reset and len(envs) < self.num_envs:
             raise ValueError("the first reset() must reset every sub-env: drop options['mask']")
         seeds = self._seeds(options.pop("seeds")) if "seeds" in options else None
@@ -162,15 +163,6 @@ class TaskVectorEnv:
             )
         self._was_reset = True
         return self._observe(), {}
-
-    def _mask(self, mask: Any) -> list[int]:
-        array = np.asarray(mask)
-        if array.dtype != np.bool_ or array.shape != (self.num_envs,):
-            raise ValueError(
-                f"options['mask'] is invalid: expected a bool array of shape ({self.num_envs},),"
-                f" got dtype {array.dtype} and shape {array.shape}"
-            )
-        return np.flatnonzero(array).tolist()
 
     def _seeds(self, seeds: Any) -> list[int]:
         array = np.asarray(seeds)

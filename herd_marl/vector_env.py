@@ -36,7 +36,7 @@ from herd_marl.actions import CONTINUOUS, make_action_type
 from herd_marl.circle_physics import ContactModel, StepConstants, advance_lanes
 from herd_marl.flock import LANES, FieldConstants, field_lanes
 from herd_marl.starts import flock_com_limit, settled_formation
-from herd_marl.tasks.base import option_array
+from herd_marl.tasks.base import mask_rows, option_array
 from herd_marl.tasks.herding import (
     FEATURES,
     OBSERVATION,
@@ -445,7 +445,7 @@ class HerdingVectorEnv:
             raise ValueError(
                 f"reset(options=...) got unknown key(s) {unknown}; known keys: {list(known)}"
             )
-        envs = self._all if "mask" not in options else self._mask_envs(options["mask"])
+        envs = self._all if "mask" not in options else mask_rows(options["mask"], self.num_envs)
         if not self._was_reset and envs.size < self.num_envs:
             raise ValueError("the first reset() must reset every sub-env: drop options['mask']")
         fixed = self._fixed_positions(options, envs)
@@ -458,15 +458,6 @@ class HerdingVectorEnv:
         self._reset_envs(envs, fixed)
         self._was_reset = True
         return self._obs32.copy(), self._infos(np.zeros(self.num_envs, dtype=bool))
-
-    def _mask_envs(self, mask: Any) -> NDArray[np.intp]:
-        array = np.asarray(mask)
-        if array.dtype != np.bool_ or array.shape != (self.num_envs,):
-            raise ValueError(
-                f"options['mask'] is invalid: expected a bool array of shape ({self.num_envs},),"
-                f" got dtype {array.dtype} and shape {array.shape}"
-            )
-        return np.flatnonzero(array).astype(np.intp)
 
     def _sub_env_seeds(self, seeds: Any, envs: NDArray[np.intp]) -> list[int]:
         """The checked ``options["seeds"]`` of the sub-envs ``envs``, as Python ints."""

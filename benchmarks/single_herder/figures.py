@@ -120,31 +120,10 @@ def draw_fig3(out: Path, results: list[dict[str, Any]]) -> Figure:
         states = np.array([s["states"][:trials] for s in seeds.values()])
         if teacher is not None and teacher in data:
             label = f"{method}: {teacher} distilled after\ntrial {trials:,} (no curve of its own)"
-            ax1.plot(
-                [trials],
-                [success.mean(axis=0)[-1]],
-                "*",
-                color=colour,
-                ms=13,
-                mec="black",
-                mew=0.6,
-                ls="none",
-                zorder=5,
-                label=label,
-                clip_on=False,
-            )
-            ax2.plot(
-                [trials],
-                [states.mean(axis=0)[-1]],
-                "*",
-                color=colour,
-                ms=13,
-                mec="black",
-                mew=0.6,
-                ls="none",
-                zorder=5,
-                clip_on=False,
-            )
+            star = {"color": colour, "ms": 13, "mec": "black", "mew": 0.6, "ls": "none"}
+            ax1.plot([trials], [success.mean(axis=0)[-1]], "*", zorder=5, clip_on=False,
+                     label=label, **star)  # fmt: skip
+            ax2.plot([trials], [states.mean(axis=0)[-1]], "*", zorder=5, clip_on=False, **star)
             continue
         label = method if teacher is None else f"{method} ({teacher}'s training, then distilled)"
         _mean_band(ax1, x, success, colour, label, "ci")

@@ -36,7 +36,7 @@ from herd_marl.actions import ActionType
 from herd_marl.config import ActionParams, FlockParams, WorldParams
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["Drive", "Outcome", "Role", "Task", "check_positions", "option_array"]
+__all__ = ["Drive", "Outcome", "Role", "Task", "check_positions", "mask_rows", "option_array"]
 
 FloatArray = NDArray[np.float64]
 
@@ -102,6 +102,22 @@ def option_array(name: str, value: Any) -> FloatArray:
             f"{array.dtype} (from a {type(value).__name__})"
         )
     return array.astype(np.float64)
+
+
+def mask_rows(value: Any, num_envs: int) -> NDArray[np.intp]:
+    """The sub-envs a vector env's ``options["mask"]`` selects, as indices.
+
+    Raises:
+        ValueError: ``value`` is not a bool array of shape (num_envs,); the message names the
+            option and what it got.
+    """
+    array = np.asarray(value)
+    if array.dtype != np.bool_ or array.shape != (num_envs,):
+        raise ValueError(
+            f"options['mask'] is invalid: expected a bool array of shape ({num_envs},), got "
+            f"dtype {array.dtype} and shape {array.shape}"
+        )
+    return np.flatnonzero(array).astype(np.intp)
 
 
 def check_positions(
