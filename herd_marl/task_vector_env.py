@@ -34,7 +34,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from herd_marl.env import HerdMarlEnv
-from herd_marl.tasks.base import Role, mask_rows, option_array
+from herd_marl.tasks.base import Role, mask_rows, option_array, vector_options
 
 __all__ = ["BACKENDS", "TaskVectorEnv"]
 
@@ -134,19 +134,7 @@ class TaskVectorEnv:
         sub-envs outside the mask are ignored.
         """
         self._check_open("reset")
-        if options is not None and not isinstance(options, Mapping):
-            raise ValueError(
-                f"reset(options={options!r}) is invalid: expected None or a dict with keys "
-                f"among {sorted(self._option_keys | {'mask', 'seeds'})}, not a "
-                f"{type(options).__name__}"
-            )
-        options = dict(options or {})
-        known = self._option_keys | {"mask", "seeds"}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(
-                f"reset(options=...) got unknown key(s) {unknown}; known keys: {sorted(known)}"
-            )
+        options = vector_options(options, self._option_keys | {"mask", "seeds"})
         everyone = np.arange(self.num_envs)
         envs = mask_rows(options.pop("mask"), self.num_envs) if "mask" in options else everyone
         envs = envs.tolist()

@@ -36,7 +36,7 @@ from herd_marl.actions import CONTINUOUS, make_action_type
 from herd_marl.circle_physics import ContactModel, StepConstants, advance_lanes
 from herd_marl.flock import LANES, FieldConstants, field_lanes
 from herd_marl.starts import flock_com_limit, settled_formation
-from herd_marl.tasks.base import mask_rows, option_array
+from herd_marl.tasks.base import mask_rows, option_array, vector_options
 from herd_marl.tasks.herding import (
     FEATURES,
     OBSERVATION,
@@ -58,6 +58,9 @@ __all__ = ["BACKENDS", "HerdingVectorEnv"]
 FloatArray = NDArray[np.float64]
 
 BACKENDS = ("numba", "pymunk")
+
+_OPTION_KEYS = frozenset({"herder_positions", "mask", "seeds", "sheep_positions"})
+"""The keys of :meth:`HerdingVectorEnv.reset`'s options."""
 
 PARALLEL_FROM = 16
 """Batches of at least this many sub-envs run the parallel build of a kernel; smaller ones the
@@ -432,19 +435,7 @@ class HerdingVectorEnv:
         Returns the observations (B, M, D) float32 and the infos.
         """
         self._check_open("reset")
-        if options is not None and not isinstance(options, Mapping):
-            raise ValueError(
-                f"reset(options={options!r}) is invalid: expected None or a dict with keys "
-                f"among ['herder_positions', 'mask', 'seeds', 'sheep_positions'], not a "
-                f"{type(options).__name__}"
-            )
-        options = dict(options or {})
-        known = ("herder_positions", "mask", "seeds", "sheep_positions")
-        unknown = sorted(set(options) - set(known))
-        if unknown:
-            raise ValueError(
-                f"reset(options=...) got unknown key(s) {unknown}; known keys: {list(known)}"
-            )
+        options = vector_options(options, _OPTION_KEYS)
         envs = self._all if "mask" not in options else mask_rows(options["mask"], self.num_envs)
         if not self._was_reset and envs.size < self.num_envs:
             raise ValueError("the first reset() must reset every sub-env: drop options['mask']")

@@ -16,8 +16,26 @@ import numpy as np
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit
+from herd_marl.tasks.layout import Block
 
-__all__ = ["clip_row", "fill_nearest_minus_own", "fill_others_minus_own", "fill_own_state"]
+__all__ = [
+    "clip_row",
+    "fill_nearest_minus_own",
+    "fill_others_minus_own",
+    "fill_own_state",
+    "own_state_blocks",
+]
+
+
+def own_state_blocks(speed: str) -> tuple[Block, Block]:
+    """The layout of the columns :func:`fill_own_state` writes first in every task's
+    observation: own position (bounded by the arena radius R) and own velocity (by twice the
+    agent's top speed, the symbol ``speed``: contacts can push a body faster than it drives)."""
+    return (
+        Block("own_position", "own position x, y (m)", "-R", "R", width=2),
+        Block("own_velocity", "own velocity x, y (m/s)", f"-2 * {speed}", f"2 * {speed}", width=2),
+    )
+
 
 FloatArray = NDArray[np.float64]
 

@@ -36,7 +36,16 @@ from herd_marl.actions import ActionType
 from herd_marl.config import ActionParams, FlockParams, WorldParams
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["Drive", "Outcome", "Role", "Task", "check_positions", "mask_rows", "option_array"]
+__all__ = [
+    "Drive",
+    "Outcome",
+    "Role",
+    "Task",
+    "check_positions",
+    "mask_rows",
+    "option_array",
+    "vector_options",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -102,6 +111,27 @@ def option_array(name: str, value: Any) -> FloatArray:
             f"{array.dtype} (from a {type(value).__name__})"
         )
     return array.astype(np.float64)
+
+
+def vector_options(options: Any, known: frozenset[str]) -> dict[str, Any]:
+    """A vector env's ``reset(options=...)`` as a dict, checked against its ``known`` keys.
+
+    Raises:
+        ValueError: ``options`` is neither None nor a mapping, or holds a key not in
+            ``known``; the message lists the known keys.
+    """
+    if options is not None and not isinstance(options, Mapping):
+        raise ValueError(
+            f"reset(options={options!r}) is invalid: expected None or a dict with keys among "
+            f"{sorted(known)}, not a {type(options).__name__}"
+        )
+    options = dict(options or {})
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise ValueError(
+            f"reset(options=...) got unknown key(s) {unknown}; known keys: {sorted(known)}"
+        )
+    return options
 
 
 def mask_rows(value: Any, num_envs: int) -> NDArray[np.intp]:

@@ -51,6 +51,7 @@ from herd_marl.tasks._kernels import (
     fill_nearest_minus_own,
     fill_others_minus_own,
     fill_own_state,
+    own_state_blocks,
 )
 from herd_marl.tasks.base import Drive, Outcome, Role, Task
 from herd_marl.tasks.layout import Block, Layout
@@ -78,8 +79,7 @@ START_DISTRIBUTIONS = ("constrained", "unconstrained")
 
 OBSERVATION = Layout(
     (
-        Block("own_position", "own position x, y (m)", "-R", "R", width=2),
-        Block("own_velocity", "own velocity x, y (m/s)", "-2 * v_h", "2 * v_h", width=2),
+        *own_state_blocks("v_h"),
         Block("goal_offset", "goal minus own position, $P_G - p$ (m)", "-D", "D", width=2),
         Block("com_offset", r"flock COM minus own position, $\bar p - p$ (m)", "-D", "D", width=2),
         Block("spread", "flock spread, the mean sheep distance to the COM (m)", "0", "R"),

@@ -42,7 +42,12 @@ from herd_marl.starts import (
 )
 from herd_marl.tasks._checks import check_count, herder_and_sheep_options
 from herd_marl.tasks._geometry import unit
-from herd_marl.tasks._kernels import clip_row, fill_others_minus_own, fill_own_state
+from herd_marl.tasks._kernels import (
+    clip_row,
+    fill_others_minus_own,
+    fill_own_state,
+    own_state_blocks,
+)
 from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.tasks.layout import Block, Layout, Record
 from herd_marl.world import BodyGroup, World
@@ -58,10 +63,7 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-_OWN = (
-    Block("own_position", "own position x, y (m)", "-R", "R", width=2),
-    Block("own_velocity", "own velocity x, y (m/s)", "-2 * v", "2 * v", width=2),
-)
+_OWN = own_state_blocks("v")
 _OFFSET = "-D", "D"
 HUNTER_OBSERVATION = Layout(
     (

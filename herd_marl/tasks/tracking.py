@@ -65,6 +65,7 @@ from herd_marl.tasks._kernels import (
     fill_nearest_minus_own,
     fill_others_minus_own,
     fill_own_state,
+    own_state_blocks,
 )
 from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.tasks.layout import Block, Layout
@@ -74,8 +75,7 @@ __all__ = ["OBSERVATION", "STATE", "PursueAndSpread", "TrackingParams", "Trackin
 
 OBSERVATION = Layout(
     (
-        Block("own_position", "own position x, y (m)", "-R", "R", width=2),
-        Block("own_velocity", "own velocity x, y (m/s)", "-2 * v_h", "2 * v_h", width=2),
+        *own_state_blocks("v_h"),
         Block("target_offset", "target minus own position, $p_t - p$ (m)", "-D", "D", width=2),
         Block("target_velocity", "target velocity x, y (m/s)", "-2 * v_t", "2 * v_t", width=2),
         Block(
