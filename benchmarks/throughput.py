@@ -56,6 +56,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_file, unusable_folder
+from benchmarks.task_throughput import count_measurements, measure_tasks, task_markdown
 from herd_marl.config import FlockParams
 from herd_marl.envs import herding_v0
 from herd_marl.flock import potential_field, potential_field_single
@@ -399,6 +400,7 @@ def run(
     per_round = (2 if mpe2 else 1) + (1 if vector_reference else 0) + (1 if vmas else 0)
     jobs = len(configs) - 1 + rounds * per_round
     jobs += max(len(vector_configs) - 1, 0) + (max(len(batches) - 1, 0) if vmas else 0)
+    jobs += count_measurements(rounds) if vector and not quick else 0
     reference_rates: list[float] = []
     mpe2_rates: list[float] = []
     vector_rates: list[float] = []
@@ -441,6 +443,18 @@ def run(
                 if b not in vmas_row_rates:
                     vmas_row_rates[b] = batched_steps_per_second(vmas, b, seconds)
                     bar.update()
+        task_rows = (
+            measure_tasks(
+                seconds,
+                rounds,
+                EPISODE_STEPS,
+                steps_per_second,
+                batched_steps_per_second,
+                bar,
+            )
+            if vector and not quick
+            else []
+        )
     rows = [
         {
             "env": "herding_v0",
@@ -471,6 +485,7 @@ def run(
     vector_rate = statistics.median(vector_rates) if vector_rates else None
     vmas_rate = statistics.median(vmas_reference_rates) if vmas_reference_rates else None
     vector_result = {
+        "task_rows": task_rows,
         "vector_rows": vector_rows,
         "vmas_rows": vmas_rows,
         "vmas_scenario": VMAS_SCENARIO if vmas is not None else None,
@@ -550,6 +565,9 @@ def to_markdown(result: dict[str, Any]) -> str:
         lines.append("")
         lines.append("MPE2 not installed (`pip install -e .[bench]`): no comparison.")
     lines += vector_markdown(result)
+    lines += task_markdown(
+        result.get("task_rows") or [], result["rounds"], result["seconds_per_config"]
+    )
     growth = result.get("peak_memory_growth_bytes_per_episode") or {}
     if any(value is not None for value in growth.values()):
         episodes = result["memory_episodes"]

@@ -41,6 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_folder
+from benchmarks.task_fidelity import tracking_outcomes
 from herd_marl.envs import herding_v0
 from herd_marl.wrappers.vector_parallel import VectorParallelEnv
 
@@ -392,6 +393,23 @@ def to_markdown(result: dict[str, Any]) -> str:
                 f"{abs(a['block_success'][k] - b['block_success'][k]):.3f} "
                 f"({'inside' if aa['blocks_agree'][k] else 'OUTSIDE'} its CI) | inside the CI |"
             )
+    tr = result.get("tracking")
+    if tr:
+        a, b = tr["numba"], tr["pymunk"]
+        overlap = a["tracked_fraction_ci"][0] <= b["tracked_fraction_ci"][1] and (
+            b["tracked_fraction_ci"][0] <= a["tracked_fraction_ci"][1]
+        )
+        lines.append(
+            f"| tracking_v0, {tr['config']['num_trackers']} scripted trackers, "
+            f"{tr['config']['num_sheep']} sheep ({tr['episodes']} episodes of "
+            f"{tr['max_cycles']} steps; bodies touch in {100 * tr['contact_share']:.0f}% of "
+            f"steps): tracked fraction | {a['tracked_fraction']:.3f} "
+            f"[{a['tracked_fraction_ci'][0]:.3f}, {a['tracked_fraction_ci'][1]:.3f}] | "
+            f"{b['tracked_fraction']:.3f} [{b['tracked_fraction_ci'][0]:.3f}, "
+            f"{b['tracked_fraction_ci'][1]:.3f}] | "
+            f"{abs(a['tracked_fraction'] - b['tracked_fraction']):.3f} "
+            f"(CIs {'overlap' if overlap else 'DO NOT overlap'}) | CIs overlap |"
+        )
     lines.append("")
     return "\n".join(lines)
 
@@ -433,6 +451,7 @@ PARTS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     ),
     "spacing": lambda a: spacing_at_rest(seed=a.seed + 2),
     "aa": lambda a: aa_curves(a.trials, tuple(range(a.seed, a.seed + a.aa_seeds))),
+    "tracking": lambda a: tracking_outcomes(a.tracking_episodes, a.seed + 3),
 }
 """The comparisons, in the order they run; each result is saved as soon as it is done."""
 
@@ -465,11 +484,19 @@ def main(argv: list[str] | None = None) -> None:
         "--seed", type=int, default=0, help="base seed of every comparison's starts and learners"
     )
     parser.add_argument("--aa-seeds", type=int, default=4, help="learner seeds per backend")
+    parser.add_argument(
+        "--tracking-episodes",
+        type=int,
+        default=200,
+        help="tracking_v0 episodes per backend under the scripted trackers",
+    )
     args = parser.parse_args(argv)
     for name, folder in (("--out", args.out), ("--docs", args.docs)):
         why = unusable_folder(folder) if folder is not None else None
         if why:
             parser.error(f"{name}: {why}")
+    if args.tracking_episodes < 2:
+        parser.error(f"--tracking-episodes must be >= 2, got {args.tracking_episodes}")
     if args.starts < 1 or args.trials < 250 or args.trials % 250:
         parser.error("--starts must be >= 1 and --trials a positive multiple of 250")
     if not 2 <= args.aa_seeds <= 9:
@@ -481,6 +508,7 @@ def main(argv: list[str] | None = None) -> None:
         "trials": args.trials,
         "seed": args.seed,
         "aa_seeds": args.aa_seeds,
+        "tracking_episodes": args.tracking_episodes,
     }
     result: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
     if result.get("settings", settings) != settings:

@@ -38,17 +38,23 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import prange
 from numpy.typing import NDArray
 
-from herd_marl._jit import njit
+from herd_marl._jit import njit, njit_batched
+from herd_marl.flock import LANES
 
 __all__ = [
     "CONTACT_SLOP",
+    "CircleBatch",
     "ContactModel",
     "StepConstants",
+    "advance_group",
     "advance_lanes",
     "bias_coefficient",
     "contact_capacity",
+    "pack_group",
+    "unpack_group",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -359,3 +365,177 @@ def advance_lanes(
                     vel[0, k, w] -= outward * ux
                     vel[1, k, w] -= outward * uy
                 escapes[w] += 1
+
+
+@njit(inline="always")
+def pack_group(
+    pos: FloatArray,
+    vel: FloatArray,
+    bias: FloatArray,
+    group: FloatArray,
+    first: int,
+    size: int,
+) -> None:  # pragma: no cover - compiled
+    """Copy worlds ``first`` .. ``first + size - 1`` of the (B, n, 2) arrays into the lanes
+    ``group`` (planes 0-2 of (planes, 2, n, W): positions, velocities, bias), world innermost;
+    lanes past ``size`` repeat the last world (padding whose copy is discarded)."""
+    for w in range(group.shape[3]):
+        b = first + min(w, size - 1)
+        for i in range(pos.shape[1]):
+            for a in range(2):
+                group[0, a, i, w] = pos[b, i, a]
+                group[1, a, i, w] = vel[b, i, a]
+                group[2, a, i, w] = bias[b, i, a]
+
+
+@njit(inline="always")
+def advance_group(
+    group: FloatArray,
+    radius: FloatArray,
+    inv_mass: FloatArray,
+    physics: StepConstants,
+    size: int,
+    touch: NDArray[np.int64],
+    pairs: NDArray[np.int64],
+    data: FloatArray,
+    escapes: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled
+    """:func:`advance_lanes` on the lanes ``group`` (planes: positions, velocities, bias,
+    desired velocities) with the scalars of ``physics``."""
+    advance_lanes(
+        group[0],
+        group[1],
+        group[2],
+        group[3],
+        radius,
+        inv_mass,
+        physics.arena_radius,
+        physics.substep_dt,
+        physics.substeps,
+        physics.bias_coef,
+        size,
+        touch,
+        pairs,
+        data,
+        escapes,
+    )
+
+
+@njit(inline="always")
+def unpack_group(
+    group: FloatArray,
+    pos: FloatArray,
+    vel: FloatArray,
+    bias: FloatArray,
+    first: int,
+    size: int,
+    group_escapes: NDArray[np.int64],
+    escapes: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled
+    """The inverse of :func:`pack_group` for the ``size`` real worlds of ``group``, adding
+    each world's escapes of the step to ``escapes`` (B,)."""
+    for w in range(size):
+        b = first + w
+        for i in range(pos.shape[1]):
+            for a in range(2):
+                pos[b, i, a] = group[0, a, i, w]
+                vel[b, i, a] = group[1, a, i, w]
+                bias[b, i, a] = group[2, a, i, w]
+        escapes[b] += group_escapes[w]
+
+
+def _advance_batch(
+    pos: FloatArray,
+    vel: FloatArray,
+    bias: FloatArray,
+    desired: FloatArray,
+    radius: FloatArray,
+    inv_mass: FloatArray,
+    physics: StepConstants,
+    lanes: FloatArray,
+    touch: NDArray[np.int64],
+    pairs: NDArray[np.int64],
+    data: FloatArray,
+    lane_escapes: NDArray[np.int64],
+    escapes: NDArray[np.int64],
+) -> None:  # pragma: no cover - compiled; pinned to the pymunk world by the fidelity tests
+    """One control step of B worlds held as (B, n, 2) arrays ``pos``, ``vel``, ``bias``
+    driven at ``desired``: each group of W worlds is packed into ``lanes`` (groups, 4, 2, n, W)
+    (:func:`pack_group`, the desired velocities into plane 3), advanced
+    (:func:`advance_group`) and unpacked (:func:`unpack_group`)."""
+    envs = pos.shape[0]
+    width = lanes.shape[4]
+    for g in prange(lanes.shape[0]):
+        first = g * width
+        size = min(width, envs - first)
+        group = lanes[g]
+        pack_group(pos, vel, bias, group, first, size)
+        for w in range(width):
+            b = first + min(w, size - 1)
+            for i in range(pos.shape[1]):
+                for a in range(2):
+                    group[3, a, i, w] = desired[b, i, a]
+        advance_group(
+            group, radius, inv_mass, physics, size, touch[g], pairs[g], data[g], lane_escapes[g]
+        )
+        unpack_group(group, pos, vel, bias, first, size, lane_escapes[g], escapes)
+
+
+_advance_serial, _advance_parallel = njit_batched(_advance_batch)
+
+PARALLEL_FROM = 16
+"""Batches of at least this many worlds step on all cores; smaller ones serially (a parallel
+launch costs a few microseconds)."""
+
+
+class CircleBatch:
+    """B worlds of one :class:`ContactModel`, stepped together: the state arrays a batched task
+    step reads and writes, and the scratch of the compiled physics.
+
+    Attributes:
+        pos, vel: (B, n, 2) body positions (m) and velocities (m/s), bodies in the model's order.
+        bias: (B, n, 2) Chipmunk's overlap-correction velocities, carried between steps.
+        escapes: (B,) bodies projected back inside the wall since the last :meth:`clear`.
+    """
+
+    def __init__(self, model: ContactModel, num_envs: int) -> None:
+        n = len(model.radius)
+        self.model = model
+        self.pos = np.zeros((num_envs, n, 2))
+        self.vel = np.zeros((num_envs, n, 2))
+        self.bias = np.zeros((num_envs, n, 2))
+        self.escapes = np.zeros(num_envs, dtype=np.int64)
+        width = min(LANES, num_envs)  # a batch smaller than a group pads nothing
+        groups = -(-num_envs // width)
+        self._lanes = np.zeros((groups, 4, 2, n, width))
+        self._touch = np.zeros((groups, width), dtype=np.int64)
+        self._lane_escapes = np.zeros((groups, width), dtype=np.int64)
+        self._pairs = np.zeros((groups, model.capacity, 2), dtype=np.int64)
+        self._data = np.zeros((groups, model.capacity, 6))
+        self._kernel = _advance_parallel if num_envs >= PARALLEL_FROM else _advance_serial
+
+    def clear(self, rows: NDArray[np.intp]) -> None:
+        """Bring worlds ``rows`` to rest for a new episode: zero velocities, bias and escapes
+        (their positions are the caller's to set)."""
+        self.vel[rows] = 0.0
+        self.bias[rows] = 0.0
+        self.escapes[rows] = 0
+
+    def step(self, desired: FloatArray) -> None:
+        """One control step of every world, bodies driven at ``desired`` (B, n, 2)."""
+        m = self.model
+        self._kernel(
+            self.pos,
+            self.vel,
+            self.bias,
+            desired,
+            m.radius,
+            m.inv_mass,
+            m.constants,
+            self._lanes,
+            self._touch,
+            self._pairs,
+            self._data,
+            self._lane_escapes,
+            self.escapes,
+        )

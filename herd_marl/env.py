@@ -107,6 +107,11 @@ class HerdMarlEnv(ParallelEnv):
         self._live_set: frozenset[str] = frozenset()
 
     # ------------------------------------------------------------------ spaces
+    @property
+    def action_types(self) -> dict[str, ActionType]:
+        """The action type of each role, by role prefix (a copy of the mapping)."""
+        return dict(self._action_types)
+
     def observation_space(self, agent: str) -> spaces.Space:
         """The observation space of ``agent`` (the same object on every call)."""
         return self.observation_spaces[agent]

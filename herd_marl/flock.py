@@ -334,6 +334,27 @@ class FieldConstants(NamedTuple):
     """The floor under distances that divide (m)."""
 
 
+@njit(inline="always")
+def field_with(
+    sheep: FloatArray, herders: FloatArray, field: FieldConstants, out: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """:func:`field_into` with its scalars taken from one :class:`FieldConstants` bundle (what
+    a task's compiled step holds)."""
+    field_into(
+        sheep,
+        herders,
+        field.k1,
+        field.k2,
+        field.k3,
+        field.k4,
+        field.shift,
+        field.max_speed,
+        field.arena_radius,
+        field.eps,
+        out,
+    )
+
+
 def _kernel_args(params: FlockParams, arena_radius: float) -> FieldConstants:
     """The scalar arguments of :func:`_field_kernel` after the two position arrays."""
     return FieldConstants(

@@ -18,9 +18,17 @@ steps them together, with the array API of ``herding_v0.vector_env``:
   ``parallel_env(...).reset(seed=s_i)`` does, the same start and, under the same actions, the
   same trajectory bit for bit.
 
-Only the pymunk backend exists for these tasks: their rules are the PettingZoo env's Python
-hooks, so a step costs about what B PettingZoo steps cost (herding_v0 alone also has compiled
-rules on the numba circle physics).
+Two backends:
+
+* ``backend="pymunk"`` (the default, every task): the B sub-envs are B PettingZoo envs of the
+  task, each its own pymunk world, stepped through the task's hooks; a step costs what B
+  PettingZoo steps cost.
+* ``backend="numba"`` (a task that supplies :class:`~herd_marl.tasks.batch.BatchRules`; today
+  tracking_v0): the sub-envs are arrays stepped by the task's batched kernels on the compiled
+  circle physics, on all cores. Starts and random draws are the PettingZoo env's, from the
+  same Generators in the same order; the physics is the circle physics (exact circular wall,
+  contacts not warm-started), so trajectories follow the pymunk ones to rounding until bodies
+  touch and agree in distribution after.
 """
 
 from __future__ import annotations
@@ -35,11 +43,76 @@ from numpy.typing import NDArray
 
 from herd_marl.env import HerdMarlEnv
 from herd_marl.tasks.base import Role, mask_rows, option_array, vector_options
+from herd_marl.tasks.batch import BatchRules
 
 __all__ = ["BACKENDS", "TaskVectorEnv"]
 
-BACKENDS = ("pymunk",)
+BACKENDS = ("pymunk", "numba")
 Batch = NDArray[Any] | dict[str, NDArray[Any]]
+
+
+class _EnvBatch:
+    """The pymunk backend: B PettingZoo envs behind the array interface of
+    :class:`~herd_marl.tasks.batch.BatchRules` (observations, rewards and terminations per
+    role; an agent that left its episode keeps a zero row, terminated)."""
+
+    def __init__(self, envs: list[HerdMarlEnv], roles: list[Role]) -> None:
+        self.envs = envs
+        self.roles = roles
+        b = len(envs)
+        first = envs[0]
+        self.observations = {
+            r.prefix: np.zeros(
+                (b, r.count, *first.observation_space(r.agents[0]).shape), dtype=np.float32
+            )
+            for r in roles
+        }
+        self.rewards = {r.prefix: np.zeros((b, r.count), dtype=np.float32) for r in roles}
+        self.terminations = {r.prefix: np.zeros((b, r.count), dtype=np.bool_) for r in roles}
+
+    def set_generator(self, b: int, rng: np.random.Generator) -> None:
+        self.envs[b].np_random = rng
+
+    def reset(self, rows: list[int], options: list[Mapping[str, Any]]) -> None:
+        for b, opts in zip(rows, options, strict=True):
+            current, _ = self.envs[b].reset(options=dict(opts) or None)
+            self._write(b, current)
+            for role in self.roles:
+                self.terminations[role.prefix][b] = False
+
+    def step(self, actions: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[np.bool_]]:
+        truncated = {p: np.zeros_like(t) for p, t in self.terminations.items()}
+        for b, env in enumerate(self.envs):
+            live = list(env.agents)
+            step_actions = {}
+            for role in self.roles:
+                for i, agent in enumerate(role.agents):
+                    if agent in env.agents:
+                        step_actions[agent] = actions[role.prefix][b, i]
+            current, reward, term, trunc, _ = env.step(step_actions)
+            for role in self.roles:
+                for i, agent in enumerate(role.agents):
+                    if agent in reward:
+                        self.rewards[role.prefix][b, i] = reward[agent]
+                        self.terminations[role.prefix][b, i] = term[agent]
+                        truncated[role.prefix][b, i] = trunc[agent]
+                    else:
+                        self.rewards[role.prefix][b, i] = 0.0
+                        if agent not in live:  # left in an earlier step
+                            self.terminations[role.prefix][b, i] = True
+            self._write(b, current)
+        return truncated
+
+    def _write(self, b: int, current: Mapping[str, NDArray[np.float32]]) -> None:
+        """Sub-env b's observations by agent into the role arrays (an agent that left in this
+        step: its last one; an agent out of its episode: zeros)."""
+        for role in self.roles:
+            for i, agent in enumerate(role.agents):
+                row = current.get(agent)
+                self.observations[role.prefix][b, i] = 0.0 if row is None else row
+
+    def state(self) -> NDArray[np.float32]:
+        return np.stack([env.state() for env in self.envs])
 
 
 class TaskVectorEnv:
@@ -68,14 +141,10 @@ class TaskVectorEnv:
         if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} is invalid: expected an integer >= 1")
         if backend not in BACKENDS:
-            raise ValueError(
-                f"backend={backend!r} is invalid: expected one of {list(BACKENDS)} (this task's "
-                "rules run on the pymunk world; herding_v0 also has backend='numba')"
-            )
+            raise ValueError(f"backend={backend!r} is invalid: expected one of {list(BACKENDS)}")
         self.num_envs = int(num_envs)
         self.backend = backend
-        self.envs = [make_env() for _ in range(self.num_envs)]
-        first = self.envs[0]
+        first = make_env()
         self.metadata = dict(first.metadata)
         self.roles: list[Role] = first.task.roles()
         self.single_observation_spaces: dict[str, spaces.Space] = {
@@ -87,10 +156,24 @@ class TaskVectorEnv:
         self.state_space: spaces.Box = first.state_space
         self.max_cycles = first.max_cycles
         self._option_keys = frozenset(first.task.option_keys)
+        self._batch: _EnvBatch | BatchRules
+        if backend == "pymunk":
+            envs = [first] + [make_env() for _ in range(self.num_envs - 1)]
+            self._batch = _EnvBatch(envs, self.roles)
+        else:
+            rules = first.task.batch_rules(
+                self.num_envs,
+                first.action_types,
+                np.iinfo(np.int64).max if first.max_cycles is None else first.max_cycles,
+            )
+            if rules is None:
+                raise ValueError(
+                    f"backend='numba' is not available for the {first.task.name} task (it has "
+                    "no batched rules): use backend='pymunk'"
+                )
+            self._batch = rules
         self._was_reset = False
         self._closed = False
-        self._current: list[Mapping[str, NDArray[np.float32]]] = [{} for _ in self.envs]
-        """Each sub-env's observations of its last reset or step, by agent."""
         self._seed_all(seed)
 
     # ------------------------------------------------------------------ spaces
@@ -119,9 +202,9 @@ class TaskVectorEnv:
         ):
             raise ValueError(f"seed={seed!r} is invalid: expected None or an integer >= 0")
         entropy = np.random.SeedSequence(None if seed is None else int(seed)).entropy
-        for i, env in enumerate(self.envs):
+        for i in range(self.num_envs):
             sequence = np.random.SeedSequence(entropy, spawn_key=(i,))
-            env.np_random = np.random.Generator(np.random.PCG64(sequence))
+            self._batch.set_generator(i, np.random.Generator(np.random.PCG64(sequence)))
 
     def reset(
         self, seed: int | None = None, options: Mapping[str, Any] | None = None
@@ -144,11 +227,10 @@ class TaskVectorEnv:
         rows = {key: self._rows(key, value) for key, value in options.items()}
         if seed is not None:
             self._seed_all(seed)
-        for b in envs:
-            self._current[b], _ = self.envs[b].reset(
-                seed=None if seeds is None else seeds[b],
-                options={key: value[b] for key, value in rows.items()} or None,
-            )
+        if seeds is not None:  # as parallel_env().reset(seed=s): the Generator of seed s
+            for b in envs:
+                self._batch.set_generator(b, np.random.default_rng(seeds[b]))
+        self._batch.reset(envs, [{key: value[b] for key, value in rows.items()} for b in envs])
         self._was_reset = True
         return self._observe(), {}
 
@@ -198,31 +280,19 @@ class TaskVectorEnv:
         if not self._was_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
         batch = self._check_actions(actions)
-        shape = {r.prefix: (self.num_envs, r.count) for r in self.roles}
-        rewards = {p: np.zeros(s, dtype=np.float32) for p, s in shape.items()}
-        terminated = {p: np.zeros(s, dtype=np.bool_) for p, s in shape.items()}
-        truncated = {p: np.zeros(s, dtype=np.bool_) for p, s in shape.items()}
-        done = np.zeros(self.num_envs, dtype=np.bool_)
-        for b, env in enumerate(self.envs):
-            live = list(env.agents)
-            step_actions = {a: batch[a][b] for a in live}
-            self._current[b], reward, term, trunc, _ = env.step(step_actions)
-            for role in self.roles:
-                for i, agent in enumerate(role.agents):
-                    if agent in reward:
-                        rewards[role.prefix][b, i] = reward[agent]
-                        terminated[role.prefix][b, i] = term[agent]
-                        truncated[role.prefix][b, i] = trunc[agent]
-                    elif agent not in live:  # left in an earlier step
-                        terminated[role.prefix][b, i] = True
-            done[b] = not env.agents
+        truncated = self._batch.step(batch)
+        rewards = {p: r.copy() for p, r in self._batch.rewards.items()}
+        terminated = {p: t.copy() for p, t in self._batch.terminations.items()}
+        done = np.ones(self.num_envs, dtype=np.bool_)
+        for prefix, term in terminated.items():
+            done &= np.all(term | truncated[prefix], axis=1)
         final_obs = self._observe()
         infos: dict[str, Any] = {"final_obs": final_obs, "_final": done}
         if self.record_final_state:
             infos["final_state"] = self.state()
         ended = np.flatnonzero(done).tolist()
-        for b in ended:
-            self._current[b], _ = self.envs[b].reset()
+        if ended:
+            self._batch.reset(ended, [{} for _ in ended])
         obs = self._observe() if ended else final_obs
         return (
             obs,
@@ -232,15 +302,16 @@ class TaskVectorEnv:
             infos,
         )
 
-    def _check_actions(self, actions: Batch) -> dict[str, Any]:
-        """Every agent's action row by agent name, or a ValueError naming what was wrong."""
+    def _check_actions(self, actions: Batch) -> dict[str, NDArray[Any]]:
+        """The actions per role, (B, A) int64 or (B, A, 2) clipped float32, or a ValueError
+        naming what was wrong."""
         if len(self.roles) == 1:
             actions = {self.roles[0].prefix: actions}
         elif not isinstance(actions, Mapping) or set(actions) != {r.prefix for r in self.roles}:
             raise ValueError(
                 f"actions must be a dict with one array per role {[r.prefix for r in self.roles]}"
             )
-        by_agent: dict[str, Any] = {}
+        by_role: dict[str, NDArray[Any]] = {}
         for role in self.roles:
             space = self.single_action_spaces[role.prefix]
             array = np.asarray(actions[role.prefix])
@@ -272,39 +343,27 @@ class TaskVectorEnv:
                         f"actions of role {role.prefix!r}[{b}, {i}] contain NaN or inf"
                     )
                 array = np.clip(array, space.low, space.high).astype(np.float32)
-            for i, agent in enumerate(role.agents):
-                by_agent[agent] = array[:, i]
-        return by_agent
+            by_role[role.prefix] = array
+        return by_role
 
     # ------------------------------------------------------------------ reading
     def _observe(self) -> Batch:
-        """Every agent's observation of its sub-env's last reset or step (an agent that left
-        in that step: its last one), zeros for agents out of their episode."""
-        obs = {
-            r.prefix: np.zeros(
-                (self.num_envs, r.count, *self.single_observation_spaces[r.prefix].shape),
-                dtype=np.float32,
-            )
-            for r in self.roles
-        }
-        for b, current in enumerate(self._current):
-            for role in self.roles:
-                for i, agent in enumerate(role.agents):
-                    if agent in current:
-                        obs[role.prefix][b, i] = current[agent]
-        return self._by_role(obs)
+        """A copy of every agent's observation of its sub-env's last reset or step (an agent
+        that left in that step: its last one), zeros for agents out of their episode."""
+        return self._by_role({p: o.copy() for p, o in self._batch.observations.items()})
 
     def _by_role(self, values: dict[str, NDArray[Any]]) -> Batch:
         return values[self.roles[0].prefix] if len(self.roles) == 1 else values
 
     def state(self) -> NDArray[np.float32]:
         """(B, S) global states, each laid out as ``parallel_env(...).state()``."""
-        return np.stack([env.state() for env in self.envs])
+        return self._batch.state()
 
     def close(self) -> None:
         """Close every sub-env; the env cannot be reset or stepped after."""
-        for env in self.envs:
-            env.close()
+        if isinstance(self._batch, _EnvBatch):
+            for env in self._batch.envs:
+                env.close()
         self._closed = True
 
     def _check_open(self, call: str) -> None:

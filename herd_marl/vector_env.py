@@ -33,7 +33,14 @@ from numpy.typing import NDArray
 
 from herd_marl._jit import njit, njit_batched
 from herd_marl.actions import CONTINUOUS, make_action_type
-from herd_marl.circle_physics import ContactModel, StepConstants, advance_lanes
+from herd_marl.circle_physics import (
+    PARALLEL_FROM,
+    ContactModel,
+    StepConstants,
+    advance_group,
+    pack_group,
+    unpack_group,
+)
 from herd_marl.flock import LANES, FieldConstants, field_lanes
 from herd_marl.starts import flock_com_limit, settled_formation
 from herd_marl.tasks.base import mask_rows, option_array, vector_options
@@ -61,10 +68,6 @@ BACKENDS = ("numba", "pymunk")
 
 _OPTION_KEYS = frozenset({"herder_positions", "mask", "seeds", "sheep_positions"})
 """The keys of :meth:`HerdingVectorEnv.reset`'s options."""
-
-PARALLEL_FROM = 16
-"""Batches of at least this many sub-envs run the parallel build of a kernel; smaller ones the
-serial build (a parallel launch costs a few microseconds)."""
 
 
 def _step_numba(
@@ -123,16 +126,14 @@ def _step_numba(
     :func:`_score_one` takes.
     """
     envs = pos.shape[0]
-    bodies = pos.shape[1]
     width = lanes.shape[4]
     for g in prange(lanes.shape[0]):
         first = g * width
         size = min(width, envs - first)
-        lp = lanes[g, 0]
-        lv = lanes[g, 1]
-        lb = lanes[g, 2]
-        ld = lanes[g, 3]
+        group = lanes[g]
+        ld = group[3]
         hm = herder_moves[g]
+        pack_group(pos, vel, bias, group, first, size)
         for w in range(width):
             b = first + min(w, size - 1)
             herder_velocities_one(
@@ -141,13 +142,8 @@ def _step_numba(
             for i in range(m):
                 ld[0, i, w] = hm[i, 0]
                 ld[1, i, w] = hm[i, 1]
-            for i in range(bodies):
-                for a in range(2):
-                    lp[a, i, w] = pos[b, i, a]
-                    lv[a, i, w] = vel[b, i, a]
-                    lb[a, i, w] = bias[b, i, a]
         field_lanes(
-            lp,
+            group[0],
             m,
             field.k1,
             field.k2,
@@ -158,33 +154,14 @@ def _step_numba(
             field.arena_radius,
             field.eps,
             ld,
-            lanes[g, 4],
+            group[4],
         )
-        advance_lanes(
-            lp,
-            lv,
-            lb,
-            ld,
-            radius,
-            inv_mass,
-            physics.arena_radius,
-            physics.substep_dt,
-            physics.substeps,
-            physics.bias_coef,
-            size,
-            touch[g],
-            pairs[g],
-            data[g],
-            lane_escapes[g],
+        advance_group(
+            group, radius, inv_mass, physics, size, touch[g], pairs[g], data[g], lane_escapes[g]
         )
+        unpack_group(group, pos, vel, bias, first, size, lane_escapes[g], escapes)
         for w in range(size):
             b = first + w
-            for i in range(bodies):
-                for a in range(2):
-                    pos[b, i, a] = lp[a, i, w]
-                    vel[b, i, a] = lv[a, i, w]
-                    bias[b, i, a] = lb[a, i, w]
-            escapes[b] += lane_escapes[g, w]
             d2[b] = observe_one(
                 pos[b, :m],
                 vel[b, :m],

@@ -13,10 +13,10 @@ from herd_marl import _jit
 # tracking's observation kernel inlines clip_row from tasks/_kernels.py, another file
 PROBE = """
 import numpy as np
-from herd_marl.tasks.tracking import _tracking_observation
+from herd_marl.tasks.tracking import tracking_observation
 out = np.zeros((1, 11))
 one = np.array([[0.5, 0.0]])
-_tracking_observation(one, one, one, one, np.zeros((0, 2)), 0, 3.5, 0.0,
+tracking_observation(one, one, one, one, np.zeros((0, 2)), 0, 3.5, 0.0,
                       np.full(11, -9.0), np.full(11, 9.0), out)
 print(out[0, 0])
 """
@@ -47,9 +47,9 @@ def test_an_edited_helper_in_another_file_recompiles_its_callers(tmp_path):
 
 
 def test_kernels_are_cached_outside_the_package_and_stamped_with_every_source():
-    from herd_marl.tasks.tracking import _tracking_observation
+    from herd_marl.tasks.tracking import tracking_observation
 
-    locator = _tracking_observation._cache._impl.locator
+    locator = tracking_observation._cache._impl.locator
     package = Path(herd_marl.__file__).resolve().parent
     assert _jit.CACHED
     assert not Path(locator.get_cache_path()).resolve().is_relative_to(package)

@@ -174,10 +174,101 @@ def test_bad_input_is_refused_before_any_sub_env_moves():
         env.reset(options="mask")
     with pytest.raises(ValueError, match="one row per sub-env"):
         env.reset(options={"herder_positions": np.zeros((3, 1, 2))})
-    with pytest.raises(ValueError, match="backend='numba'"):
-        tracking_v0.vector_env(2, backend="numba")
+    with pytest.raises(ValueError, match="backend='numba' is not available for the hunting"):
+        hunting_v0.vector_env(2, backend="numba")
+    with pytest.raises(ValueError, match=r"backend='cuda' is invalid: expected one of"):
+        tracking_v0.vector_env(2, backend="cuda")
     with pytest.raises(ValueError, match="num_envs=0"):
         tracking_v0.vector_env(0)
     env.close()
     with pytest.raises(RuntimeError, match="after close"):
         env.reset()
+
+
+# ---------------------------------------------------------------------------- numba backend
+TRACKING = {"num_trackers": 2, "num_sheep": 3}
+
+
+@pytest.mark.parametrize("action_type", ["abstract", "concrete", "continuous"])
+def test_the_numba_backend_starts_as_the_parallel_env_and_runs_its_rules(action_type):
+    """From the same seeds the numba sub-envs start as parallel_env().reset(seed) bit for bit
+    (observations and states), and while no body touches another or the wall they step as
+    the pymunk backend does to rounding: the rules are the same compiled functions and the
+    integration the same; only contacts are solved differently."""
+    seeds = np.arange(11, 19)
+    kwargs = dict(max_cycles=30, action_type=action_type, **TRACKING)
+    fast = tracking_v0.vector_env(len(seeds), backend="numba", **kwargs)
+    reference = tracking_v0.vector_env(len(seeds), backend="pymunk", **kwargs)
+    obs, _ = fast.reset(options={"seeds": seeds})
+    twins = [tracking_v0.parallel_env(**kwargs) for _ in seeds]
+    for b, (twin, s) in enumerate(zip(twins, seeds, strict=True)):
+        twin_obs, _ = twin.reset(seed=int(s))
+        for i, agent in enumerate(twin.possible_agents):
+            np.testing.assert_array_equal(obs[b, i], twin_obs[agent])
+        np.testing.assert_array_equal(fast.state()[b], twin.state())
+    reference.reset(options={"seeds": seeds})
+    task = twins[0].task
+    wp = task.world_params
+    radius = np.array([wp.herder_radius] * 2 + [wp.sheep_radius] * 4)
+    columns = task.state_columns
+    rng = np.random.default_rng(0)
+    apart = np.ones(len(seeds), dtype=bool)  # no contact in the sub-env's run so far
+    margin = 2.0 * wp.herder_max_speed * wp.dt  # farther than two bodies close in one step
+    compared = 0
+    for _ in range(20):
+        actions = _random_actions(fast, rng, action_type)
+        got = fast.step(actions)
+        expected = reference.step(actions)
+        state = reference.state().astype(np.float64)
+        bodies = np.concatenate(
+            [
+                state[:, columns.slice(name)].reshape(len(seeds), -1, 2)
+                for name in ("tracker_positions", "target_position", "sheep_positions")
+            ],
+            axis=1,
+        )
+        gaps = np.linalg.norm(bodies[:, :, None] - bodies[:, None], axis=-1)
+        gaps -= radius[:, None] + radius[None, :]
+        gaps[:, np.arange(6), np.arange(6)] = np.inf
+        wall = wp.arena_radius - np.linalg.norm(bodies, axis=-1) - radius
+        apart &= (gaps.min(axis=(1, 2)) > margin) & (wall.min(axis=1) > margin)
+        for a, b in zip(got[:4], expected[:4], strict=True):
+            np.testing.assert_allclose(a[apart], b[apart], rtol=0, atol=1e-5)
+        np.testing.assert_allclose(fast.state()[apart], state[apart], rtol=0, atol=1e-5)
+        compared += int(apart.sum())
+    assert compared >= 20  # the comparison covered steps, not only starts
+
+
+def test_the_numba_backend_is_seeded_per_sub_env_and_resets_at_max_cycles():
+    """Sub-env i's run depends on its seed only (not on B, nor on the serial or parallel
+    build), the same seed repeats the run bit for bit, and a sub-env is truncated and reset
+    in the step that reaches max_cycles (final observation kept)."""
+    kwargs = dict(max_cycles=12, **TRACKING)
+
+    def run(num_envs):
+        env = tracking_v0.vector_env(num_envs, seed=5, backend="numba", **kwargs)
+        obs, _ = env.reset()
+        rng = np.random.default_rng(1)
+        frames, truncations, finals = [obs[:1].copy()], [], []
+        for _ in range(25):
+            actions = np.zeros((num_envs, 2), dtype=np.int64)
+            actions[0] = rng.integers(0, 6, 2)  # sub-env 0's actions do not depend on B
+            obs, rewards, term, trunc, infos = env.step(actions)
+            frames.append(obs[:1].copy())
+            truncations.append(trunc[0].copy())
+            finals.append((infos["_final"][0], infos["final_obs"][0].copy()))
+            assert not term.any()
+            assert np.isfinite(rewards).all()
+        return np.stack(frames), np.stack(truncations), finals
+
+    one, cut, finals = run(1)
+    many, cut_many, _ = run(20)  # >= 16 sub-envs: the parallel build
+    np.testing.assert_array_equal(one, many)
+    np.testing.assert_array_equal(cut, cut_many)
+    again, _, _ = run(1)
+    np.testing.assert_array_equal(one, again)
+    ended = [t for t, (final, _) in enumerate(finals) if final]
+    assert ended == [11, 23]
+    assert cut[11].all() and not cut[10].any()
+    # the step that ends returns the next episode's first observation, the last one in infos
+    assert not np.array_equal(one[12], finals[11][1])

@@ -8,7 +8,7 @@ import types
 
 import pytest
 
-from benchmarks import throughput
+from benchmarks import task_throughput, throughput
 from herd_marl.envs import herding_v0
 
 
@@ -35,6 +35,7 @@ def stand_in_for_mpe2(monkeypatch):
     monkeypatch.setattr(
         throughput, "_vmas_factory", lambda: throughput.herding_vector_factory(3, 1)
     )
+    monkeypatch.setattr(task_throughput, "TASK_BATCH", 4)
 
 
 def test_ratio_is_the_ratio_of_the_medians_of_alternating_rounds(stand_in_for_mpe2, tmp_path):
@@ -179,3 +180,26 @@ def test_cli_no_vector_and_quick(stand_in_for_mpe2, tmp_path):
     assert result["vector_reference"]["num_envs"] == max(throughput.QUICK_BATCHES)
     png = quick.with_name("throughput_vector.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_follow_up_tasks_rows_are_ratios_of_medians_per_backend(stand_in_for_mpe2):
+    """One row per task and backend it has (tracking: pymunk and numba; hunting: pymunk),
+    each the quotient of the median rates of alternating rounds, in the table."""
+    result = throughput.run(seconds=0.05, rounds=3)
+    rows = result["task_rows"]
+    assert [(r["env"], r["backend"]) for r in rows] == [
+        ("tracking_v0", "pymunk"),
+        ("tracking_v0", "numba"),
+        ("hunting_v0", "pymunk"),
+    ]
+    table = throughput.to_markdown(result)
+    for r in rows:
+        assert len(r["vector_steps_per_s_by_round"]) == len(r["ratio_by_round"]) == 3
+        assert r["ratio"] == pytest.approx(
+            statistics.median(r["vector_steps_per_s_by_round"])
+            / statistics.median(r["pettingzoo_steps_per_s_by_round"])
+        )
+        assert f"| {r['env']} | {r['backend']} |" in table
+        assert f"**{r['ratio']:.1f}x**" in table
+    assert "`<task>.vector_env` at B = 4 against" in table
+    assert not throughput.run(seconds=0.05, rounds=1, quick=True)["task_rows"]

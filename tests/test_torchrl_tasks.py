@@ -20,6 +20,7 @@ from herd_marl.wrappers.torchrl_tasks import TaskTorchRLEnv
     ("module", "kwargs", "groups"),
     [
         (tracking_v0, {"num_trackers": 2, "num_sheep": 2}, {"tracker": 2}),
+        (tracking_v0, {"num_trackers": 2, "num_sheep": 2, "backend": "numba"}, {"tracker": 2}),
         (hunting_v0, {"num_hunters": 2, "num_prey": 3}, {"hunter": 2}),
         (
             hunting_v0,

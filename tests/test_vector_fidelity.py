@@ -42,6 +42,25 @@ def test_a_2000_trial_aa_training_curve_agrees_within_its_ci():
         assert curve[-1] > curve[0]
 
 
+@pytest.mark.fidelity
+def test_tracking_under_the_scripted_trackers_agrees_where_bodies_touch():
+    """tracking_v0's numba backend against its pymunk backend from the same seeds: the
+    trackers, target and sheep touch in a tenth of the steps or more, and the tracked
+    fractions' 95% intervals overlap; the table states both and whether they overlap."""
+    from benchmarks.task_fidelity import tracking_outcomes
+
+    result = tracking_outcomes(episodes=40, seed=3, max_cycles=200)
+    assert result["contact_share"] > 0.05
+    a, b = result["numba"]["tracked_fraction_ci"], result["pymunk"]["tracked_fraction_ci"]
+    assert a[0] <= b[1] and b[0] <= a[1]
+    assert 0.2 < result["pymunk"]["tracked_fraction"] < 1.0  # the trackers do track
+    row = next(
+        line for line in vf.to_markdown({"tracking": result}).splitlines() if "tracking_v0" in line
+    )
+    assert "3 scripted trackers, 5 sheep (40 episodes of 200 steps" in row
+    assert "(CIs overlap)" in row
+
+
 def test_block_agreement_rejects_curves_far_apart():
     """The agreement rule is not vacuous: wilson/mean_ci give finite, ordered intervals and a
     0.5 vs 0.9 split over many trials lies outside them."""

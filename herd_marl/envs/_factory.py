@@ -36,9 +36,9 @@ def aec_factories(
 
 
 def vector_factory(parallel_env: Callable[..., HerdMarlEnv], name: str) -> Callable[..., Any]:
-    """The ``vector_env`` of a module whose rules run only on the pymunk world: B sub-envs of
-    ``parallel_env(**kwargs)`` stepped together (:class:`herd_marl.task_vector_env.TaskVectorEnv`,
-    the array API of ``herding_v0.vector_env``)."""
+    """The ``vector_env`` of a task module: B sub-envs of ``parallel_env(**kwargs)`` stepped
+    together (:class:`herd_marl.task_vector_env.TaskVectorEnv`, the array API of
+    ``herding_v0.vector_env``), on pymunk or, where the task has batched rules, numba."""
     from herd_marl.task_vector_env import TaskVectorEnv
 
     def vector_env(
@@ -58,7 +58,9 @@ def vector_factory(parallel_env: Callable[..., HerdMarlEnv], name: str) -> Calla
         f"``num_envs`` sub-envs of ``{name}.parallel_env(max_cycles=..., **kwargs)`` stepped "
         "together as arrays (same-step autoreset, ``final_obs``, ``_final``; reset options "
         "``mask``, ``seeds`` and the env's placement keys with one row per sub-env): see "
-        ":class:`herd_marl.task_vector_env.TaskVectorEnv`. ``backend``: ``'pymunk'``."
+        ":class:`herd_marl.task_vector_env.TaskVectorEnv`. ``backend``: ``'pymunk'`` (B PettingZoo "
+        "envs) or ``'numba'`` (the task's batched rules on the compiled circle physics, where the "
+        "task has them)."
     )
     return vector_env
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
@@ -35,6 +35,9 @@ from numpy.typing import NDArray
 from herd_marl.actions import ActionType
 from herd_marl.config import ActionParams, FlockParams, WorldParams
 from herd_marl.world import BodyGroup, World
+
+if TYPE_CHECKING:
+    from herd_marl.tasks.batch import BatchRules
 
 __all__ = [
     "Drive",
@@ -284,6 +287,14 @@ class Task(ABC):
     @abstractmethod
     def state(self, world: World) -> NDArray[np.float32]:
         """The global state vector (an element of :meth:`state_space`)."""
+
+    def batch_rules(
+        self, num_envs: int, action_types: Mapping[str, ActionType], max_cycles: int
+    ) -> BatchRules | None:
+        """The task's rules over B sub-envs as arrays (:class:`~herd_marl.tasks.batch.
+        BatchRules`), which give its vector env ``backend="numba"``; None (the default): the
+        task runs on the pymunk world only."""
+        return None
 
     def draw(self, ax: Any, world: World) -> None:  # noqa: B027
         """Task-specific drawing (goal, radius) on a matplotlib axis; optional."""

@@ -36,7 +36,7 @@ from herd_marl.config import (
     require,
 )
 from herd_marl.features import com_rows, com_xy, signed_angle
-from herd_marl.flock import FieldConstants, PotentialField, SheepBehaviour, field_into
+from herd_marl.flock import FieldConstants, PotentialField, SheepBehaviour, field_with
 from herd_marl.starts import (
     PlacementLog,
     check_room,
@@ -693,19 +693,7 @@ def velocities_one(
     (:func:`herder_velocities_one`), then the sheep's (eq. 1-4 with ``field`` =
     :attr:`PotentialField.kernel_args`, a :class:`~herd_marl.flock.FieldConstants`)."""
     herder_velocities_one(herders, sheep, kind, indices, moves, table, coefficients, True, out)
-    field_into(
-        sheep,
-        herders,
-        field.k1,
-        field.k2,
-        field.k3,
-        field.k4,
-        field.shift,
-        field.max_speed,
-        field.arena_radius,
-        field.eps,
-        out[herders.shape[0] :],
-    )
+    field_with(sheep, herders, field, out[herders.shape[0] :])
 
 
 def _velocities(

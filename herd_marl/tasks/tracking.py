@@ -27,13 +27,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit
+from herd_marl._pymath import hypot
+from herd_marl.actions import ActionType
 from herd_marl.config import (
     MAX_GAIN,
     MAX_SPEED,
@@ -68,6 +70,7 @@ from herd_marl.tasks._kernels import (
     own_state_blocks,
 )
 from herd_marl.tasks.base import Outcome, Role, Task
+from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.layout import Block, Layout
 from herd_marl.world import BodyGroup, World
 
@@ -139,6 +142,8 @@ STATE = Layout(
 )
 """The global state. Symbols as :data:`OBSERVATION`'s, N distractor sheep and v_f the larger of
 the sheep's top speed v_m and the trackers'."""
+
+_DISTANCE = OBSERVATION.fixed_start("target_distance")
 
 FloatArray = NDArray[np.float64]
 
@@ -276,8 +281,22 @@ class TrackingTask(Task):
         self._state_space = self.state_columns.box()
         # OU decay of the turn rate over one control step, and the matching noise scale
         decay = math.exp(-world_params.dt / params.wander_tau)
-        self._ou_decay = decay
-        self._ou_noise = params.wander_turn_std * math.sqrt(1.0 - decay * decay)
+        self.constants = TrackingConstants(
+            params.wander_speed,
+            params.flee_gain,
+            flock_params.k4,
+            world_params.arena_radius,
+            world_params.sheep_radius,
+            params.slide_distance,
+            params.target_max_speed,
+            world_params.dt,
+            decay,
+            params.wander_turn_std * math.sqrt(1.0 - decay * decay),
+            params.tracking_radius,
+            params.tracked_reward,
+            params.distance_penalty,
+        )
+        """The scalars of the compiled rules (:class:`TrackingConstants`)."""
         self._phi = 0.0
         self._omega = 0.0
         self._steps = 0
@@ -387,11 +406,16 @@ class TrackingTask(Task):
         return "herder", self._agent_index[agent]
 
     def on_reset(self, world: World, rng: np.random.Generator) -> None:
-        self._phi = 2.0 * math.pi * rng.random()
-        self._omega = self.params.wander_turn_std * float(rng.standard_normal())
+        self._phi, self._omega = self.initial_wander(rng)
         self._steps = 0
         self._tracked_steps = 0
         self._update_tracking(world)
+
+    def initial_wander(self, rng: np.random.Generator) -> tuple[float, float]:
+        """A new episode's wander heading (uniform) and turn rate (stationary normal), drawn in
+        this order from ``rng`` after the start positions."""
+        phi = 2.0 * math.pi * rng.random()
+        return phi, self.params.wander_turn_std * float(rng.standard_normal())
 
     # --------------------------------------------------------------- stepping
     def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
@@ -407,40 +431,12 @@ class TrackingTask(Task):
 
     def _target_velocity(self, world: World, rng: np.random.Generator) -> FloatArray:
         """The target's desired velocity (1, 2) in m/s; advances the OU wander by one step."""
-        p = self.params
-        self._omega = self._omega * self._ou_decay + self._ou_noise * float(rng.standard_normal())
-        self._phi = (self._phi + self._omega * self.world_params.dt) % (2.0 * math.pi)
+        c = self.constants
+        self._phi, self._omega = wander_step(
+            self._phi, self._omega, float(rng.standard_normal()), c
+        )
         ((x, y),) = world.positions("target").tolist()
-        vx = p.wander_speed * math.cos(self._phi)
-        vy = p.wander_speed * math.sin(self._phi)
-        # eq. 3: d from the target to each tracker; subtracting it pushes the target away
-        for hx, hy in world.herder_positions.tolist():
-            dx, dy = hx - x, hy - y
-            dist = math.hypot(dx, dy)
-            if dist > 0.0:
-                gain = p.flee_gain / max(dist, EPS) ** 2 / dist
-                vx -= gain * dx
-                vy -= gain * dy
-        # eq. 4: the nearest wall point lies along the outward radial
-        radius = math.hypot(x, y)
-        if radius > 0.0:
-            gap = max(self.world_params.arena_radius - radius, EPS)
-            gain = self.flock_params.k4 / (gap * gap) / radius
-            vx -= gain * x
-            vy -= gain * y
-            outward = (vx * x + vy * y) / radius
-            gap = self.world_params.arena_radius - self.world_params.sheep_radius - radius
-            if outward > 0.0 and gap < p.slide_distance:
-                # a cornered target turns the push into the wall into running along it, the
-                # way its tangential part already points (smoothly: tanh, not a sign flip)
-                along = (x * vy - y * vx) / radius
-                along += outward * math.tanh(along / SLIDE_SOFTNESS)
-                vx, vy = -y / radius * along, x / radius * along
-        speed = math.hypot(vx, vy)
-        if speed > p.target_max_speed:
-            scale = p.target_max_speed / speed
-            vx *= scale
-            vy *= scale
+        vx, vy = target_velocity(x, y, world.herder_positions, self._phi, c)
         return np.array([[vx, vy]])
 
     def after_step(self, world: World, rng: np.random.Generator) -> None:
@@ -450,8 +446,7 @@ class TrackingTask(Task):
 
     def _update_tracking(self, world: World) -> None:
         ((x, y),) = world.positions("target").tolist()
-        trackers = world.herder_positions.tolist()
-        self._nearest = min(math.hypot(hx - x, hy - y) for hx, hy in trackers)
+        self._nearest = nearest_distance(x, y, world.herder_positions)
         self._tracked = self._nearest <= self.params.tracking_radius
 
     @property
@@ -460,14 +455,9 @@ class TrackingTask(Task):
         return self._tracked_steps / self._steps if self._steps else 0.0
 
     def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
-        p = self.params
         obs = self._observations(world)
-        reward = 0.0
-        if not first:
-            reward = p.tracked_reward * self._tracked - p.distance_penalty * max(
-                0.0, self._nearest - p.tracking_radius
-            )
-        distances = obs[:, 8].tolist()
+        reward = 0.0 if first else tracking_reward(self._tracked, self._nearest, self.constants)
+        distances = obs[:, _DISTANCE].tolist()
         obs32 = obs.astype(np.float32)
         observations: dict[str, NDArray[np.float32]] = {}
         infos: dict[str, dict[str, Any]] = {}
@@ -489,7 +479,7 @@ class TrackingTask(Task):
     def _observations(self, world: World) -> FloatArray:
         """All trackers' observations (M, obs_size) in the documented layout, clipped."""
         obs = np.empty((self.num_trackers, self.obs_size))
-        _tracking_observation(
+        tracking_observation(
             world.herder_positions,
             world.herder_velocities,
             world.positions("target"),
@@ -505,19 +495,52 @@ class TrackingTask(Task):
         return obs
 
     def state(self, world: World) -> NDArray[np.float32]:
+        pos = np.concatenate(
+            [world.herder_positions, world.positions("target"), world.sheep_positions]
+        )
+        vel = np.concatenate(
+            [world.herder_velocities, world.velocities("target"), world.sheep_velocities]
+        )
+        return self.batched_state(pos[None], vel[None], np.array([self._phi]))[0]
+
+    def batched_state(
+        self, pos: FloatArray, vel: FloatArray, phi: FloatArray
+    ) -> NDArray[np.float32]:
+        """(B, S) states of B sub-envs from their bodies' positions and velocities (B, n, 2),
+        trackers, target and sheep in this order, and wander headings ``phi`` (B,)."""
+        m = self.num_trackers
+        b = pos.shape[0]
+        angles = phi.tolist()  # math's cos and sin: the C library's, whatever numpy's SIMD does
+        heading = np.array([[math.cos(a), math.sin(a)] for a in angles]).reshape(b, 2)
         state = np.concatenate(
             [
-                world.herder_positions.ravel(),
-                world.herder_velocities.ravel(),
-                world.positions("target").ravel(),
-                world.velocities("target").ravel(),
-                [math.cos(self._phi), math.sin(self._phi)],
-                world.sheep_positions.ravel(),
-                world.sheep_velocities.ravel(),
-            ]
+                pos[:, :m].reshape(b, -1),
+                vel[:, :m].reshape(b, -1),
+                pos[:, m],
+                vel[:, m],
+                heading,
+                pos[:, m + 1 :].reshape(b, -1),
+                vel[:, m + 1 :].reshape(b, -1),
+            ],
+            axis=1,
         )
         columns = self.state_columns
         return np.clip(state, columns.low, columns.high).astype(np.float32)
+
+    def batch_rules(
+        self, num_envs: int, action_types: Mapping[str, ActionType], max_cycles: int
+    ) -> BatchRules:
+        """The rules over B sub-envs of the vector env's numba backend
+        (:class:`~herd_marl.tasks.tracking_batch.TrackingBatch`); the distractor sheep must
+        follow the paper's potential field, whose compiled kernel they run."""
+        if not isinstance(self.behaviour, PotentialField):
+            raise ValueError(
+                f"backend='numba' runs the distractor sheep on the compiled potential field; "
+                f"this task's sheep follow {type(self.behaviour).__name__}: use backend='pymunk'"
+            )
+        from herd_marl.tasks.tracking_batch import TrackingBatch  # it imports this module
+
+        return TrackingBatch(self, num_envs, action_types, max_cycles)
 
     def draw(self, ax: Any, world: World) -> None:
         import matplotlib.patches as mpatches
@@ -535,7 +558,7 @@ class TrackingTask(Task):
 
 
 @njit
-def _tracking_observation(
+def tracking_observation(
     trackers: FloatArray,
     tracker_velocities: FloatArray,
     target: FloatArray,
@@ -572,6 +595,113 @@ def _tracking_observation(
         c = fill_others_minus_own(row, 11, trackers, i, hx, hy)
         fill_nearest_minus_own(row, c, sheep, k, hx, hy, dist)
         clip_row(row, low, high)
+
+
+# --------------------------------------------------------------------------- compiled rules
+# The target's motion, the tracking test and the reward, once, for one sub-env. The PettingZoo
+# env calls them from its hooks and the vector env's numba backend from its batched kernels
+# (:mod:`herd_marl.tasks.tracking_batch`), so both run the same bits.
+
+
+class TrackingConstants(NamedTuple):
+    """The scalars of the compiled tracking rules, by name (built by the task from its
+    parameters: :attr:`TrackingTask.constants`)."""
+
+    wander_speed: float
+    flee_gain: float
+    k4: float
+    """The flock's wall gain (eq. 4), which pushes the target off the wall too."""
+    arena_radius: float
+    sheep_radius: float
+    """The target's body radius (a sheep's)."""
+    slide_distance: float
+    target_max_speed: float
+    dt: float
+    """The control step (s)."""
+    ou_decay: float
+    """exp(-dt / wander_tau): the turn rate's decay over one control step."""
+    ou_noise: float
+    """The turn rate's noise scale per step, wander_turn_std * sqrt(1 - ou_decay^2)."""
+    tracking_radius: float
+    tracked_reward: float
+    distance_penalty: float
+    flee_power: float = 2.0
+    """The exponent of the flight's distance (eq. 3: inverse square). A run-time value, not a
+    literal, so that compiled code takes the C library's ``pow`` as CPython's ``**`` does
+    (with a literal 2 the compiler squares by one multiplication, which differs in the last
+    bit about once in a thousand)."""
+
+
+@njit(inline="always")
+def wander_step(
+    phi: float, omega: float, noise: float, c: TrackingConstants
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The wander heading and turn rate one step on, from one standard normal ``noise``: the
+    exact Ornstein-Uhlenbeck update of the turn rate, then the heading turned by it."""
+    omega = omega * c.ou_decay + c.ou_noise * noise
+    phi = (phi + omega * c.dt) % (2.0 * math.pi)
+    return phi, omega
+
+
+@njit(inline="always")
+def target_velocity(
+    x: float, y: float, trackers: FloatArray, phi: float, c: TrackingConstants
+) -> tuple[float, float]:  # pragma: no cover - compiled; golden digests pin it
+    """The target's desired velocity (m/s) at (x, y), fleeing ``trackers`` (M, 2), along the
+    wander heading ``phi`` (module docstring: eq. 3, eq. 4, the wander, the slide along the
+    wall, the speed cap). Distances are CPython's ``hypot`` (:func:`herd_marl._pymath.hypot`)."""
+    vx = c.wander_speed * math.cos(phi)
+    vy = c.wander_speed * math.sin(phi)
+    # eq. 3: d from the target to each tracker; subtracting it pushes the target away
+    for j in range(trackers.shape[0]):
+        dx = trackers[j, 0] - x
+        dy = trackers[j, 1] - y
+        dist = hypot(dx, dy)
+        if dist > 0.0:
+            gain = c.flee_gain / max(dist, EPS) ** c.flee_power / dist
+            vx -= gain * dx
+            vy -= gain * dy
+    # eq. 4: the nearest wall point lies along the outward radial
+    radius = hypot(x, y)
+    if radius > 0.0:
+        gap = max(c.arena_radius - radius, EPS)
+        gain = c.k4 / (gap * gap) / radius
+        vx -= gain * x
+        vy -= gain * y
+        outward = (vx * x + vy * y) / radius
+        gap = c.arena_radius - c.sheep_radius - radius
+        if outward > 0.0 and gap < c.slide_distance:
+            # a cornered target turns the push into the wall into running along it, the way
+            # its tangential part already points (smoothly: tanh, not a sign flip)
+            along = (x * vy - y * vx) / radius
+            along += outward * math.tanh(along / SLIDE_SOFTNESS)
+            vx, vy = -y / radius * along, x / radius * along
+    speed = hypot(vx, vy)
+    if speed > c.target_max_speed:
+        scale = c.target_max_speed / speed
+        vx *= scale
+        vy *= scale
+    return vx, vy
+
+
+@njit(inline="always")
+def nearest_distance(x: float, y: float, trackers: FloatArray) -> float:  # pragma: no cover
+    """The distance (m) from (x, y) to the nearest of ``trackers`` (M, 2), M >= 1."""
+    nearest = math.inf
+    for j in range(trackers.shape[0]):
+        nearest = min(nearest, hypot(trackers[j, 0] - x, trackers[j, 1] - y))
+    return nearest
+
+
+@njit(inline="always")
+def tracking_reward(
+    tracked: bool, nearest: float, c: TrackingConstants
+) -> float:  # pragma: no cover - compiled
+    """The shared reward of a step: ``tracked_reward`` while tracked, less the shaping
+    ``distance_penalty`` per metre the nearest tracker is beyond the tracking radius."""
+    return c.tracked_reward * (1.0 if tracked else 0.0) - c.distance_penalty * max(
+        0.0, nearest - c.tracking_radius
+    )
 
 
 # --------------------------------------------------------------------------- heuristic

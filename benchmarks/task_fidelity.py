@@ -1,0 +1,115 @@
+"""The follow-up tasks in ``benchmarks.vector_fidelity``: tracking_v0's numba backend against
+its pymunk backend under the scripted trackers.
+
+Every sub-env i of both backends is reset from the seed ``seed + i`` (so both start from the
+start of ``tracking_v0.parallel_env().reset(seed=seed + i)``: the same positions, headings and
+turn rates) and the scripted baseline (:class:`~herd_marl.tasks.tracking.PursueAndSpread`,
+continuous actions, reading the bodies from the vector env's global state) runs one whole
+episode. Per backend: the mean fraction of steps on which the target was tracked, with a 95%
+normal interval over episodes, and on the pymunk side the share of sub-env steps in which two
+bodies (trackers, target, distractor sheep) or a body and the wall touched.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+__all__ = ["TRACKING_BACKENDS", "TRACKING_CONFIG", "tracking_outcomes"]
+
+TRACKING_BACKENDS = ("numba", "pymunk")
+
+
+def _bodies(state: np.ndarray, columns: Any) -> dict[str, np.ndarray]:
+    """The bodies' positions and velocities (B, k, 2) by block name, from global states."""
+    names = (
+        "tracker_positions",
+        "tracker_velocities",
+        "target_position",
+        "target_velocity",
+        "sheep_positions",
+    )
+    return {
+        name: state[:, columns.slice(name)].astype(np.float64).reshape(len(state), -1, 2)
+        for name in names
+    }
+
+
+def _touching(bodies: dict[str, np.ndarray], radius: np.ndarray, arena_radius: float) -> np.ndarray:
+    """(B,) whether two bodies, or a body and the wall, touch in each sub-env."""
+    pos = np.concatenate(
+        [bodies["tracker_positions"], bodies["target_position"], bodies["sheep_positions"]], axis=1
+    )
+    gaps = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1)
+    reach = radius[:, None] + radius[None]
+    np.fill_diagonal(reach, 0.0)
+    wall = np.linalg.norm(pos, axis=-1) + radius > arena_radius
+    return np.any(gaps < reach, axis=(1, 2)) | np.any(wall, axis=1)
+
+
+TRACKING_CONFIG = {"num_trackers": 3, "num_sheep": 5}
+"""The team whose contacts the comparison exercises: three trackers among five distractor
+sheep (tracking_v0's default is one tracker alone)."""
+
+
+def tracking_outcomes(
+    episodes: int = 200, seed: int = 3, max_cycles: int = 400, **kwargs: Any
+) -> dict[str, Any]:
+    """The scripted trackers on both backends from the same ``episodes`` seeds (module
+    docstring); ``kwargs`` configure ``tracking_v0`` (:data:`TRACKING_CONFIG` otherwise)."""
+    kwargs = kwargs or dict(TRACKING_CONFIG)
+    from benchmarks.vector_fidelity import mean_ci
+    from herd_marl.envs import tracking_v0
+    from herd_marl.tasks.tracking import PursueAndSpread
+
+    heuristic = PursueAndSpread()
+    seeds = np.arange(seed, seed + episodes)
+    out: dict[str, Any] = {
+        "episodes": episodes,
+        "seed": seed,
+        "max_cycles": max_cycles,
+        "config": kwargs,
+    }
+    for backend in TRACKING_BACKENDS:
+        env = tracking_v0.vector_env(
+            episodes, backend=backend, max_cycles=max_cycles, action_type="continuous", **kwargs
+        )
+        task = tracking_v0.parallel_env(**kwargs).unwrapped.task
+        wp = task.world_params
+        m = task.num_trackers
+        radius = np.array([wp.herder_radius] * m + [wp.sheep_radius] * (1 + task.num_sheep))
+        tracked_column = task.observation_columns.start("tracked")
+        env.record_final_state = True  # the bodies after each step, before any autoreset
+        env.reset(options={"seeds": seeds})
+        tracked = np.zeros(episodes)
+        contacts = 0
+        for _ in tqdm(range(max_cycles), desc=f"tracking fidelity, {backend}", leave=False):
+            bodies = _bodies(env.state(), task.state_columns)
+            actions = np.stack(
+                [
+                    heuristic.actions_for(
+                        bodies["tracker_positions"][b],
+                        bodies["target_position"][b, 0],
+                        bodies["target_velocity"][b, 0],
+                        wp.herder_max_speed,
+                        wp.arena_radius,
+                    )
+                    for b in range(episodes)
+                ]
+            )
+            *_, infos = env.step(actions)
+            tracked += infos["final_obs"][:, 0, tracked_column]
+            if backend == "pymunk":
+                after = _bodies(infos["final_state"], task.state_columns)
+                contacts += int(_touching(after, radius, wp.arena_radius).sum())
+        fraction = tracked / max_cycles
+        out[backend] = {
+            "tracked_fraction": float(fraction.mean()),
+            "tracked_fraction_ci": list(mean_ci(fraction)),
+        }
+        if backend == "pymunk":
+            out["contact_share"] = contacts / (episodes * max_cycles)
+        env.close()
+    return out

@@ -1,0 +1,157 @@
+"""A task's rules over B sub-envs as arrays: what the compiled backend of a task vector env runs.
+
+The PettingZoo env steps one pymunk world through the task's hooks (:class:`~herd_marl.tasks.
+base.Task`). A task that also supplies :class:`BatchRules` (``Task.batch_rules``) gets the
+``backend="numba"`` of its vector env: B sub-envs held as (B, bodies, 2) arrays of the compiled
+circle physics (:class:`~herd_marl.circle_physics.CircleBatch`), the task's rules as batched
+kernels over them. The rules are the same compiled functions the task's hooks call for one
+world, and every random number comes from sub-env i's own Generator in the order the PettingZoo
+env draws it (the start from ``Task.start_positions``, then the task's per-episode and per-step
+draws), so sub-env i of the numba backend starts exactly as ``parallel_env().reset(seed=s_i)``
+and differs from it only by the physics (exact circle wall, no warm-started contacts).
+
+A subclass declares how its episode starts and ends (:meth:`BatchRules.begin`), what its
+scripted bodies and its agents' actions ask of the bodies (:meth:`BatchRules.desired`), and
+what a step yields (:meth:`BatchRules.outcome`); this base class owns the bodies, the physics,
+the Generators, the step counter and the order of those calls.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from herd_marl.circle_physics import CircleBatch, ContactModel
+
+if TYPE_CHECKING:
+    from herd_marl.actions import ActionType
+    from herd_marl.tasks.base import Task
+
+__all__ = ["BatchRules"]
+
+FloatArray = NDArray[np.float64]
+
+
+class BatchRules(ABC):
+    """B sub-envs of one task as arrays (module docstring).
+
+    Args:
+        task: the task (its parameters, layouts and start sampler).
+        num_envs: B >= 1.
+        action_types: the action type of each role, by role prefix.
+        max_cycles: steps after which a sub-env is truncated.
+
+    Attributes:
+        physics: the bodies of every sub-env, in the task's body-group order.
+        rngs: sub-env i's Generator (the vector env sets them).
+        cycles: (B,) steps since each sub-env's reset.
+        slices: each body group's slice of the bodies, by group name.
+        observations: per role, (B, A, D) float32 of the last reset or step (zeros for an
+            agent out of its episode).
+        rewards, terminations: per role, (B, A) of the last step.
+    """
+
+    def __init__(
+        self,
+        task: Task,
+        num_envs: int,
+        action_types: Mapping[str, ActionType],
+        max_cycles: int,
+    ) -> None:
+        self.task = task
+        self.num_envs = num_envs
+        self.action_types = dict(action_types)
+        self.max_cycles = max_cycles
+        wp = task.world_params
+        groups = task.body_groups()
+        sizes = self.group_sizes()
+        self.slices: dict[str, slice] = {}
+        start = 0
+        radius: list[float] = []
+        mass: list[float] = []
+        for group in groups:
+            count = sizes[group.name]
+            self.slices[group.name] = slice(start, start + count)
+            radius += [group.radius] * count
+            mass += [group.mass] * count
+            start += count
+        model = ContactModel(
+            np.array(radius), np.array(mass), wp.arena_radius, wp.dt / wp.substeps, wp.substeps
+        )
+        self.physics = CircleBatch(model, num_envs)
+        self.desired_velocities = np.zeros_like(self.physics.pos)
+        self.rngs: list[np.random.Generator] = [np.random.default_rng(0)] * num_envs
+        self.cycles = np.zeros(num_envs, dtype=np.int64)
+        self.observations: dict[str, NDArray[np.float32]] = {}
+        self.rewards: dict[str, NDArray[np.float32]] = {}
+        self.terminations: dict[str, NDArray[np.bool_]] = {}
+        for role in task.roles():
+            shape = (num_envs, role.count)
+            space = task.observation_space(role)
+            self.observations[role.prefix] = np.zeros((*shape, *space.shape), dtype=np.float32)
+            self.rewards[role.prefix] = np.zeros(shape, dtype=np.float32)
+            self.terminations[role.prefix] = np.zeros(shape, dtype=np.bool_)
+
+    # ------------------------------------------------------------------ declarations
+    @abstractmethod
+    def group_sizes(self) -> dict[str, int]:
+        """How many bodies each of the task's body groups holds, by group name."""
+
+    @abstractmethod
+    def begin(self, rows: Sequence[int]) -> None:
+        """Start the episodes of sub-envs ``rows`` (their bodies placed, at rest): draw the
+        task's per-episode numbers from each row's Generator, as the task's ``on_reset`` does,
+        and set their episode state and observations."""
+
+    @abstractmethod
+    def desired(self, actions: Mapping[str, NDArray[Any]]) -> None:
+        """Write every body's desired velocity of this step into :attr:`desired_velocities`:
+        the agents' ``actions`` (per role, (B, A) indices or (B, A, 2) moves) decoded and the
+        scripted bodies' rules, drawing this step's random numbers from the Generators."""
+
+    @abstractmethod
+    def outcome(self) -> None:
+        """After the physics: update the episode state and write the step's observations,
+        rewards and terminations."""
+
+    @abstractmethod
+    def state(self) -> NDArray[np.float32]:
+        """(B, S) global states, each laid out as the task's ``state``."""
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, rows: Sequence[int], options: Sequence[Mapping[str, Any]]) -> None:
+        """New episodes for sub-envs ``rows``: each one's start drawn by the task's sampler
+        from its Generator (``options[k]`` the placement options of ``rows[k]``), then
+        :meth:`begin`."""
+        pos = self.physics.pos
+        for b, opts in zip(rows, options, strict=True):
+            start = self.task.start_positions(self.rngs[b], opts)
+            for name, where in self.slices.items():
+                pos[b, where] = start[name]
+        index = np.asarray(rows, dtype=np.intp)
+        self.physics.clear(index)
+        self.cycles[index] = 0
+        for role in self.observations:
+            self.terminations[role][index] = False
+        self.begin(rows)
+
+    def step(self, actions: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[np.bool_]]:
+        """One control step of every sub-env; returns the truncations per role (B, A): every
+        agent of a sub-env that reached ``max_cycles``."""
+        self.desired(actions)
+        self.physics.step(self.desired_velocities)
+        self.cycles += 1
+        self.outcome()
+        cut = self.cycles >= self.max_cycles
+        return {
+            prefix: np.repeat(cut[:, None], t.shape[1], axis=1)
+            for prefix, t in self.terminations.items()
+        }
+
+    def set_generator(self, b: int, rng: np.random.Generator) -> None:
+        """Give sub-env b the Generator ``rng``."""
+        self.rngs[b] = rng
