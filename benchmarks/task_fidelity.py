@@ -1,5 +1,5 @@
-"""The follow-up tasks in ``benchmarks.vector_fidelity``: tracking_v0's numba backend against
-its pymunk backend under the scripted trackers.
+"""The follow-up tasks in ``benchmarks.vector_fidelity``: tracking_v0's and hunting_v0's numba
+backends against their pymunk backends under the scripted baselines.
 
 Every sub-env i of both backends is reset from the seed ``seed + i`` (so both start from the
 start of ``tracking_v0.parallel_env().reset(seed=seed + i)``: the same positions, headings and
@@ -8,6 +8,11 @@ continuous actions, reading the bodies from the vector env's global state) runs 
 episode. Per backend: the mean fraction of steps on which the target was tracked, with a 95%
 normal interval over episodes, and on the pymunk side the share of sub-env steps in which two
 bodies (trackers, target, distractor sheep) or a body and the wall touched.
+
+Hunting likewise (:func:`hunting_outcomes`): the scripted hunters
+(:class:`~herd_marl.tasks.hunting.CutOffAgainstWall`) against scripted prey, one episode per
+seed on each backend; per backend the share of episodes in which every prey was caught and the
+mean captures per episode, with 95% intervals.
 """
 
 from __future__ import annotations
@@ -17,9 +22,15 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-__all__ = ["TRACKING_BACKENDS", "TRACKING_CONFIG", "tracking_outcomes"]
+__all__ = [
+    "BACKENDS",
+    "HUNTING_CONFIG",
+    "TRACKING_CONFIG",
+    "hunting_outcomes",
+    "tracking_outcomes",
+]
 
-TRACKING_BACKENDS = ("numba", "pymunk")
+BACKENDS = ("numba", "pymunk")
 
 
 def _bodies(state: np.ndarray, columns: Any) -> dict[str, np.ndarray]:
@@ -72,7 +83,7 @@ def tracking_outcomes(
         "max_cycles": max_cycles,
         "config": kwargs,
     }
-    for backend in TRACKING_BACKENDS:
+    for backend in BACKENDS:
         env = tracking_v0.vector_env(
             episodes, backend=backend, max_cycles=max_cycles, action_type="continuous", **kwargs
         )
@@ -111,5 +122,70 @@ def tracking_outcomes(
         }
         if backend == "pymunk":
             out["contact_share"] = contacts / (episodes * max_cycles)
+        env.close()
+    return out
+
+
+HUNTING_CONFIG = {"num_hunters": 2, "num_prey": 5}
+"""Two hunters after five scripted prey: every capture is a contact, and the prey crowd."""
+
+
+def hunting_outcomes(
+    episodes: int = 200, seed: int = 4, max_cycles: int = 400, **kwargs: Any
+) -> dict[str, Any]:
+    """The scripted hunters on both backends from the same ``episodes`` seeds (module
+    docstring); ``kwargs`` configure ``hunting_v0`` (:data:`HUNTING_CONFIG` otherwise)."""
+    from benchmarks.vector_fidelity import mean_ci, wilson
+    from herd_marl.envs import hunting_v0
+    from herd_marl.tasks.hunting import CutOffAgainstWall
+
+    kwargs = kwargs or dict(HUNTING_CONFIG)
+    heuristic = CutOffAgainstWall()
+    seeds = np.arange(seed, seed + episodes)
+    out: dict[str, Any] = {
+        "episodes": episodes,
+        "seed": seed,
+        "max_cycles": max_cycles,
+        "config": kwargs,
+    }
+    for backend in BACKENDS:
+        env = hunting_v0.vector_env(
+            episodes, backend=backend, max_cycles=max_cycles, action_type="continuous", **kwargs
+        )
+        task = hunting_v0.parallel_env(**kwargs).unwrapped.task
+        columns = task.state_columns
+        m, k = task.num_hunters, task.num_prey
+        env.reset(options={"seeds": seeds})
+        captures = np.zeros(episodes)
+        running = np.ones(episodes, dtype=bool)  # still in its first episode
+        for _ in tqdm(range(max_cycles), desc=f"hunting fidelity, {backend}", leave=False):
+            state = env.state().astype(np.float64)
+            hunters = state[:, columns.slice("hunter_positions")].reshape(episodes, m, 2)
+            prey = state[:, columns.slice("prey_positions")].reshape(episodes, k, 2)
+            velocities = state[:, columns.slice("prey_velocities")].reshape(episodes, k, 2)
+            alive = state[:, columns.slice("alive")] > 0.5
+            actions = np.stack(
+                [
+                    heuristic.actions_for(
+                        hunters[b],
+                        prey[b][alive[b]],
+                        velocities[b][alive[b]],
+                        task.world_params.arena_radius,
+                    )
+                    for b in range(episodes)
+                ]
+            )
+            _, rewards, _, _, infos = env.step(actions)
+            captures += np.where(running, rewards[:, 0] / task.params.capture_reward, 0.0)
+            running &= ~infos["_final"]
+            if not running.any():
+                break
+        caught_all = captures >= k
+        out[backend] = {
+            "all_caught": float(caught_all.mean()),
+            "all_caught_ci": list(wilson(int(caught_all.sum()), episodes)),
+            "captures": float(captures.mean()),
+            "captures_ci": list(mean_ci(captures)),
+        }
         env.close()
     return out

@@ -41,7 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_folder
-from benchmarks.task_fidelity import tracking_outcomes
+from benchmarks.task_fidelity import hunting_outcomes, tracking_outcomes
 from herd_marl.envs import herding_v0
 from herd_marl.wrappers.vector_parallel import VectorParallelEnv
 
@@ -410,6 +410,25 @@ def to_markdown(result: dict[str, Any]) -> str:
             f"{abs(a['tracked_fraction'] - b['tracked_fraction']):.3f} "
             f"(CIs {'overlap' if overlap else 'DO NOT overlap'}) | CIs overlap |"
         )
+    hu = result.get("hunting")
+    if hu:
+        label = (
+            f"hunting_v0, {hu['config']['num_hunters']} scripted hunters, "
+            f"{hu['config']['num_prey']} scripted prey ({hu['episodes']} episodes of at most "
+            f"{hu['max_cycles']} steps)"
+        )
+        for key, what in (
+            ("all_caught", "every prey caught"),
+            ("captures", "captures per episode"),
+        ):
+            a, b = hu["numba"], hu["pymunk"]
+            ca, cb = a[key + "_ci"], b[key + "_ci"]
+            overlap = ca[0] <= cb[1] and cb[0] <= ca[1]
+            lines.append(
+                f"| {label}: {what} | {a[key]:.3f} [{ca[0]:.3f}, {ca[1]:.3f}] | {b[key]:.3f} "
+                f"[{cb[0]:.3f}, {cb[1]:.3f}] | {abs(a[key] - b[key]):.3f} "
+                f"(CIs {'overlap' if overlap else 'DO NOT overlap'}) | CIs overlap |"
+            )
     lines.append("")
     return "\n".join(lines)
 
@@ -452,6 +471,7 @@ PARTS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     "spacing": lambda a: spacing_at_rest(seed=a.seed + 2),
     "aa": lambda a: aa_curves(a.trials, tuple(range(a.seed, a.seed + a.aa_seeds))),
     "tracking": lambda a: tracking_outcomes(a.tracking_episodes, a.seed + 3),
+    "hunting": lambda a: hunting_outcomes(a.tracking_episodes, a.seed + 4),
 }
 """The comparisons, in the order they run; each result is saved as soon as it is done."""
 
@@ -488,7 +508,7 @@ def main(argv: list[str] | None = None) -> None:
         "--tracking-episodes",
         type=int,
         default=200,
-        help="tracking_v0 episodes per backend under the scripted trackers",
+        help="tracking_v0 and hunting_v0 episodes per backend under the scripted baselines",
     )
     args = parser.parse_args(argv)
     for name, folder in (("--out", args.out), ("--docs", args.docs)):

@@ -9,9 +9,11 @@ __all__ = ["HerdMarlEnv", "__version__", "herding_v0"]
 
 import gymnasium as _gymnasium
 
-_gymnasium.register(
-    id="herd_marl/SingleHerding-v0",
-    entry_point="herd_marl.wrappers.single_agent:SingleHerdingEnv",
-    vector_entry_point="herd_marl.wrappers.vector:SingleHerdingVectorEnv",
-    max_episode_steps=400,
-)
+for _task in ("Herding", "Tracking", "Hunting"):
+    _gymnasium.register(
+        id=f"herd_marl/Single{_task}-v0",
+        entry_point=f"herd_marl.wrappers.single_agent:Single{_task}Env",
+        vector_entry_point=f"herd_marl.wrappers.vector:Single{_task}VectorEnv",
+        max_episode_steps=400,
+    )
+del _task

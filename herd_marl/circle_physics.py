@@ -46,6 +46,7 @@ from herd_marl.flock import LANES
 
 __all__ = [
     "CONTACT_SLOP",
+    "PARKED",
     "CircleBatch",
     "ContactModel",
     "StepConstants",
@@ -64,6 +65,12 @@ CONTACT_SLOP = 0.002
 
 _ITERATIONS = 10
 """Solver sweeps per substep, Chipmunk's default ``Space.iterations``."""
+
+PARKED = 1.0e6
+"""A body whose centre lies this far from the origin or farther is out of the world (a removed
+body, as a captured prey is): it meets no wall and is never projected back. Park removed bodies
+apart from each other (:meth:`CircleBatch.remove` spaces them 10 m apart), so they never touch."""
+_PARKED2 = PARKED * PARKED
 
 
 def bias_coefficient(substep_dt: float) -> float:
@@ -166,8 +173,8 @@ def _find_contacts(
             count += 1
         inner = arena_radius - ri
         r2 = xi * xi + yi * yi
-        if inner > 0.0 and r2 <= inner * inner:
-            continue  # clear of the wall: no square root
+        if (inner > 0.0 and r2 <= inner * inner) or r2 >= _PARKED2:
+            continue  # clear of the wall (no square root), or out of the world
         r = math.sqrt(r2)
         if r + ri > arena_radius and count < cap and r > 0.0:
             pairs[count, 0] = i
@@ -271,7 +278,8 @@ def _maybe_touching(
         for w in range(worlds):
             x = pos[0, i, w]
             y = pos[1, i, w]
-            touch[w] += x * x + y * y > inner2
+            r2 = x * x + y * y
+            touch[w] += (r2 > inner2) & (r2 < _PARKED2)
 
 
 @njit(error_model="numpy")
@@ -305,12 +313,18 @@ def advance_lanes(
     pairs: NDArray[np.int64],
     data: FloatArray,
     escapes: NDArray[np.int64],
+    split: int,
+    hits: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled; pinned to the pymunk world by the fidelity tests
     """One control step of W worlds laid out world-innermost: ``substeps`` substeps of ``dt``
     driving the bodies at ``desired`` (2, n, W), contacts solved as in the module docstring;
     ``pos``, ``vel`` and ``bias`` (2, n, W) are updated in place and ``escapes[w]`` (W,) counts
     the bodies of world w projected back inside. Worlds ``count`` and up are padding (copies
     that fill a short group): they move, but their contacts are not solved.
+
+    With ``split`` > 0, contacts between the bodies below ``split`` and those from it on are
+    recorded: ``hits[k, w]`` (n, W) becomes 1 when body k >= split of world w touched one
+    below in any substep (the pymunk world's ``pre_solve`` record; a hunter touching a prey).
 
     The moves, the commanded velocities and the contact test run over all W worlds at once;
     only a world that may touch (:func:`_maybe_touching`; bodies touch in about 1% of herding
@@ -343,6 +357,10 @@ def advance_lanes(
                     data,
                 )
                 touching += found > 0
+                if split > 0:
+                    for c in range(found):
+                        if pairs[c, 0] < split <= pairs[c, 1]:
+                            hits[pairs[c, 1], w] = 1
         crowded = 2 * touching > count
     limit2 = arena_radius * arena_radius
     for w in range(pos.shape[2]):
@@ -351,7 +369,7 @@ def advance_lanes(
             x = pos[0, k, w]
             y = pos[1, k, w]
             r2 = x * x + y * y
-            if r2 <= limit2:
+            if r2 <= limit2 or r2 >= _PARKED2:
                 continue
             r = math.sqrt(r2)
             if r > arena_radius:
@@ -399,9 +417,12 @@ def advance_group(
     pairs: NDArray[np.int64],
     data: FloatArray,
     escapes: NDArray[np.int64],
+    split: int,
+    hits: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled
     """:func:`advance_lanes` on the lanes ``group`` (planes: positions, velocities, bias,
-    desired velocities) with the scalars of ``physics``."""
+    desired velocities) with the scalars of ``physics`` (``split``, ``hits``: its contact
+    record; ``split`` 0 records none)."""
     advance_lanes(
         group[0],
         group[1],
@@ -418,6 +439,8 @@ def advance_group(
         pairs,
         data,
         escapes,
+        split,
+        hits,
     )
 
 
@@ -458,11 +481,15 @@ def _advance_batch(
     data: FloatArray,
     lane_escapes: NDArray[np.int64],
     escapes: NDArray[np.int64],
+    split: int,
+    lane_hits: NDArray[np.int64],
+    hits: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled; pinned to the pymunk world by the fidelity tests
     """One control step of B worlds held as (B, n, 2) arrays ``pos``, ``vel``, ``bias``
     driven at ``desired``: each group of W worlds is packed into ``lanes`` (groups, 4, 2, n, W)
     (:func:`pack_group`, the desired velocities into plane 3), advanced
-    (:func:`advance_group`) and unpacked (:func:`unpack_group`)."""
+    (:func:`advance_group`) and unpacked (:func:`unpack_group`); with ``split`` > 0, ``hits``
+    (B, n) receives the step's contact record (``lane_hits`` (groups, n, W) its scratch)."""
     envs = pos.shape[0]
     width = lanes.shape[4]
     for g in prange(lanes.shape[0]):
@@ -475,10 +502,25 @@ def _advance_batch(
             for i in range(pos.shape[1]):
                 for a in range(2):
                     group[3, a, i, w] = desired[b, i, a]
+                lane_hits[g, i, w] = 0
         advance_group(
-            group, radius, inv_mass, physics, size, touch[g], pairs[g], data[g], lane_escapes[g]
+            group,
+            radius,
+            inv_mass,
+            physics,
+            size,
+            touch[g],
+            pairs[g],
+            data[g],
+            lane_escapes[g],
+            split,
+            lane_hits[g],
         )
         unpack_group(group, pos, vel, bias, first, size, lane_escapes[g], escapes)
+        if split > 0:
+            for w in range(size):
+                for i in range(pos.shape[1]):
+                    hits[first + w, i] = lane_hits[g, i, w]
 
 
 _advance_serial, _advance_parallel = njit_batched(_advance_batch)
@@ -492,13 +534,20 @@ class CircleBatch:
     """B worlds of one :class:`ContactModel`, stepped together: the state arrays a batched task
     step reads and writes, and the scratch of the compiled physics.
 
+    Args:
+        model: the bodies' radii and masses and the step's constants.
+        num_envs: B.
+        split: record contacts between the bodies below this index and those from it on
+            (0: none).
+
     Attributes:
         pos, vel: (B, n, 2) body positions (m) and velocities (m/s), bodies in the model's order.
         bias: (B, n, 2) Chipmunk's overlap-correction velocities, carried between steps.
         escapes: (B,) bodies projected back inside the wall since the last :meth:`clear`.
+        hits: (B, n) 1 where body k >= split touched a body below split in the last step.
     """
 
-    def __init__(self, model: ContactModel, num_envs: int) -> None:
+    def __init__(self, model: ContactModel, num_envs: int, split: int = 0) -> None:
         n = len(model.radius)
         self.model = model
         self.pos = np.zeros((num_envs, n, 2))
@@ -512,6 +561,9 @@ class CircleBatch:
         self._lane_escapes = np.zeros((groups, width), dtype=np.int64)
         self._pairs = np.zeros((groups, model.capacity, 2), dtype=np.int64)
         self._data = np.zeros((groups, model.capacity, 6))
+        self.split = int(split)
+        self.hits = np.zeros((num_envs, n), dtype=np.int64)
+        self._lane_hits = np.zeros((groups, n, width), dtype=np.int64)
         self._kernel = _advance_parallel if num_envs >= PARALLEL_FROM else _advance_serial
 
     def clear(self, rows: NDArray[np.intp]) -> None:
@@ -520,6 +572,13 @@ class CircleBatch:
         self.vel[rows] = 0.0
         self.bias[rows] = 0.0
         self.escapes[rows] = 0
+
+    def remove(self, b: int, k: int) -> None:
+        """Take body k of world b out of the world: parked beyond :data:`PARKED`, 10 m from
+        every other parked body, at rest (it touches nothing and meets no wall)."""
+        self.pos[b, k] = (PARKED + 10.0 * k, 0.0)
+        self.vel[b, k] = 0.0
+        self.bias[b, k] = 0.0
 
     def step(self, desired: FloatArray) -> None:
         """One control step of every world, bodies driven at ``desired`` (B, n, 2)."""
@@ -538,4 +597,7 @@ class CircleBatch:
             self._data,
             self._lane_escapes,
             self.escapes,
+            self.split,
+            self._lane_hits,
+            self.hits,
         )

@@ -127,6 +127,7 @@ def _step_numba(
     """
     envs = pos.shape[0]
     width = lanes.shape[4]
+    no_hits = np.zeros((1, 1), dtype=np.int64)  # herding records no contacts
     for g in prange(lanes.shape[0]):
         first = g * width
         size = min(width, envs - first)
@@ -157,7 +158,17 @@ def _step_numba(
             group[4],
         )
         advance_group(
-            group, radius, inv_mass, physics, size, touch[g], pairs[g], data[g], lane_escapes[g]
+            group,
+            radius,
+            inv_mass,
+            physics,
+            size,
+            touch[g],
+            pairs[g],
+            data[g],
+            lane_escapes[g],
+            0,
+            no_hits,
         )
         unpack_group(group, pos, vel, bias, first, size, lane_escapes[g], escapes)
         for w in range(size):

@@ -19,8 +19,9 @@ def _model(n: int, substeps: int = 2) -> ContactModel:
     return ContactModel(np.full(n, 0.1), np.ones(n), ARENA, DT, substeps)
 
 
-def _advance(pos, vel, bias, desired, model):
-    """advance_lanes over worlds given as (W, n, 2) arrays; returns them and the escapes."""
+def _advance(pos, vel, bias, desired, model, split=0):
+    """advance_lanes over worlds given as (W, n, 2) arrays; returns them and the escapes
+    (and, with ``split`` > 0, the contact record (W, n) as a fifth item)."""
     lanes = [np.ascontiguousarray(np.transpose(a, (2, 1, 0))) for a in (pos, vel, bias, desired)]
     worlds = pos.shape[0]
     escapes = np.zeros(worlds, dtype=np.int64)
@@ -37,9 +38,11 @@ def _advance(pos, vel, bias, desired, model):
         np.zeros((model.capacity, 2), dtype=np.int64),
         np.zeros((model.capacity, 6)),
         escapes,
+        split,
+        hits := np.zeros((pos.shape[1], worlds), dtype=np.int64),
     )
     back = [np.transpose(a, (2, 1, 0)) for a in lanes[:3]]
-    return (*back, escapes)
+    return (*back, escapes) if split == 0 else (*back, escapes, hits.T)
 
 
 def test_bodies_without_contact_move_at_their_commanded_velocity():
@@ -101,3 +104,31 @@ def test_worlds_stepped_side_by_side_equal_each_world_stepped_alone():
 
 def test_contact_capacity_leaves_room_for_every_touching_pair():
     assert contact_capacity(11) >= 4 * 11 + 11
+
+
+def test_contacts_across_the_split_are_recorded_and_parked_bodies_meet_nothing():
+    """Body 0 (below the split) drives into body 1: body 1 is recorded as touched, body 2
+    (never touched) is not; a body parked beyond PARKED meets no wall, is not projected back
+    and touches no one, while a body past the wall is projected back and counted."""
+    from herd_marl.circle_physics import PARKED
+
+    model = _model(4)
+    pos = np.array(
+        [
+            [
+                [0.0, 0.0],
+                [model.radius[0] + model.radius[1] - 0.01, 0.0],
+                [0.0, 2.0],
+                [PARKED + 5.0, 0.0],
+            ]
+        ]
+    )
+    desired = np.zeros_like(pos)
+    desired[0, 0] = (0.5, 0.0)
+    new_pos, _, _, escapes, hits = _advance(pos, desired, np.zeros_like(pos), desired, model, 1)
+    assert hits[0].tolist() == [0, 1, 0, 0]
+    assert escapes[0] == 0
+    np.testing.assert_array_equal(new_pos[0, 3], pos[0, 3])  # parked: at rest, where it was
+    pos[0, 2] = (0.0, model.arena_radius + 0.05)  # beyond the wall: projected back, counted
+    _, _, _, escapes, hits = _advance(pos, desired, np.zeros_like(pos), desired, model, 1)
+    assert escapes[0] == 1

@@ -106,7 +106,7 @@ def test_bad_input_is_refused():
         env.reset(options="mask")
     with pytest.raises(ValueError, match="one integer seed"):
         env.reset(seed=[1, 2, 3])
-    with pytest.raises(TypeError, match="exactly one herder"):
+    with pytest.raises(TypeError, match="exactly one agent; do not pass num_herders"):
         make(2, num_herders=2)
     with pytest.raises(ValueError, match="does not render"):
         make(2, render_mode="rgb_array")

@@ -118,9 +118,15 @@ def test_an_ended_episode_is_reported_and_reset_in_the_same_step():
     assert infos["final_state"].shape == (3, env.state_space.shape[0])
 
 
-def test_a_captured_prey_keeps_its_row_terminated_with_zeros():
+@pytest.mark.parametrize("backend", ["pymunk", "numba"])
+def test_a_captured_prey_keeps_its_row_terminated_with_zeros(backend):
     env = hunting_v0.vector_env(
-        1, learnable_prey=True, num_hunters=1, num_prey=2, action_type="continuous"
+        1,
+        learnable_prey=True,
+        num_hunters=1,
+        num_prey=2,
+        action_type="continuous",
+        backend=backend,
     )
     env.reset(
         options={
@@ -140,7 +146,12 @@ def test_a_captured_prey_keeps_its_row_terminated_with_zeros():
             assert terminations["prey"][0, 0] and rewards["prey"][0, 0] == 0.0
             assert not obs["prey"][0, 0].any()
             assert not terminations["prey"][0, 1]
-    assert captured_at is not None
+    assert captured_at == 1  # the hunter reaches the prey 0.15 m off in its second step
+    # the captured prey's slot of the state: alive flag 0, position zeroed (the pymunk world's
+    # prey group has shrunk; the numba backend parks the body out of the world)
+    columns = hunting_v0.parallel_env(learnable_prey=True, num_hunters=1, num_prey=2)
+    columns = columns.unwrapped.task.state_columns
+    assert env.state()[0, columns.slice("alive")].tolist() == [0.0, 1.0]
 
 
 def test_a_masked_reset_resets_only_the_masked_sub_envs():
@@ -174,8 +185,6 @@ def test_bad_input_is_refused_before_any_sub_env_moves():
         env.reset(options="mask")
     with pytest.raises(ValueError, match="one row per sub-env"):
         env.reset(options={"herder_positions": np.zeros((3, 1, 2))})
-    with pytest.raises(ValueError, match="backend='numba' is not available for the hunting"):
-        hunting_v0.vector_env(2, backend="numba")
     with pytest.raises(ValueError, match=r"backend='cuda' is invalid: expected one of"):
         tracking_v0.vector_env(2, backend="cuda")
     with pytest.raises(ValueError, match="num_envs=0"):
@@ -272,3 +281,42 @@ def test_the_numba_backend_is_seeded_per_sub_env_and_resets_at_max_cycles():
     assert cut[11].all() and not cut[10].any()
     # the step that ends returns the next episode's first observation, the last one in infos
     assert not np.array_equal(one[12], finals[11][1])
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_the_hunting_and_tracking_numba_backends_start_as_the_parallel_env(case):
+    """From the same seeds every numba sub-env starts as parallel_env().reset(seed) does, bit
+    for bit, for every role's observations and for the state."""
+    module, kwargs = CASES[case]
+    seeds = [21, 22, 23]
+    env = module.vector_env(len(seeds), backend="numba", **kwargs)
+    obs, _ = env.reset(options={"seeds": np.array(seeds)})
+    for b, s in enumerate(seeds):
+        twin = module.parallel_env(**kwargs)
+        twin_obs, _ = twin.reset(seed=s)
+        for role in env.roles:
+            for i, agent in enumerate(role.agents):
+                np.testing.assert_array_equal(_rows(obs, role, b)[i], twin_obs[agent])
+        np.testing.assert_array_equal(env.state()[b], twin.state())
+
+
+def test_hunting_on_numba_captures_as_on_pymunk_under_random_abstract_actions():
+    """The same seeds and random abstract actions on both backends over 600 steps (episodes
+    of 200): captures and ended episodes happen on both, and their totals agree within a
+    fifth (contacts are solved differently, so the runs part after the first touch)."""
+    kwargs = dict(max_cycles=200, num_hunters=2, num_prey=3)
+    totals = {}
+    for backend in ("pymunk", "numba"):
+        env = hunting_v0.vector_env(6, backend=backend, **kwargs)
+        env.reset(options={"seeds": np.arange(20, 26)})
+        rng = np.random.default_rng(0)
+        captures = ends = 0
+        for _ in range(600):
+            _, rewards, _, _, infos = env.step(rng.integers(0, 6, (6, 2)))
+            captures += int(rewards.sum())  # each capture pays every hunter 1
+            ends += int(infos["_final"].sum())
+        totals[backend] = (captures // 2, ends)
+    (caught, ended), (caught_numba, ended_numba) = totals["pymunk"], totals["numba"]
+    assert caught > 3 and ended >= 18
+    assert abs(caught_numba - caught) <= 0.2 * caught
+    assert abs(ended_numba - ended) <= 0.2 * ended

@@ -183,14 +183,15 @@ def test_cli_no_vector_and_quick(stand_in_for_mpe2, tmp_path):
 
 
 def test_the_follow_up_tasks_rows_are_ratios_of_medians_per_backend(stand_in_for_mpe2):
-    """One row per task and backend it has (tracking: pymunk and numba; hunting: pymunk),
-    each the quotient of the median rates of alternating rounds, in the table."""
+    """One row per task and backend (pymunk and numba), each the quotient of the median rates
+    of alternating rounds, in the table."""
     result = throughput.run(seconds=0.05, rounds=3)
     rows = result["task_rows"]
     assert [(r["env"], r["backend"]) for r in rows] == [
         ("tracking_v0", "pymunk"),
         ("tracking_v0", "numba"),
         ("hunting_v0", "pymunk"),
+        ("hunting_v0", "numba"),
     ]
     table = throughput.to_markdown(result)
     for r in rows:

@@ -27,6 +27,11 @@ from herd_marl.wrappers.torchrl_tasks import TaskTorchRLEnv
             {"num_hunters": 2, "num_prey": 2, "learnable_prey": True, "state": True},
             {"hunter": 2, "prey": 2},
         ),
+        (
+            hunting_v0,
+            {"num_hunters": 2, "num_prey": 2, "learnable_prey": True, "backend": "numba"},
+            {"hunter": 2, "prey": 2},
+        ),
     ],
 )
 @pytest.mark.parametrize("action_type", ["abstract", "continuous"])

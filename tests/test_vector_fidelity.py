@@ -61,6 +61,22 @@ def test_tracking_under_the_scripted_trackers_agrees_where_bodies_touch():
     assert "(CIs overlap)" in row
 
 
+@pytest.mark.fidelity
+def test_hunting_under_the_scripted_hunters_agrees():
+    """hunting_v0's numba backend against its pymunk backend from the same seeds under the
+    scripted hunters: captures happen (contacts, on both), and the all-caught shares' and the
+    captures' 95% intervals overlap; the table states both."""
+    from benchmarks.task_fidelity import hunting_outcomes
+
+    result = hunting_outcomes(episodes=30, seed=4, max_cycles=300)
+    for key in ("all_caught", "captures"):
+        a, b = result["numba"][key + "_ci"], result["pymunk"][key + "_ci"]
+        assert a[0] <= b[1] and b[0] <= a[1], key
+    assert result["pymunk"]["captures"] > 1.0 and result["numba"]["captures"] > 1.0
+    rows = [line for line in vf.to_markdown({"hunting": result}).splitlines() if "hunting" in line]
+    assert len(rows) == 2 and all("(CIs overlap)" in row for row in rows)
+
+
 def test_block_agreement_rejects_curves_far_apart():
     """The agreement rule is not vacuous: wilson/mean_ci give finite, ordered intervals and a
     0.5 vs 0.9 split over many trials lies outside them."""

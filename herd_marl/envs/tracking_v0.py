@@ -101,9 +101,9 @@ sub-env (`herd_marl.task_vector_env.TaskVectorEnv`). `backend="pymunk"`: each su
 env, so a step costs about B of its steps; `backend="numba"`: the sub-envs are arrays stepped on
 all cores by the compiled rules this env's hooks call (`herd_marl.tasks.tracking_batch`), on the
 compiled circle physics: the same starts from the same seeds, the same trajectories until bodies
-touch, the same behaviour in distribution after. `tracking_v0.torchrl_env(num_envs, device="cpu", state=False, **kwargs)`
-wraps it as a TorchRL `EnvBase`, one agent group per role (the `torchrl` extra;
-`herd_marl.wrappers.torchrl_tasks`).
+touch, the same behaviour in distribution after.
+`tracking_v0.torchrl_env(num_envs, device="cpu", state=False, **kwargs)` wraps it as a TorchRL
+`EnvBase`, one agent group per role (the `torchrl` extra; `herd_marl.wrappers.torchrl_tasks`).
 
 ## Version History
 - v0: initial release (herd_marl 0.1.0).

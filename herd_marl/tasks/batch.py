@@ -44,6 +44,8 @@ class BatchRules(ABC):
         num_envs: B >= 1.
         action_types: the action type of each role, by role prefix.
         max_cycles: steps after which a sub-env is truncated.
+        split: the physics records contacts between the bodies below this index and the
+            others (:class:`~herd_marl.circle_physics.CircleBatch`; 0: none).
 
     Attributes:
         physics: the bodies of every sub-env, in the task's body-group order.
@@ -61,6 +63,7 @@ class BatchRules(ABC):
         num_envs: int,
         action_types: Mapping[str, ActionType],
         max_cycles: int,
+        split: int = 0,
     ) -> None:
         self.task = task
         self.num_envs = num_envs
@@ -82,7 +85,7 @@ class BatchRules(ABC):
         model = ContactModel(
             np.array(radius), np.array(mass), wp.arena_radius, wp.dt / wp.substeps, wp.substeps
         )
-        self.physics = CircleBatch(model, num_envs)
+        self.physics = CircleBatch(model, num_envs, split)
         self.desired_velocities = np.zeros_like(self.physics.pos)
         self.rngs: list[np.random.Generator] = [np.random.default_rng(0)] * num_envs
         self.cycles = np.zeros(num_envs, dtype=np.int64)
@@ -140,17 +143,16 @@ class BatchRules(ABC):
         self.begin(rows)
 
     def step(self, actions: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[np.bool_]]:
-        """One control step of every sub-env; returns the truncations per role (B, A): every
-        agent of a sub-env that reached ``max_cycles``."""
+        """One control step of every sub-env; returns the truncations per role (B, A): the
+        agents in their episode at the step's start of a sub-env that reached ``max_cycles``
+        (an agent that left before, a captured prey, is not truncated again)."""
+        before = {prefix: t.copy() for prefix, t in self.terminations.items()}
         self.desired(actions)
         self.physics.step(self.desired_velocities)
         self.cycles += 1
         self.outcome()
         cut = self.cycles >= self.max_cycles
-        return {
-            prefix: np.repeat(cut[:, None], t.shape[1], axis=1)
-            for prefix, t in self.terminations.items()
-        }
+        return {prefix: cut[:, None] & ~left for prefix, left in before.items()}
 
     def set_generator(self, b: int, rng: np.random.Generator) -> None:
         """Give sub-env b the Generator ``rng``."""

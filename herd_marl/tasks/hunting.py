@@ -23,6 +23,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit
+from herd_marl.actions import ActionType
 from herd_marl.config import (
     ActionParams,
     FlockParams,
@@ -49,6 +50,7 @@ from herd_marl.tasks._kernels import (
     own_state_blocks,
 )
 from herd_marl.tasks.base import Outcome, Role, Task
+from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.layout import Block, Layout, Record
 from herd_marl.world import BodyGroup, World
 
@@ -366,7 +368,7 @@ class HuntingTask(Task):
             indices = [bodies[row][1] for row in rows]
             if indices != list(range(own.shape[0])):
                 own = own[indices]
-            nearest = _nearest_points(own, others)
+            nearest = nearest_points(own, others)
             if len(rows) == len(agents):
                 return nearest
             out[rows] = nearest
@@ -446,7 +448,7 @@ class HuntingTask(Task):
     ) -> NDArray[np.float32]:
         """All hunters' observations (M, size) in the documented layout, clipped."""
         obs = np.empty((self.num_hunters, self.hunter_obs_size))
-        _hunter_observation(
+        hunter_observation(
             world.herder_positions,
             world.herder_velocities,
             prey_pos,
@@ -465,7 +467,7 @@ class HuntingTask(Task):
         """All prey's observations (K, size) in the documented layout, clipped; a captured
         prey observes from its capture position."""
         obs = np.empty((self.num_prey, self.prey_obs_size))
-        _prey_observation(
+        prey_observation(
             world.herder_positions,
             world.herder_velocities,
             prey_pos,
@@ -480,17 +482,53 @@ class HuntingTask(Task):
 
     def state(self, world: World) -> NDArray[np.float32]:
         prey_pos, prey_vel = self._prey_slots(world)
+        return self.batched_state(
+            world.herder_positions[None],
+            world.herder_velocities[None],
+            prey_pos[None],
+            prey_vel[None],
+            self._alive[None],
+        )[0]
+
+    def batched_state(
+        self,
+        hunters: FloatArray,
+        hunter_velocities: FloatArray,
+        prey: FloatArray,
+        prey_velocities: FloatArray,
+        alive: NDArray[np.bool_],
+    ) -> NDArray[np.float32]:
+        """(B, S) states of B sub-envs: hunters (B, M, 2), the prey's slots by original index
+        (B, K, 2) (a captured prey's position is zeroed here, its velocity is zero) and their
+        alive masks (B, K)."""
+        b = hunters.shape[0]
         state = np.concatenate(
             [
-                world.herder_positions.ravel(),
-                world.herder_velocities.ravel(),
-                np.where(self._alive[:, None], prey_pos, 0.0).ravel(),
-                prey_vel.ravel(),
-                self._alive.astype(np.float64),
-            ]
+                hunters.reshape(b, -1),
+                hunter_velocities.reshape(b, -1),
+                np.where(alive[:, :, None], prey, 0.0).reshape(b, -1),
+                prey_velocities.reshape(b, -1),
+                alive.astype(np.float64),
+            ],
+            axis=1,
         )
         columns = self.state_columns
         return np.clip(state, columns.low, columns.high).astype(np.float32)
+
+    def batch_rules(
+        self, num_envs: int, action_types: Mapping[str, ActionType], max_cycles: int
+    ) -> BatchRules:
+        """The rules over B sub-envs of the vector env's numba backend
+        (:class:`~herd_marl.tasks.hunting_batch.HuntingBatch`); scripted prey must follow the
+        paper's potential field, whose compiled kernel they run."""
+        if not self.learnable_prey and not isinstance(self.behaviour, PotentialField):
+            raise ValueError(
+                f"backend='numba' runs scripted prey on the compiled potential field; this "
+                f"task's prey follow {type(self.behaviour).__name__}: use backend='pymunk'"
+            )
+        from herd_marl.tasks.hunting_batch import HuntingBatch  # it imports this module
+
+        return HuntingBatch(self, num_envs, action_types, max_cycles)
 
     def draw(self, ax: Any, world: World) -> None:
         for k in np.flatnonzero(~self._alive).tolist():
@@ -506,7 +544,7 @@ class HuntingTask(Task):
 
 
 @njit
-def _nearest_points(points: FloatArray, others: FloatArray) -> FloatArray:  # pragma: no cover
+def nearest_points(points: FloatArray, others: FloatArray) -> FloatArray:  # pragma: no cover
     """For each row of ``points`` (k, 2), the nearest row of ``others`` (n, 2) (ties: lower
     index); the point itself when ``others`` is empty (discrete actions then stand still)."""
     k = points.shape[0]
@@ -529,7 +567,7 @@ def _nearest_points(points: FloatArray, others: FloatArray) -> FloatArray:  # pr
 
 
 @njit
-def _hunter_observation(
+def hunter_observation(
     hunters: FloatArray,
     hunter_velocities: FloatArray,
     prey: FloatArray,
@@ -567,7 +605,7 @@ def _hunter_observation(
 
 
 @njit
-def _prey_observation(
+def prey_observation(
     hunters: FloatArray,
     hunter_velocities: FloatArray,
     prey: FloatArray,

@@ -1,8 +1,11 @@
-"""A single-herder herding env with the Gymnasium ``Env`` API, for single-agent libraries.
+"""One-agent envs with the Gymnasium ``Env`` API, for single-agent libraries.
 
-Registered as ``gymnasium.make("herd_marl/SingleHerding-v0")`` with ``max_episode_steps=400``: as
-in Gymnasium's own envs, the time limit lives in the registration (``TimeLimit``), so the wrapped
-ParallelEnv runs with ``max_cycles=None`` and only terminates (on success).
+Registered as ``gymnasium.make("herd_marl/SingleHerding-v0")`` (one herder),
+``"herd_marl/SingleTracking-v0"`` (one tracker) and ``"herd_marl/SingleHunting-v0"`` (one hunter,
+scripted prey), each with ``max_episode_steps=400``: as in Gymnasium's own envs, the time limit
+lives in the registration (``TimeLimit``), so the wrapped ParallelEnv runs with
+``max_cycles=None`` and only terminates (herding: on success; hunting: when every prey is
+caught; tracking never terminates).
 """
 
 from __future__ import annotations
@@ -14,33 +17,38 @@ import numpy as np
 from numpy.typing import NDArray
 
 from herd_marl.env import RENDER_MODES
-from herd_marl.envs import herding_v0
+from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
 
-__all__ = ["SingleHerdingEnv"]
-
-_AGENT = "herder_0"
+__all__ = ["SingleAgentEnv", "SingleHerdingEnv", "SingleHuntingEnv", "SingleTrackingEnv"]
 
 
-class SingleHerdingEnv(gymnasium.Env):
-    """herding_v0 with one herder as a Gymnasium env.
+class SingleAgentEnv(gymnasium.Env):
+    """An env module's one-agent configuration as a Gymnasium env (the base of the registered
+    envs; a subclass names the module, its team argument and the agent).
 
-    Observation, action, reward, info and start state are those of ``herder_0`` in
-    :mod:`herd_marl.envs.herding_v0` (see its specification). Keyword arguments are passed to
-    ``herding_v0.parallel_env`` (``num_herders`` is fixed to 1).
+    Observation, action, reward, info and start state are the agent's in the module's
+    specification. Keyword arguments are passed to the module's ``parallel_env`` (the team
+    size is fixed to 1).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 20}
+    module: ClassVar[Any] = herding_v0
+    team: ClassVar[str] = "num_herders"
+    """The module's team-size argument, fixed to 1."""
+    agent: ClassVar[str] = "herder_0"
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        if "num_herders" in kwargs:
-            raise TypeError("SingleHerdingEnv has exactly one herder; do not pass num_herders")
+        if self.team in kwargs:
+            raise TypeError(f"{type(self).__name__} has exactly one agent; do not pass {self.team}")
         kwargs.setdefault("max_cycles", None)
-        self.parallel = herding_v0.parallel_env(num_herders=1, render_mode=render_mode, **kwargs)
+        self.parallel = self.module.parallel_env(
+            render_mode=render_mode, **{self.team: 1}, **kwargs
+        )
         self.render_mode = render_mode
         # the wrapped env's frame rate, 1 / its dt (the class value is the default dt's)
         self.metadata = {**type(self).metadata, "render_fps": self.parallel.metadata["render_fps"]}
-        self.observation_space = self.parallel.observation_space(_AGENT)
-        self.action_space = self.parallel.action_space(_AGENT)
+        self.observation_space = self.parallel.observation_space(self.agent)
+        self.action_space = self.parallel.action_space(self.agent)
         self._inner_seeded = False
 
     @property
@@ -57,16 +65,17 @@ class SingleHerdingEnv(gymnasium.Env):
             seed = int(self.np_random.integers(2**31))
         self._inner_seeded = True
         obs, infos = self.parallel.reset(seed=seed, options=options)
-        return obs[_AGENT], infos[_AGENT]
+        return obs[self.agent], infos[self.agent]
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        obs, rewards, terminations, truncations, infos = self.parallel.step({_AGENT: action})
+        agent = self.agent
+        obs, rewards, terminations, truncations, infos = self.parallel.step({agent: action})
         return (
-            obs[_AGENT],
-            float(rewards[_AGENT]),
-            bool(terminations[_AGENT]),
-            bool(truncations[_AGENT]),
-            infos[_AGENT],
+            obs[agent],
+            float(rewards[agent]),
+            bool(terminations[agent]),
+            bool(truncations[agent]),
+            infos[agent],
         )
 
     def render(self) -> NDArray[np.uint8] | None:
@@ -74,3 +83,33 @@ class SingleHerdingEnv(gymnasium.Env):
 
     def close(self) -> None:
         self.parallel.close()
+
+
+class SingleHerdingEnv(SingleAgentEnv):
+    """herding_v0 with one herder (``herder_0``) as a Gymnasium env: see
+    :mod:`herd_marl.envs.herding_v0`; keyword arguments go to its ``parallel_env``."""
+
+
+class SingleTrackingEnv(SingleAgentEnv):
+    """tracking_v0 with one tracker (``tracker_0``) as a Gymnasium env: see
+    :mod:`herd_marl.envs.tracking_v0`; keyword arguments go to its ``parallel_env``."""
+
+    module = tracking_v0
+    team = "num_trackers"
+    agent = "tracker_0"
+
+
+class SingleHuntingEnv(SingleAgentEnv):
+    """hunting_v0 with one hunter (``hunter_0``) and scripted prey as a Gymnasium env: see
+    :mod:`herd_marl.envs.hunting_v0`; keyword arguments go to its ``parallel_env``."""
+
+    module = hunting_v0
+    team = "num_hunters"
+    agent = "hunter_0"
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        if kwargs.get("learnable_prey"):
+            raise TypeError(
+                "SingleHuntingEnv has one agent, the hunter: learnable_prey must be False"
+            )
+        super().__init__(render_mode=render_mode, **kwargs)

@@ -1,11 +1,15 @@
-"""The single-herder herding env as a Gymnasium ``VectorEnv`` on the batched backend.
+"""The one-agent envs as Gymnasium ``VectorEnv`` s on the batched backend.
 
 ``gymnasium.make_vec("herd_marl/SingleHerding-v0", num_envs=B,
 vectorization_mode="vector_entry_point")`` builds :class:`SingleHerdingVectorEnv`: one
 :class:`herd_marl.vector_env.HerdingVectorEnv` with one herder and ``B`` sub-envs, stepped by
 one compiled call (``backend="numba"`` unless a ``backend`` keyword says otherwise), instead of
 ``B`` copies of :class:`herd_marl.wrappers.SingleHerdingEnv` stepped in a Python loop by
-Gymnasium's ``SyncVectorEnv``.
+Gymnasium's ``SyncVectorEnv``. ``"herd_marl/SingleTracking-v0"`` and
+``"herd_marl/SingleHunting-v0"`` do the same over ``tracking_v0.vector_env`` (one tracker) and
+``hunting_v0.vector_env`` (one hunter, scripted prey) (:class:`SingleTrackingVectorEnv`,
+:class:`SingleHuntingVectorEnv`; their vector envs report no per-step infos besides the
+autoreset's).
 
 It keeps the single-env registration's conventions so that code written for
 ``make_vec(..., vectorization_mode="sync")`` runs unchanged:
@@ -38,9 +42,15 @@ import numpy as np
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from herd_marl.envs import herding_v0
+from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
 
-__all__ = ["AUTORESET_MODE", "SingleHerdingVectorEnv"]
+__all__ = [
+    "AUTORESET_MODE",
+    "SingleAgentVectorEnv",
+    "SingleHerdingVectorEnv",
+    "SingleHuntingVectorEnv",
+    "SingleTrackingVectorEnv",
+]
 
 _AUTORESET = getattr(gymnasium.vector, "AutoresetMode", None)
 AUTORESET_MODE: Any = _AUTORESET.SAME_STEP if _AUTORESET is not None else None
@@ -56,27 +66,30 @@ def _limit(max_episode_steps: int | None, max_cycles: int | None) -> int | None:
     return min(limits) if limits else None
 
 
-class SingleHerdingVectorEnv(gymnasium.vector.VectorEnv):
-    """``num_envs`` one-herder herding_v0 envs batched on
-    :class:`herd_marl.vector_env.HerdingVectorEnv`.
+class SingleAgentVectorEnv(gymnasium.vector.VectorEnv):
+    """``num_envs`` one-agent envs of a module batched on its ``vector_env`` (the base of the
+    registered vector envs; a subclass names the module, its team argument and its single
+    env's id).
 
     Args:
         num_envs: B, the number of sub-envs.
         max_episode_steps: the time limit (``make_vec`` passes the registration's 400).
         render_mode: must be None: the batched backend does not render; render one env with
-            ``gymnasium.make("herd_marl/SingleHerding-v0", render_mode=...)``.
-        **kwargs: passed to ``herding_v0.vector_env`` (``num_sheep``, ``action_type``,
-            ``backend``, ``seed``, ``start``, ``max_cycles``, any parameter override);
-            ``num_herders`` is fixed to 1.
+            ``gymnasium.make(<the single env's id>, render_mode=...)``.
+        **kwargs: passed to the module's ``vector_env`` (``action_type``, ``backend``,
+            ``seed``, ``max_cycles``, any parameter override); the team size is fixed to 1.
 
     Attributes:
-        vector: the underlying :class:`herd_marl.vector_env.HerdingVectorEnv` (its
-            ``sheep_positions``, ``herder_positions`` and ``state()``).
+        vector: the underlying vector env (its ``state()``; herding's also has
+            ``sheep_positions`` and ``herder_positions``).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []} | (
         {"autoreset_mode": AUTORESET_MODE} if AUTORESET_MODE is not None else {}
     )
+    module: ClassVar[Any] = herding_v0
+    team: ClassVar[str] = "num_herders"
+    single_id: ClassVar[str] = "herd_marl/SingleHerding-v0"
 
     def __init__(
         self,
@@ -85,18 +98,16 @@ class SingleHerdingVectorEnv(gymnasium.vector.VectorEnv):
         render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
-        if "num_herders" in kwargs:
-            raise TypeError(
-                "SingleHerdingVectorEnv has exactly one herder; do not pass num_herders"
-            )
+        if self.team in kwargs:
+            raise TypeError(f"{type(self).__name__} has exactly one agent; do not pass {self.team}")
         if render_mode is not None:
             raise ValueError(
                 f"render_mode={render_mode!r}: the batched backend does not render; use "
-                "gymnasium.make('herd_marl/SingleHerding-v0', render_mode=...) for one env"
+                f"gymnasium.make({self.single_id!r}, render_mode=...) for one env"
             )
         kwargs.setdefault("backend", "numba")
         kwargs["max_cycles"] = _limit(max_episode_steps, kwargs.get("max_cycles"))
-        self.vector = herding_v0.vector_env(num_envs, num_herders=1, **kwargs)
+        self.vector = self.module.vector_env(num_envs, **{self.team: 1}, **kwargs)
         self.num_envs = int(self.vector.num_envs)
         self.render_mode = None
         self.single_observation_space = self.vector.single_observation_space
@@ -108,15 +119,16 @@ class SingleHerdingVectorEnv(gymnasium.vector.VectorEnv):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        """Reset every sub-env (or those of ``options["mask"]``); see ``HerdingVectorEnv``.
+        """Reset every sub-env (or those of ``options["mask"]``); see the module's
+        ``vector_env``.
 
         ``seed`` is one integer: sub-env i of seed s starts as it would in any batch size.
-        ``options`` are the vector env's (``mask`` (B,), ``herder_positions`` (B, 1, 2),
-        ``sheep_positions`` (B, N, 2)).
+        ``options`` are the vector env's (``mask`` (B,), ``seeds`` (B,), the placement keys
+        with one row per sub-env, e.g. ``herder_positions`` (B, 1, 2)).
         """
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral)):
             raise ValueError(
-                f"seed={seed!r}: SingleHerdingVectorEnv takes one integer seed for the batch "
+                f"seed={seed!r}: {type(self).__name__} takes one integer seed for the batch "
                 "(sub-env i of seed s is reproducible on its own), not one seed per sub-env"
             )
         super().reset(seed=seed)
@@ -191,3 +203,27 @@ class SingleHerdingVectorEnv(gymnasium.vector.VectorEnv):
         vector = getattr(self, "vector", None)
         if vector is not None:
             vector.close()
+
+
+class SingleHerdingVectorEnv(SingleAgentVectorEnv):
+    """``num_envs`` one-herder herding_v0 envs batched on
+    :class:`herd_marl.vector_env.HerdingVectorEnv` (``make_vec("herd_marl/SingleHerding-v0")``);
+    keyword arguments go to ``herding_v0.vector_env`` (``num_sheep``, ``start``, ...)."""
+
+
+class SingleTrackingVectorEnv(SingleAgentVectorEnv):
+    """``num_envs`` one-tracker tracking_v0 envs batched on ``tracking_v0.vector_env``
+    (``make_vec("herd_marl/SingleTracking-v0")``)."""
+
+    module = tracking_v0
+    team = "num_trackers"
+    single_id = "herd_marl/SingleTracking-v0"
+
+
+class SingleHuntingVectorEnv(SingleAgentVectorEnv):
+    """``num_envs`` one-hunter hunting_v0 envs (scripted prey) batched on
+    ``hunting_v0.vector_env`` (``make_vec("herd_marl/SingleHunting-v0")``)."""
+
+    module = hunting_v0
+    team = "num_hunters"
+    single_id = "herd_marl/SingleHunting-v0"
