@@ -17,6 +17,7 @@ mean captures per episode, with 95% intervals.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -60,6 +61,28 @@ def _touching(bodies: dict[str, np.ndarray], radius: np.ndarray, arena_radius: f
     return np.any(gaps < reach, axis=(1, 2)) | np.any(wall, axis=1)
 
 
+def _header(episodes: int, seed: int, max_cycles: int, config: dict[str, Any]) -> dict[str, Any]:
+    """The settings every comparison records beside its numbers."""
+    return {"episodes": episodes, "seed": seed, "max_cycles": max_cycles, "config": config}
+
+
+def _backends(
+    module: Any, episodes: int, seed: int, max_cycles: int, kwargs: dict[str, Any]
+) -> Iterator[tuple[str, Any, Any]]:
+    """(backend, vector env, task) for each backend: ``module.vector_env`` with continuous
+    actions, sub-env i reset from the seed ``seed + i`` and recording each step's final state
+    (the bodies before any autoreset); closed when the caller moves on."""
+    task = module.parallel_env(**kwargs).unwrapped.task
+    for backend in BACKENDS:
+        env = module.vector_env(
+            episodes, backend=backend, max_cycles=max_cycles, action_type="continuous", **kwargs
+        )
+        env.record_final_state = True
+        env.reset(options={"seeds": np.arange(seed, seed + episodes)})
+        yield backend, env, task
+        env.close()
+
+
 TRACKING_CONFIG = {"num_trackers": 3, "num_sheep": 5}
 """The team whose contacts the comparison exercises: three trackers among five distractor
 sheep (tracking_v0's default is one tracker alone)."""
@@ -70,30 +93,18 @@ def tracking_outcomes(
 ) -> dict[str, Any]:
     """The scripted trackers on both backends from the same ``episodes`` seeds (module
     docstring); ``kwargs`` configure ``tracking_v0`` (:data:`TRACKING_CONFIG` otherwise)."""
-    kwargs = kwargs or dict(TRACKING_CONFIG)
     from benchmarks.vector_fidelity import mean_ci
     from herd_marl.envs import tracking_v0
     from herd_marl.tasks.tracking import PursueAndSpread
 
+    kwargs = kwargs or dict(TRACKING_CONFIG)
     heuristic = PursueAndSpread()
-    seeds = np.arange(seed, seed + episodes)
-    out: dict[str, Any] = {
-        "episodes": episodes,
-        "seed": seed,
-        "max_cycles": max_cycles,
-        "config": kwargs,
-    }
-    for backend in BACKENDS:
-        env = tracking_v0.vector_env(
-            episodes, backend=backend, max_cycles=max_cycles, action_type="continuous", **kwargs
-        )
-        task = tracking_v0.parallel_env(**kwargs).unwrapped.task
+    out = _header(episodes, seed, max_cycles, kwargs)
+    for backend, env, task in _backends(tracking_v0, episodes, seed, max_cycles, kwargs):
         wp = task.world_params
         m = task.num_trackers
         radius = np.array([wp.herder_radius] * m + [wp.sheep_radius] * (1 + task.num_sheep))
         tracked_column = task.observation_columns.start("tracked")
-        env.record_final_state = True  # the bodies after each step, before any autoreset
-        env.reset(options={"seeds": seeds})
         tracked = np.zeros(episodes)
         contacts = 0
         for _ in tqdm(range(max_cycles), desc=f"tracking fidelity, {backend}", leave=False):
@@ -122,7 +133,6 @@ def tracking_outcomes(
         }
         if backend == "pymunk":
             out["contact_share"] = contacts / (episodes * max_cycles)
-        env.close()
     return out
 
 
@@ -141,21 +151,10 @@ def hunting_outcomes(
 
     kwargs = kwargs or dict(HUNTING_CONFIG)
     heuristic = CutOffAgainstWall()
-    seeds = np.arange(seed, seed + episodes)
-    out: dict[str, Any] = {
-        "episodes": episodes,
-        "seed": seed,
-        "max_cycles": max_cycles,
-        "config": kwargs,
-    }
-    for backend in BACKENDS:
-        env = hunting_v0.vector_env(
-            episodes, backend=backend, max_cycles=max_cycles, action_type="continuous", **kwargs
-        )
-        task = hunting_v0.parallel_env(**kwargs).unwrapped.task
+    out = _header(episodes, seed, max_cycles, kwargs)
+    for backend, env, task in _backends(hunting_v0, episodes, seed, max_cycles, kwargs):
         columns = task.state_columns
         m, k = task.num_hunters, task.num_prey
-        env.reset(options={"seeds": seeds})
         captures = np.zeros(episodes)
         running = np.ones(episodes, dtype=bool)  # still in its first episode
         for _ in tqdm(range(max_cycles), desc=f"hunting fidelity, {backend}", leave=False):
@@ -187,5 +186,4 @@ def hunting_outcomes(
             "captures": float(captures.mean()),
             "captures_ci": list(mean_ci(captures)),
         }
-        env.close()
     return out

@@ -197,11 +197,21 @@ def _vector_configs(quick: bool) -> list[tuple[int, int, int]]:
 
 
 def steps_per_second(make_env: Callable[[], Any], seconds: float, seed: int = 0) -> float:
-    """Random-action env steps per second over ``seconds`` of wall time, resets included."""
+    """Random-action env steps per second over ``seconds`` of wall time, resets included.
+
+    A warm-up episode of up to :data:`EPISODE_STEPS` steps runs first (untimed), so the
+    compilation of the env's kernels on their first use (after an edit of the package, or with
+    an empty numba cache) never falls into the timed window.
+    """
     env = make_env()
     env.reset(seed=seed)
     for agent in env.possible_agents:
         env.action_space(agent).seed(seed)
+    for _ in range(EPISODE_STEPS):
+        if not env.agents:
+            break
+        env.step({a: env.action_space(a).sample() for a in env.agents})
+    env.reset(seed=seed)
     steps = 0
     start = time.perf_counter()
     deadline = start + seconds

@@ -301,6 +301,29 @@ def decode_continuous(
     return x / d * speed, y / d * speed
 
 
+@njit(inline="always")
+def decode_action(
+    kind: int,
+    index: int,
+    move_x: float,
+    move_y: float,
+    x: float,
+    y: float,
+    rx: float,
+    ry: float,
+    table: FloatArray,
+    coefficients: FloatArray,
+    exact: bool,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """One agent's velocity for an action type of ``kind``: its continuous move
+    (``move_x``, ``move_y``; :func:`decode_continuous`) or its discrete action ``index`` at
+    (x, y) about the reference point (rx, ry) (:func:`decode_discrete`); the other pair is
+    ignored. The one switch every batched step uses."""
+    if kind == CONTINUOUS:
+        return decode_continuous(move_x, move_y, coefficients[0])
+    return decode_discrete(kind, index, x, y, rx, ry, table, coefficients, exact)
+
+
 @njit
 def _continuous_kernel(
     moves: FloatArray, speed: float

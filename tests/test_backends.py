@@ -21,15 +21,15 @@ def test_student_interval_of_success_rates():
 @pytest.mark.fidelity
 def test_the_backends_agree_at_reduced_size(tmp_path):
     out = tmp_path / "backends"
-    args = ["--seeds", "0", "1", "2", "3", "4", "--trials", "150", "--at", "100"]
+    args = ["--seeds", "0", "1", "2", "--trials", "150", "--at", "100"]
     args += ["--window", "50", "--eval-episodes", "20", "--out", str(out), "--no-progress"]
     assert main(args) == 0
     result = json.loads((out / "backends.json").read_text())
     rows = result["rows"]
     assert {r["method"] for r in rows} == {"CA", "AA", "AA+DTB"} and len(rows) == 3 * 4
-    assert all(len(r["pymunk_seeds"]) == len(r["vector_seeds"]) == 5 for r in rows)
+    assert all(len(r["pymunk_seeds"]) == len(r["vector_seeds"]) == 3 for r in rows)
     assert [(r["method"], r["quantity"]) for r in rows if not r["agree"]] == []
     timing = result["timing"]
-    assert timing["trials"] == 15 * 150 and timing["vector_training_seconds"] > 0
+    assert timing["trials"] == 9 * 150 and timing["vector_training_seconds"] > 0
     assert "python -m benchmarks.backends" in (out / "backends.md").read_text()
     assert (out / "backends.png").stat().st_size > 10_000

@@ -5,10 +5,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 HERE = Path(__file__).resolve().parent
 
 
-def test_skipped_tests_and_modules_are_listed_once_each(tmp_path):
+@pytest.mark.parametrize("workers", [[], ["-n", "2"]], ids=["one process", "two workers"])
+def test_skipped_tests_and_modules_are_listed(tmp_path, workers):
+    """Every skipped test and module is listed; under pytest-xdist (the suite's default) a
+    worker and the controller may both list one, so CI reads the listing with ``sort -u``."""
     shutil.copy(HERE / "conftest.py", tmp_path / "conftest.py")
     (tmp_path / "test_some.py").write_text(
         "import pytest\n\n"
@@ -23,14 +28,14 @@ def test_skipped_tests_and_modules_are_listed_once_each(tmp_path):
     )
     listing = tmp_path / "skipped.txt"
     done = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(tmp_path)],
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *workers, str(tmp_path)],
         cwd=tmp_path,
         env={"HERD_MARL_SKIPPED_TO": str(listing), "PATH": "/usr/bin:/bin"},
         capture_output=True,
         text=True,
     )
     assert done.returncode == 0, done.stdout + done.stderr
-    assert sorted(listing.read_text().splitlines()) == [
+    assert sorted(set(listing.read_text().splitlines())) == [
         "test_module.py",
         "test_some.py::test_needs_an_extra",
         "test_some.py::test_skipped_in_setup",

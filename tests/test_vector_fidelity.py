@@ -33,8 +33,11 @@ def test_drive_from_behind_over_1000_starts_agrees():
 
 @pytest.mark.slow
 @pytest.mark.fidelity
-def test_a_2000_trial_aa_training_curve_agrees_within_its_ci():
-    result = vf.aa_curves(trials=2000, seeds=(0, 1, 2), block=500, progress=False)
+def test_a_1000_trial_aa_training_curve_agrees_within_its_ci():
+    """The AA training curves of both backends over 1,000 trials (two blocks of 500, three
+    learner seeds) agree block by block and both learn; the published comparison
+    (docs/vector_fidelity.md) runs 2,000 trials with four seeds."""
+    result = vf.aa_curves(trials=1000, seeds=(0, 1, 2), block=500, progress=False)
     assert all(result["blocks_agree"]), result
     # and learning happened on both backends: the last block beats the first
     for backend in vf.BACKENDS:

@@ -25,7 +25,7 @@ from numba import prange
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit_batched
-from herd_marl.actions import CONTINUOUS, decode_continuous, decode_discrete
+from herd_marl.actions import CONTINUOUS, decode_action
 from herd_marl.circle_physics import PARALLEL_FROM, PARKED
 from herd_marl.flock import FieldConstants, field_with
 from herd_marl.tasks.batch import BatchRules
@@ -74,22 +74,19 @@ def _desired(
                 count += 1
         reference = nearest_points(hunters, live[b, :count])
         for i in range(m):
-            if kind == CONTINUOUS:
-                out[b, i, 0], out[b, i, 1] = decode_continuous(
-                    hunter_moves[b, i, 0], hunter_moves[b, i, 1], hunter_coefficients[0]
-                )
-            else:
-                out[b, i, 0], out[b, i, 1] = decode_discrete(
-                    kind,
-                    hunter_indices[b, i],
-                    hunters[i, 0],
-                    hunters[i, 1],
-                    reference[i, 0],
-                    reference[i, 1],
-                    hunter_table,
-                    hunter_coefficients,
-                    True,
-                )
+            out[b, i, 0], out[b, i, 1] = decode_action(
+                kind,
+                hunter_indices[b, i],
+                hunter_moves[b, i, 0],
+                hunter_moves[b, i, 1],
+                hunters[i, 0],
+                hunters[i, 1],
+                reference[i, 0],
+                reference[i, 1],
+                hunter_table,
+                hunter_coefficients,
+                True,
+            )
         if not learnable_prey:
             field_with(live[b, :count], hunters, field, flee[b, :count])
         row = 0
@@ -102,15 +99,13 @@ def _desired(
                 out[b, body, 0] = flee[b, row, 0]
                 out[b, body, 1] = flee[b, row, 1]
                 row += 1
-            elif kind == CONTINUOUS:
-                out[b, body, 0], out[b, body, 1] = decode_continuous(
-                    prey_moves[b, k, 0], prey_moves[b, k, 1], prey_coefficients[0]
-                )
             else:
                 near = nearest_points(pos[b, body : body + 1], hunters)
-                out[b, body, 0], out[b, body, 1] = decode_discrete(
+                out[b, body, 0], out[b, body, 1] = decode_action(
                     kind,
                     prey_indices[b, k],
+                    prey_moves[b, k, 0],
+                    prey_moves[b, k, 1],
                     pos[b, body, 0],
                     pos[b, body, 1],
                     near[0, 0],

@@ -20,7 +20,7 @@ from numba import prange
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit_batched
-from herd_marl.actions import CONTINUOUS, decode_continuous, decode_discrete
+from herd_marl.actions import CONTINUOUS, decode_action
 from herd_marl.circle_physics import PARALLEL_FROM
 from herd_marl.flock import FieldConstants, field_with
 from herd_marl.tasks.batch import BatchRules
@@ -63,22 +63,19 @@ def _desired(
         tx = pos[b, m, 0]
         ty = pos[b, m, 1]
         for i in range(m):
-            if kind == CONTINUOUS:
-                out[b, i, 0], out[b, i, 1] = decode_continuous(
-                    moves[b, i, 0], moves[b, i, 1], coefficients[0]
-                )
-            else:
-                out[b, i, 0], out[b, i, 1] = decode_discrete(
-                    kind,
-                    indices[b, i],
-                    trackers[i, 0],
-                    trackers[i, 1],
-                    tx,
-                    ty,
-                    table,
-                    coefficients,
-                    True,
-                )
+            out[b, i, 0], out[b, i, 1] = decode_action(
+                kind,
+                indices[b, i],
+                moves[b, i, 0],
+                moves[b, i, 1],
+                trackers[i, 0],
+                trackers[i, 1],
+                tx,
+                ty,
+                table,
+                coefficients,
+                True,
+            )
         phi[b], omega[b] = wander_step(phi[b], omega[b], noise[b], c)
         out[b, m, 0], out[b, m, 1] = target_velocity(tx, ty, trackers, phi[b], c)
         field_with(pos[b, m + 1 :], trackers, field, out[b, m + 1 :])
