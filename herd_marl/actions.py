@@ -50,6 +50,7 @@ __all__ = [
     "ActionType",
     "ConcreteActions",
     "ContinuousActions",
+    "decode_action",
     "decode_continuous",
     "decode_discrete",
     "make_action_type",

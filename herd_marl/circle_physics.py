@@ -46,6 +46,7 @@ from herd_marl.flock import LANES
 
 __all__ = [
     "CONTACT_SLOP",
+    "PARALLEL_FROM",
     "PARKED",
     "CircleBatch",
     "ContactModel",
@@ -541,7 +542,8 @@ class CircleBatch:
             (0: none).
 
     Attributes:
-        pos, vel: (B, n, 2) body positions (m) and velocities (m/s), bodies in the model's order.
+        pos: (B, n, 2) body positions (m), bodies in the model's order.
+        vel: (B, n, 2) body velocities (m/s).
         bias: (B, n, 2) Chipmunk's overlap-correction velocities, carried between steps.
         escapes: (B,) bodies projected back inside the wall since the last :meth:`clear`.
         hits: (B, n) 1 where body k >= split touched a body below split in the last step.

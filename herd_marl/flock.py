@@ -44,6 +44,7 @@ __all__ = [
     "cap_speed",
     "field_into",
     "field_lanes",
+    "field_with",
     "potential_field",
     "potential_field_single",
 ]

@@ -291,9 +291,9 @@ class Task(ABC):
     def batch_rules(
         self, num_envs: int, action_types: Mapping[str, ActionType], max_cycles: int
     ) -> BatchRules | None:
-        """The task's rules over B sub-envs as arrays (:class:`~herd_marl.tasks.batch.
-        BatchRules`), which give its vector env ``backend="numba"``; None (the default): the
-        task runs on the pymunk world only."""
+        """The task's rules over B sub-envs as arrays
+        (:class:`~herd_marl.tasks.batch.BatchRules`), which give its vector env
+        ``backend="numba"``; None (the default): the task runs on the pymunk world only."""
         return None
 
     def draw(self, ax: Any, world: World) -> None:  # noqa: B027

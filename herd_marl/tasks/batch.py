@@ -1,14 +1,15 @@
 """A task's rules over B sub-envs as arrays: what the compiled backend of a task vector env runs.
 
-The PettingZoo env steps one pymunk world through the task's hooks (:class:`~herd_marl.tasks.
-base.Task`). A task that also supplies :class:`BatchRules` (``Task.batch_rules``) gets the
-``backend="numba"`` of its vector env: B sub-envs held as (B, bodies, 2) arrays of the compiled
-circle physics (:class:`~herd_marl.circle_physics.CircleBatch`), the task's rules as batched
-kernels over them. The rules are the same compiled functions the task's hooks call for one
-world, and every random number comes from sub-env i's own Generator in the order the PettingZoo
-env draws it (the start from ``Task.start_positions``, then the task's per-episode and per-step
-draws), so sub-env i of the numba backend starts exactly as ``parallel_env().reset(seed=s_i)``
-and differs from it only by the physics (exact circle wall, no warm-started contacts).
+The PettingZoo env steps one pymunk world through the task's hooks
+(:class:`~herd_marl.tasks.base.Task`). A task that also supplies :class:`BatchRules`
+(``Task.batch_rules``) gets the ``backend="numba"`` of its vector env: B sub-envs held as (B,
+bodies, 2) arrays of the compiled circle physics
+(:class:`~herd_marl.circle_physics.CircleBatch`), the task's rules as batched kernels over them.
+The rules are the same compiled functions the task's hooks call for one world, and every random
+number comes from sub-env i's own Generator in the order the PettingZoo env draws it (the start
+from ``Task.start_positions``, then the task's per-episode and per-step draws), so sub-env i of
+the numba backend starts exactly as ``parallel_env().reset(seed=s_i)`` and differs from it only
+by the physics (exact circle wall, no warm-started contacts).
 
 A subclass declares how its episode starts and ends (:meth:`BatchRules.begin`), what its
 scripted bodies and its agents' actions ask of the bodies (:meth:`BatchRules.desired`), and
@@ -54,7 +55,9 @@ class BatchRules(ABC):
         slices: each body group's slice of the bodies, by group name.
         observations: per role, (B, A, D) float32 of the last reset or step (zeros for an
             agent out of its episode).
-        rewards, terminations: per role, (B, A) of the last step.
+        rewards: per role, (B, A) float32 rewards of the last step.
+        terminations: per role, (B, A) bool terminations of the last step.
+        desired_velocities: (B, bodies, 2) what :meth:`desired` wrote for this step.
     """
 
     def __init__(
@@ -112,7 +115,7 @@ class BatchRules(ABC):
 
     @abstractmethod
     def desired(self, actions: Mapping[str, NDArray[Any]]) -> None:
-        """Write every body's desired velocity of this step into :attr:`desired_velocities`:
+        """Write every body's desired velocity of this step into ``desired_velocities``:
         the agents' ``actions`` (per role, (B, A) indices or (B, A, 2) moves) decoded and the
         scripted bodies' rules, drawing this step's random numbers from the Generators."""
 

@@ -61,6 +61,9 @@ __all__ = [
     "CutOffAgainstWall",
     "HuntingParams",
     "HuntingTask",
+    "hunter_observation",
+    "nearest_points",
+    "prey_observation",
 ]
 
 FloatArray = NDArray[np.float64]

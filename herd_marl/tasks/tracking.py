@@ -74,7 +74,19 @@ from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.layout import Block, Layout
 from herd_marl.world import BodyGroup, World
 
-__all__ = ["OBSERVATION", "STATE", "PursueAndSpread", "TrackingParams", "TrackingTask"]
+__all__ = [
+    "OBSERVATION",
+    "STATE",
+    "PursueAndSpread",
+    "TrackingConstants",
+    "TrackingParams",
+    "TrackingTask",
+    "nearest_distance",
+    "target_velocity",
+    "tracking_observation",
+    "tracking_reward",
+    "wander_step",
+]
 
 OBSERVATION = Layout(
     (

@@ -2,9 +2,10 @@
 
 The kernels below loop over sub-envs (``numba.prange``) and call, for each, the compiled rules
 of :mod:`herd_marl.tasks.tracking` that the PettingZoo env's hooks call for its one world
-(:func:`~herd_marl.tasks.tracking.wander_step`, :func:`~herd_marl.tasks.tracking.
-target_velocity`, :func:`~herd_marl.tasks.tracking.nearest_distance`, :func:`~herd_marl.tasks.
-tracking.tracking_reward`, the observation kernel), the action decoding of
+(:func:`~herd_marl.tasks.tracking.wander_step`,
+:func:`~herd_marl.tasks.tracking.target_velocity`,
+:func:`~herd_marl.tasks.tracking.nearest_distance`,
+:func:`~herd_marl.tasks.tracking.tracking_reward`, the observation kernel), the action decoding of
 :mod:`herd_marl.actions` and the flock field of :mod:`herd_marl.flock`. Sub-env i draws its
 start and its wander from its own Generator in the PettingZoo env's order: the start positions,
 the initial heading and turn rate, then one standard normal per step.
@@ -140,10 +141,12 @@ class TrackingBatch(BatchRules):
     """B tracking sub-envs as arrays (module docstring); built by ``TrackingTask.batch_rules``.
 
     Attributes:
-        phi, omega: (B,) wander heading (rad) and turn rate (rad/s) of each target.
+        phi: (B,) wander heading of each target (rad).
+        omega: (B,) its turn rate (rad/s).
         nearest: (B,) distance from the target to its nearest tracker (m).
         tracked: (B,) whether the target is tracked.
-        steps, tracked_steps: (B,) steps of the episode, and those on which it was tracked.
+        steps: (B,) steps of the episode so far.
+        tracked_steps: (B,) those on which the target was tracked.
     """
 
     task: TrackingTask

@@ -1,5 +1,6 @@
-"""Wrappers: the single-herder Gymnasium env for single-agent libraries."""
+"""Wrappers: the one-agent Gymnasium envs for single-agent libraries (herding, tracking and
+hunting with one learnable agent)."""
 
-from herd_marl.wrappers.single_agent import SingleHerdingEnv
+from herd_marl.wrappers.single_agent import SingleHerdingEnv, SingleHuntingEnv, SingleTrackingEnv
 
-__all__ = ["SingleHerdingEnv"]
+__all__ = ["SingleHerdingEnv", "SingleHuntingEnv", "SingleTrackingEnv"]
