@@ -31,6 +31,10 @@ Errors: a missing file raises ``FileNotFoundError``; a folder, a file that is no
 whose contents are inconsistent (a Q table of the wrong shape, or holding NaN or inf, which no
 Q-learning update of finite rewards produces) raises :class:`PolicyFileError`; a file of another
 format version raises :class:`PolicyVersionError`. Each message names the file and the reason.
+A file is read member by member, each checked before its data is read: only ``.npy`` members of
+a plain numeric dtype whose header's shape matches the member's size, at most
+:data:`MAX_ARRAY_BYTES` declared in all, so a crafted file (a zip bomb, a header claiming a huge
+shape, deeply nested metadata) is a :class:`PolicyFileError` too, never a ``MemoryError``.
 ``save`` creates missing parent folders, writes to a temporary file and renames it, so an
 interrupted save never leaves a half-written policy behind.
 """
@@ -39,6 +43,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import zipfile
 from collections.abc import Mapping
@@ -233,8 +238,7 @@ def load(path: str | os.PathLike[str]) -> QLearner | IndependentLearners:
             "expected a .npz archive written by policies.save"
         )
     try:
-        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
-            arrays = {name: npz[name] for name in npz.files}
+        arrays = _read_arrays(raw)
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
         raise PolicyFileError(
             f"policy file {str(target)!r} is corrupt or not a policy file: {exc}"
@@ -243,7 +247,7 @@ def load(path: str | os.PathLike[str]) -> QLearner | IndependentLearners:
         raise PolicyFileError(f"policy file {str(target)!r} has no 'meta' entry")
     try:
         meta = json.loads(arrays["meta"].tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, ValueError) as exc:
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise PolicyFileError(
             f"policy file {str(target)!r} has unreadable metadata: {exc}"
         ) from exc
@@ -270,10 +274,64 @@ def load(path: str | os.PathLike[str]) -> QLearner | IndependentLearners:
         raise PolicyFileError(f"unknown learner kind {meta['kind']!r}")
     except PolicyFileError as exc:
         raise PolicyFileError(f"policy file {str(target)!r}: {exc}") from exc
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, RecursionError) as exc:
         raise PolicyFileError(
             f"policy file {str(target)!r} is inconsistent ({type(exc).__name__}: {exc})"
         ) from exc
+
+
+MAX_ARRAY_BYTES = 1 << 29
+"""The most bytes (512 MiB) that the arrays of one policy file may declare, summed: a file
+claiming more is refused before anything is decompressed or allocated (a zip bomb, a header
+with a huge shape). The largest policies written here (CA's 8,192 x 33 Q table, a tree's
+records) take a few MB."""
+
+
+def _read_arrays(raw: bytes) -> dict[str, np.ndarray]:
+    """The ``.npy`` members of the zip ``raw``, each checked before its data is read: the
+    archive's declared sizes against :data:`MAX_ARRAY_BYTES`, every member a ``.npy`` array of
+    a plain dtype whose header's shape accounts for exactly the member's size. Raises
+    ``ValueError`` (or ``zipfile.BadZipFile``) saying what is wrong."""
+    with zipfile.ZipFile(io.BytesIO(raw)) as archive:
+        members = archive.infolist()
+        declared = sum(m.file_size for m in members)
+        if declared > MAX_ARRAY_BYTES:
+            raise ValueError(
+                f"its members declare {declared:,} bytes uncompressed, more than the "
+                f"{MAX_ARRAY_BYTES:,} a policy file may hold"
+            )
+        arrays = {}
+        for member in members:
+            if not member.filename.endswith(".npy"):
+                raise ValueError(f"member {member.filename!r} is not a NumPy array (.npy)")
+            with archive.open(member) as stream:
+                arrays[member.filename[:-4]] = _read_member(stream, member)
+    return arrays
+
+
+def _read_member(stream: Any, member: zipfile.ZipInfo) -> np.ndarray:
+    """One ``.npy`` member, its header checked against the member's size before its data is
+    read (so a header claiming a huge shape allocates nothing)."""
+    name = member.filename
+    major, minor = np.lib.format.read_magic(stream)
+    readers = {1: np.lib.format.read_array_header_1_0, 2: np.lib.format.read_array_header_2_0}
+    if major not in readers:
+        raise ValueError(f"member {name!r} is a .npy of format {major}.{minor}; expected 1 or 2")
+    shape, fortran_order, dtype = readers[major](stream)
+    if dtype.hasobject or dtype.fields is not None or dtype.itemsize == 0:
+        raise ValueError(f"member {name!r} has dtype {dtype}; expected a plain numeric dtype")
+    nbytes = math.prod(shape) * dtype.itemsize
+    left = member.file_size - stream.tell()
+    if nbytes != left:
+        raise ValueError(
+            f"member {name!r} declares shape {shape} of {dtype} ({nbytes:,} bytes) but holds "
+            f"{left:,} bytes of data"
+        )
+    data = stream.read(nbytes)
+    if len(data) != nbytes:
+        raise ValueError(f"member {name!r} ends after {len(data):,} of {nbytes:,} bytes")
+    flat = np.frombuffer(bytearray(data), dtype=dtype)
+    return flat.reshape(shape, order="F" if fortran_order else "C")
 
 
 _ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import re
+import tracemalloc
 import zipfile
 from pathlib import Path
 
@@ -296,3 +298,93 @@ def test_hand_built_tree_round_trips_as_strict_json(tmp_path: Path) -> None:
     assert isinstance(copy, QLearner)
     assert_same_learner(learner, copy)
     assert copy.representation.splits[0].m is None
+
+
+def _members(path: Path, members: dict[str, bytes], compression: int = zipfile.ZIP_STORED) -> Path:
+    """A zip at ``path`` holding a good policy's members, with ``members`` added or replaced."""
+    good = save(grid_learner(), path.with_name("good.npz"), compress=False)
+    with zipfile.ZipFile(good) as zf:
+        kept = {name: zf.read(name) for name in zf.namelist()}
+    kept.update(members)
+    with zipfile.ZipFile(path, "w", compression) as zf:
+        for name, data in kept.items():
+            zf.writestr(name, data)
+    return path
+
+
+def _npy_bytes(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    return buffer.getvalue()
+
+
+def _text_member(path: Path) -> Path:
+    return _members(path, {"notes.txt": b"not an array"})
+
+
+def _huge_shape(path: Path) -> Path:
+    """A header claiming a (10**6, 10**6) float64 array over 16 bytes of data."""
+    buffer = io.BytesIO()
+    header = {"descr": "<f8", "fortran_order": False, "shape": (10**6, 10**6)}
+    np.lib.format.write_array_header_1_0(buffer, header)
+    return _members(path, {"learner/q.npy": buffer.getvalue() + bytes(16)})
+
+
+def _object_member(path: Path) -> Path:
+    return _members(path, {"learner/q.npy": _npy_bytes(np.array([None, 1], dtype=object))})
+
+
+def _deep_meta(path: Path) -> Path:
+    text = "[" * 100_000 + "]" * 100_000
+    meta = np.frombuffer(text.encode(), dtype=np.uint8)
+    return _members(path, {"meta.npy": _npy_bytes(meta)})
+
+
+def _meta_of_wrong_shape(path: Path) -> Path:
+    good = save(grid_learner(), path.with_name("good.npz"))
+    _rewrite_meta(good, path, lambda m: m.update(kind="IndependentLearners", learners=[1, 2]))
+    return path
+
+
+def _zip_bomb(path: Path) -> Path:
+    """A good policy plus 1 GiB of zeros deflated to about a megabyte, as one more array."""
+    gib = 1 << 30
+    header = _npy_bytes(np.zeros(0, dtype=np.uint8)).replace(b"(0,)", f"({gib},)".encode())
+    _members(path, {})
+    with zipfile.ZipFile(path, "a", zipfile.ZIP_DEFLATED) as zf, zf.open("bomb.npy", "w") as f:
+        f.write(header)
+        chunk = bytes(1 << 24)
+        for _ in range(gib // len(chunk)):
+            f.write(chunk)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("make", "reason"),
+    [
+        (_text_member, r"member 'notes\.txt' is not a NumPy array \(\.npy\)"),
+        (_huge_shape, r"declares shape \(1000000, 1000000\) of float64 .* but holds 16 bytes"),
+        (_object_member, r"member 'learner/q\.npy' has dtype object; expected a plain numeric"),
+        (_deep_meta, r"unreadable metadata: maximum recursion depth"),
+        (_meta_of_wrong_shape, r"inconsistent \(AttributeError"),
+    ],
+    ids=["text-member", "huge-shape", "object-dtype", "deep-meta", "learners-a-list"],
+)
+def test_crafted_files_raise_policy_file_error(tmp_path: Path, make, reason) -> None:
+    """A file built to get past the checks still gets a PolicyFileError naming it."""
+    path = make(tmp_path / "crafted.npz")
+    with pytest.raises(PolicyFileError, match=r"crafted\.npz.*" + reason):
+        load(path)
+
+
+def test_a_zip_bomb_is_refused_before_it_is_decompressed(tmp_path: Path) -> None:
+    path = _zip_bomb(tmp_path / "bomb.npz")
+    assert path.stat().st_size < 2 << 20
+    tracemalloc.start()
+    try:
+        with pytest.raises(PolicyFileError, match=r"bomb\.npz.* declare 1,07\d,\d{3},\d{3} bytes"):
+            load(path)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 16 << 20  # the file and the archive's index, never the 1 GiB inside

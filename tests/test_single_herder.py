@@ -204,6 +204,45 @@ def test_damaged_checkpoint_is_named(tmp_path, capsys):
     assert not (out / LOCK_NAME).exists()  # the error that ended the run released the folder
 
 
+@pytest.mark.run_once
+@pytest.mark.parametrize("form", ["absolute", "parent"])
+def test_a_checkpoint_naming_an_archive_outside_its_folder_is_refused(tmp_path, capsys, form):
+    """A crafted ``checkpoint.json`` cannot make a resumed job read a policy file outside its
+    folder, nor its next checkpoint delete one."""
+    out = tmp_path / "run"
+    assert main(["--methods", "AA", "--out", str(out), *TINY]) == 0
+    job = out / "jobs" / "AA_seed0"
+    (job / "result.json").unlink()
+    outside = tmp_path / "outside.npz"
+    outside.write_bytes(next(job.glob("checkpoint_*.npz")).read_bytes())
+    pointer = job / "checkpoint.json"
+    state = json.loads(pointer.read_text())
+    state["archive"] = str(outside) if form == "absolute" else "../../../outside.npz"
+    assert (job / state["archive"]).resolve() == outside.resolve()
+    pointer.write_text(json.dumps(state))
+    assert main(["--methods", "AA", "--out", str(out), *TINY]) == 2
+    message = capsys.readouterr().err
+    assert f"{pointer} names the archive {state['archive']!r}" in message
+    assert "expected a bare file name checkpoint_<trials>.npz" in message
+    assert outside.exists()
+    assert not (job / "result.json").exists()
+
+
+def test_a_checkpoint_never_deletes_a_previous_archive_outside_its_folder(tmp_path):
+    from benchmarks.single_herder.job import write_checkpoint
+
+    folder = tmp_path / "job"
+    folder.mkdir()
+    outside = tmp_path / "keep.npz"
+    outside.write_bytes(b"policy")
+    state = {"trials": 0, "archive": "../keep.npz", "split_trials": [], "snapshots": []}
+    state["seconds"] = 0.0
+    with pytest.raises(ValueError, match=r"names the archive '\.\./keep\.npz'"):
+        write_checkpoint(folder, lambda path: path.write_bytes(b"new"), state, 10, 1.0)
+    assert outside.read_bytes() == b"policy"
+    assert list(folder.iterdir()) == []  # refused before anything was written
+
+
 def _result_without_timing(folder: Path) -> dict:
     result = json.loads((folder / "result.json").read_text())
     result.pop("train_seconds")

@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import time
 from collections import deque
 from collections.abc import Callable
@@ -138,12 +139,29 @@ def _new_learner(method: Method, seed: int, settings: dict[str, Any]) -> QLearne
     )
 
 
+_ARCHIVE = re.compile(r"checkpoint_[0-9]+\.npz")
+"""The only archive names a checkpoint pointer may hold: a bare file in its job folder."""
+
+
+def _archive_name(pointer: Path, name: Any) -> str:
+    """``checkpoint.json``'s ``"archive"``, checked to be a file name this module writes
+    (``checkpoint_<trials>.npz``), so that a resumed job never reads, and its next checkpoint
+    never deletes, a file outside its own folder (an absolute or ``../`` path is refused)."""
+    if not isinstance(name, str) or _ARCHIVE.fullmatch(name) is None:
+        raise PolicyFileError(
+            f"{pointer} names the archive {name!r}; expected a bare file name "
+            f"checkpoint_<trials>.npz in {pointer.parent}; delete {pointer.parent} to redo "
+            "that job, or choose another --out"
+        )
+    return name
+
+
 def _resume(folder: Path) -> tuple[QLearner, dict[str, Any]] | None:
     pointer = folder / "checkpoint.json"
     if not pointer.exists():
         return None
     state = read_json(pointer, ("trials", "archive", "split_trials", "snapshots", "seconds"))
-    return load(folder / state["archive"]), state
+    return load(folder / _archive_name(pointer, state["archive"])), state
 
 
 def _truncate_trials(path: Path, rows: int) -> None:
@@ -229,13 +247,16 @@ def write_checkpoint(
     """Save the learner after ``done`` trials (``save_to(path)`` writes it, uncompressed: it
     is replaced soon) and point ``checkpoint.json`` at it (atomically, after the archive is
     written), adding ``seconds`` of training to the job's time."""
+    pointer = folder / "checkpoint.json"
+    previous = state.get("archive")
+    if previous:
+        _archive_name(pointer, previous)
     archive = f"checkpoint_{done}.npz"
     save_to(folder / archive)
-    previous = state.get("archive")
     state["trials"] = done
     state["archive"] = archive
     state["seconds"] += seconds
-    _write_json_atomic(folder / "checkpoint.json", {k: v for k, v in state.items() if k[0] != "_"})
+    _write_json_atomic(pointer, {k: v for k, v in state.items() if k[0] != "_"})
     if previous and previous != archive:
         (folder / previous).unlink(missing_ok=True)
 
