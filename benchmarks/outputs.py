@@ -1,5 +1,5 @@
-"""A benchmark's outputs: checks of the paths it is given, made before any work, and the rows
-it appended to a JSON-lines file before a kill.
+"""A benchmark's outputs: checks of the paths it is given, made before any work, the rows it
+appended to a JSON-lines file before a kill, and wall time summed over its invocations.
 
 A benchmark that has run for minutes must not die at its first write because ``--out`` names an
 existing file (a raw ``FileExistsError``) or sits below one; these return the reason instead, for
@@ -9,10 +9,80 @@ the command line to report at once.
 from __future__ import annotations
 
 import json
+import os
+import threading
+import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from types import TracebackType
 from typing import Any
 
-__all__ = ["finished_rows", "unusable_file", "unusable_folder"]
+__all__ = ["SummedSeconds", "finished_rows", "unusable_file", "unusable_folder"]
+
+
+class SummedSeconds:
+    """Wall time summed over a run's invocations, in the JSON file ``path`` under ``key``.
+
+    Used as a context manager around the timed work: the file holds the earlier invocations'
+    sum plus this one's seconds so far, rewritten (atomically) every ``every`` seconds by a
+    background thread and once more on exit, so an invocation killed at any moment loses at
+    most ``every`` seconds of the sum, never all of it. ``fields`` are the file's other
+    entries, kept from an existing file, which ``read`` reads (and may refuse, naming the
+    damage). ``seconds`` is this invocation's time, after exit.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        key: str,
+        fields: Mapping[str, Any],
+        every: float = 1.0,
+        read: Callable[[Path], Mapping[str, Any]] = lambda path: json.loads(path.read_text()),
+    ) -> None:
+        self.path, self.key, self.every = path, key, every
+        self._data: dict[str, Any] = {**fields, key: 0.0}
+        if path.exists():
+            self._data.update(read(path))
+        self._before = float(self._data[key])
+        self._started = 0.0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._tick, daemon=True)
+        self.seconds = 0.0
+
+    def __enter__(self) -> SummedSeconds:
+        self._started = time.perf_counter()
+        self._write()
+        self._thread.start()
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        trace: TracebackType | None,
+    ) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.seconds = time.perf_counter() - self._started
+        self._write(self.seconds)
+
+    @property
+    def total(self) -> float:
+        """The sum over the invocations, this one included (final after exit)."""
+        return float(self._data[self.key])
+
+    def _tick(self) -> None:
+        while not self._stop.wait(self.every):
+            self._write()
+
+    def _write(self, seconds: float | None = None) -> None:
+        """Write the sum with this invocation's ``seconds`` (None: its time so far)."""
+        if seconds is None:
+            seconds = time.perf_counter() - self._started
+        self._data[self.key] = self._before + seconds
+        tmp = self.path.with_name(f"{self.path.name}.{threading.get_ident()}.tmp")
+        tmp.write_text(json.dumps(self._data, indent=1))
+        os.replace(tmp, self.path)
 
 
 def finished_rows(path: Path) -> list[dict[str, Any]]:

@@ -9,12 +9,15 @@ left in its JSON-lines file are read back by ``benchmarks.outputs.finished_rows`
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from benchmarks import multi_herder, tasks, throughput
-from benchmarks.outputs import finished_rows
+from benchmarks.outputs import SummedSeconds, finished_rows
 
 
 def _files(root: Path) -> set[str]:
@@ -88,3 +91,39 @@ def test_finished_rows_drop_only_a_last_line_cut_short(tmp_path):
     path.write_text('{"a": 1}\n{"a": \n{"a": 3}\n')
     with pytest.raises(json.JSONDecodeError):
         finished_rows(path)  # damage before the last line is not a kill: it is refused
+
+
+_SLEEPER = """
+import sys, time
+from pathlib import Path
+from benchmarks.outputs import SummedSeconds
+with SummedSeconds(Path(sys.argv[1]), "seconds", {"kind": "test"}, every=0.2):
+    print("started", flush=True)
+    time.sleep(60)
+"""
+
+
+def test_summed_seconds_keep_a_killed_invocations_time(tmp_path):
+    """SIGKILL three seconds into an invocation: the file still holds about three seconds
+    (one tick lost at most), and the next invocation adds its own to them."""
+    path = tmp_path / "timing.json"
+    path.write_text(json.dumps({"kind": "test", "seconds": 10.0, "other": 1}))
+    process = subprocess.Popen(
+        [sys.executable, "-c", _SLEEPER, str(path)],
+        cwd=Path(__file__).resolve().parents[1],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert process.stdout is not None and process.stdout.readline() == "started\n"
+    time.sleep(3.0)
+    process.kill()
+    process.wait()
+    killed = json.loads(path.read_text())
+    assert killed["other"] == 1 and killed["kind"] == "test"
+    assert 10.0 + 3.0 - 0.2 - 0.5 <= killed["seconds"] <= 10.0 + 3.0 + 0.5
+    with SummedSeconds(path, "seconds", {"kind": "test"}) as clock:
+        time.sleep(0.1)
+    assert clock.seconds >= 0.1
+    assert clock.total == killed["seconds"] + clock.seconds
+    assert json.loads(path.read_text())["seconds"] == clock.total
+    assert not list(tmp_path.glob("*.tmp"))

@@ -77,7 +77,16 @@ def test_a_crashed_vector_run_resumes_to_identical_results(tmp_path, monkeypatch
         main([*ARGS, "--out", str(crashed)])
     monkeypatch.setattr(lockstep_jobs, "write_checkpoint", real)
     assert not (crashed / "summary.json").exists()
+    first = json.loads((crashed / "training.json").read_text())["training_wall_seconds"]
+    assert first > 0  # the crashed invocation's training time is kept
     assert main([*ARGS, "--out", str(crashed)]) == 0
+    # the wall time summed over both invocations covers every job's own training time
+    total = json.loads((crashed / "training.json").read_text())["training_wall_seconds"]
+    job_seconds = [
+        json.loads((crashed / "jobs" / job / "checkpoint.json").read_text())["seconds"]
+        for job in JOBS
+    ]
+    assert total > first and total >= max(job_seconds)
     for job in JOBS:
         a, b = straight / "jobs" / job, crashed / "jobs" / job
         assert (a / "trials.csv").read_bytes() == (b / "trials.csv").read_bytes(), job

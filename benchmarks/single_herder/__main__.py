@@ -31,7 +31,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from benchmarks.outputs import unusable_folder
+from benchmarks.outputs import SummedSeconds, unusable_folder
 from herd_marl.envs import herding_v0
 from policies import PolicyFileError
 
@@ -216,11 +216,14 @@ def _run_all(
         return list(pool.map(work, specs))
 
 
-def _train_vector(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any]) -> float:
+def _train_vector(
+    args: argparse.Namespace, methods: list[Any], settings: dict[str, Any]
+) -> dict[str, Any]:
     """``--backend vector``: train every method's seeds in lockstep (one vector env per
-    method, the methods in parallel); returns the wall time of this training, in seconds (0
-    when every job had finished training: a rerun that only re-renders adds no time)."""
-    from .lockstep_jobs import GroupSpec, train_group
+    method, the methods in parallel); returns ``training.json``: the training's wall time
+    summed over the invocations that trained, kept current as it runs, so a killed invocation's
+    time is not lost (a rerun that only re-renders adds none)."""
+    from .lockstep_jobs import GroupSpec, pending, train_group
 
     groups = [
         GroupSpec(
@@ -236,23 +239,18 @@ def _train_vector(args: argparse.Namespace, methods: list[Any], settings: dict[s
     ]
     # the slowest groups first, so that a pool of two is not left waiting on one of them
     groups.sort(key=lambda g: METHODS[g.method].representation != "tree")
-    started = time.perf_counter()
-    trained = _run_all(train_group, groups, args.workers, args.ray_address)
-    return time.perf_counter() - started if any(trained) else 0.0
+    path = args.out / "training.json"
+    key = "training_wall_seconds"
+    groups = [g for g in groups if any(pending(g, seed) for seed in g.seeds)]
+    if groups:
+        with SummedSeconds(path, key, {"backend": "vector"}, read=_reader(key)):
+            _run_all(train_group, groups, args.workers, args.ray_address)
+    return read_json(path, (key,)) if path.exists() else {key: 0.0}
 
 
-def _add_training_time(out: Path, seconds: float) -> dict[str, Any]:
-    """Add this invocation's training wall time to the run folder's (``training.json``: the
-    sum over the invocations that trained, so a resumed run reports its whole training)."""
-    path = out / "training.json"
-    training = {"backend": "vector", "training_wall_seconds": 0.0}
-    if path.exists():
-        training = read_json(path, ("backend", "training_wall_seconds"))
-    training["training_wall_seconds"] += seconds
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(training, indent=1))
-    os.replace(tmp, path)
-    return training
+def _reader(*keys: str) -> Callable[[Path], dict[str, Any]]:
+    """``read_json`` of a run's summed-time file, which must hold ``keys``."""
+    return lambda path: read_json(path, ("backend", *keys))
 
 
 def _merge_trials(out: Path, specs: list[JobSpec]) -> None:
@@ -310,20 +308,22 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
     started = time.perf_counter()
     training = None
     if args.backend == "vector":
-        training = _add_training_time(args.out, _train_vector(args, methods, settings))
+        training = _train_vector(args, methods, settings)
     ras = args.ray_address
     # distilled methods reuse their teacher's job, so they run once every other job has ended
     # (never beside the teacher's job, which would write the same folder)
     first = [s for s in specs if METHODS[s.method].teacher is None]
     second = [s for s in specs if METHODS[s.method].teacher is not None]
-    done = {
-        (s.method, s.seed): r
-        for phase in (first, second)
-        for s, r in zip(phase, _run_all(run_job, phase, args.workers, ras), strict=True)
-    }
+    timing = {"backend": args.backend, "outputs_seconds": 0.0}
+    keys = ("jobs_seconds", "outputs_seconds")
+    with SummedSeconds(args.out / "timing.json", keys[0], timing, read=_reader(*keys)):
+        done = {
+            (s.method, s.seed): r
+            for phase in (first, second)
+            for s, r in zip(phase, _run_all(run_job, phase, args.workers, ras), strict=True)
+        }
     results = [done[(s.method, s.seed)] for s in specs]
     elapsed = time.perf_counter() - started
-    jobs_seconds = elapsed - (training["training_wall_seconds"] if training else 0.0)
     _merge_trials(args.out, specs)
     from .figures import make_figures
     from .report import eval_set, write_summary
@@ -341,9 +341,7 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
         smallest = smallest_tree_markdown(results, trees, eval_set(results))
         if smallest is not None:
             (args.out / "smallest_tree.md").write_text(smallest)
-    timing = _add_timing(
-        args.out, args.backend, jobs_seconds, time.perf_counter() - started - elapsed
-    )
+    timing = _add_timing(args.out, time.perf_counter() - started - elapsed)
     print(summary)
     print(
         f"this invocation: {time.perf_counter() - started:.0f} s; the run so far: "
@@ -353,17 +351,14 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
     return 0
 
 
-def _add_timing(out: Path, backend: str, jobs: float, outputs: float) -> dict[str, Any]:
-    """Add this invocation's wall times to the run folder's ``timing.json`` (sums over the
-    invocations): ``--backend vector``'s lockstep training (from ``training.json``), the jobs
-    (training on pymunk, the greedy evaluation), the outputs (summary, figures, GIFs, tree
-    exports) and their total: what the whole command costs, resumed or not."""
+def _add_timing(out: Path, outputs: float) -> dict[str, Any]:
+    """Complete the run folder's ``timing.json`` (sums over the invocations): beside the jobs'
+    time (training on pymunk, the greedy evaluation; kept current as they run), this
+    invocation's outputs (summary, figures, GIFs, tree exports), ``--backend vector``'s
+    lockstep training (from ``training.json``) and their total: what the whole command costs,
+    resumed or not."""
     path = out / "timing.json"
-    keys = ("jobs_seconds", "outputs_seconds")
-    timing = {"backend": backend, **dict.fromkeys(keys, 0.0)}
-    if path.exists():
-        timing = read_json(path, ("backend", *keys))
-    timing["jobs_seconds"] += jobs
+    timing = _reader("jobs_seconds", "outputs_seconds")(path)
     timing["outputs_seconds"] += outputs
     lockstep = out / "training.json"
     timing["lockstep_training_seconds"] = (

@@ -105,12 +105,7 @@ def train_group(spec: GroupSpec) -> float:
     """Train (or resume) every job of the group that has not finished training; returns the
     seconds this call spent training (0 if there was nothing left)."""
     method = METHODS[spec.method]
-    todo = [
-        i
-        for i, seed in enumerate(spec.seeds)
-        if not trained(spec.out, spec.method, seed, spec.trials)
-        and not (job_dir(spec.out, spec.method, seed) / "result.json").exists()
-    ]
+    todo = [i for i, seed in enumerate(spec.seeds) if pending(spec, seed)]
     if not todo:
         return 0.0
     seeds = tuple(spec.seeds[i] for i in todo)
@@ -170,6 +165,14 @@ def train_group(spec: GroupSpec) -> float:
             f.close()
         env.close()
     return time.perf_counter() - clock
+
+
+def pending(spec: GroupSpec, seed: int) -> bool:
+    """True if the group's job of ``seed`` has training left (neither trained nor finished)."""
+    return (
+        not trained(spec.out, spec.method, seed, spec.trials)
+        and not (job_dir(spec.out, spec.method, seed) / "result.json").exists()
+    )
 
 
 def trained(out: str | Path, method: str, seed: int, trials: int) -> bool:
