@@ -9,15 +9,16 @@ the command line to report at once.
 from __future__ import annotations
 
 import json
+import math
 import os
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import IO, Any
 
-__all__ = ["SummedSeconds", "finished_rows", "unusable_file", "unusable_folder"]
+__all__ = ["SummedSeconds", "append_row", "finished_rows", "unusable_file", "unusable_folder"]
 
 
 class SummedSeconds:
@@ -85,22 +86,55 @@ class SummedSeconds:
         os.replace(tmp, self.path)
 
 
-def finished_rows(path: Path) -> list[dict[str, Any]]:
+def append_row(file: IO[str], row: Mapping[str, Any]) -> None:
+    """Append ``row`` to an open JSON-lines file as one line of strict JSON (a NaN or infinity,
+    which strict readers reject, is written as ``null``), flushed to disk before returning, so
+    a kill afterwards never loses it."""
+    file.write(json.dumps(_nulls(row), allow_nan=False) + "\n")
+    file.flush()
+    os.fsync(file.fileno())
+
+
+def finished_rows(path: Path, nan_keys: Collection[str] = ()) -> list[dict[str, Any]]:
     """The rows of the JSON-lines file ``path`` (none if it does not exist), which a benchmark
-    appends one finished part at a time: a last line cut short by a kill is dropped from the
-    file, so its part runs again; a bad line before it still raises."""
+    appends one finished part at a time (:func:`append_row`): a last line cut short by a kill
+    is dropped from the file, so its part runs again; a bad line before it still raises. A
+    ``null`` under one of ``nan_keys`` (at any depth, or in a list there) is read back as the
+    NaN it was written from."""
     if not path.exists():
         return []
     lines = [line for line in path.read_text().splitlines() if line.strip()]
     rows = []
     for i, line in enumerate(lines):
         try:
-            rows.append(json.loads(line))
+            rows.append(_nans(json.loads(line), frozenset(nan_keys)))
         except json.JSONDecodeError:
             if i < len(lines) - 1:
                 raise
             path.write_text("".join(f"{kept}\n" for kept in lines[:-1]))
     return rows
+
+
+def _nulls(value: Any) -> Any:
+    """``value`` with every non-finite float, in dicts and lists at any depth, as None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Mapping):
+        return {k: _nulls(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_nulls(v) for v in value]
+    return value
+
+
+def _nans(value: Any, keys: frozenset[str], here: bool = False) -> Any:
+    """``value`` with None as NaN wherever it sits under one of ``keys`` (``here``: it does)."""
+    if value is None and here:
+        return math.nan
+    if isinstance(value, dict):
+        return {k: _nans(v, keys, k in keys) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_nans(v, keys, here) for v in value]
+    return value
 
 
 def unusable_folder(path: Path) -> str | None:

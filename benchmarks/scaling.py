@@ -61,7 +61,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.deep_learners import DEEP, deep_settings, evaluation_returns, train_deep
-from benchmarks.outputs import finished_rows
+from benchmarks.outputs import append_row, finished_rows
 from benchmarks.scaling_vector import HEURISTICS, SCRIPTED, VECTOR_SUFFIX, scripted_on_vector
 from benchmarks.tabular_learners import (
     DISTILLED,
@@ -81,6 +81,8 @@ ON_VECTOR = tuple(f"{p}{VECTOR_SUFFIX}" for p in SCRIPTED)
 """The scripted rows again on the vector env (:mod:`benchmarks.scaling_vector`)."""
 POLICIES = (*SCRIPTED, *ON_VECTOR, *TABULAR, DISTILLED, *DEEP)
 LEARNED = (*TABULAR, DISTILLED, *DEEP)
+NAN_KEYS = ("time_to_goal_s", "time_ci")
+"""The row fields that are NaN when no episode reached the goal (``null`` in ``cells.jsonl``)."""
 CELL_GROUPS = {
     "aa-independent": "learn",
     "aa-dtb-independent": "tree",
@@ -311,7 +313,8 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     out.mkdir(parents=True, exist_ok=True)
     cells = out / "cells.jsonl"
     keys = _keys(args)
-    done = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in finished_rows(cells)}
+    rows = finished_rows(cells, NAN_KEYS)
+    done = {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in rows}
     for key in keys:
         if key in done and done[key].get("settings") != _row_settings(key[0], args):
             raise SystemExit(
@@ -333,8 +336,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
             bar.set_description(f"{key[0]} M={key[1]} N={key[2]}")
             row = evaluate_cell(*key, args.episodes, args.seed, args.max_cycles, learn, out)
             row["settings"] = _row_settings(key[0], args)
-            f.write(json.dumps(row) + "\n")
-            f.flush()
+            append_row(f, row)
             done[key] = row
             bar.update()
     return [done[key] for key in keys]
@@ -497,10 +499,11 @@ def to_markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
         lines += ["", *_table(rows, on_vector, args), "", _vector_note(rows, on_vector)]
     command = (
         f"python -m benchmarks.scaling --herders {herders} --sheep {sheep} "
-        f"--episodes {args.episodes} --seed {args.seed} --max-cycles {args.max_cycles}"
+        f"--episodes {args.episodes} --seed {args.seed} --max-cycles {args.max_cycles} "
+        f"--policies {' '.join(policies)}"
     )
     if any(p in LEARNED for p in policies):
-        command += f" --policies {' '.join(policies)} --learn-seeds {_ints(args.learn_seeds)}"
+        command += f" --learn-seeds {_ints(args.learn_seeds)}"
     lines += [line for p in policies if p in LEARNED for line in ("", _learned_note(rows, p, args))]
     for group in dict.fromkeys(CELL_GROUPS[p] for p in policies if p in LEARNED):
         herders_of, sheep_of = getattr(args, f"{group}_herders"), getattr(args, f"{group}_sheep")

@@ -30,7 +30,6 @@ copies the table there.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -40,7 +39,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from benchmarks.outputs import finished_rows
+from benchmarks.outputs import append_row, finished_rows
 from benchmarks.tabular_learners import greedy_team, train_independent
 from herd_marl.actions import ABSTRACT_COMMANDS
 from herd_marl.envs import herding_v0
@@ -197,7 +196,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "cells.jsonl"
     settings = {k: v for k, v in vars(args).items() if k not in ("out", "docs")}
-    done = finished_rows(path)
+    done = finished_rows(path, ("time_to_goal_s", "time_ci", "delay_s", "delay_approach_s"))
     if done and done[0]["settings"] != settings:
         raise SystemExit(f"{path} was run with other settings ({done[0]['settings']})")
     parts = [("variant", i) for i in range(len(VARIANTS))] + [("cell", n) for n in args.sheep]
@@ -224,8 +223,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
                     driver,
                 )
             row["settings"] = settings
-            f.write(json.dumps(row) + "\n")
-            f.flush()
+            append_row(f, row)
             done.append(row)
     return done
 

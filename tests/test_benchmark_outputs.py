@@ -9,6 +9,7 @@ left in its JSON-lines file are read back by ``benchmarks.outputs.finished_rows`
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import time
@@ -17,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import multi_herder, tasks, throughput
-from benchmarks.outputs import SummedSeconds, finished_rows
+from benchmarks.outputs import SummedSeconds, append_row, finished_rows
 
 
 def _files(root: Path) -> set[str]:
@@ -127,3 +128,31 @@ def test_summed_seconds_keep_a_killed_invocations_time(tmp_path):
     assert clock.total == killed["seconds"] + clock.seconds
     assert json.loads(path.read_text())["seconds"] == clock.total
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_rows_are_strict_json_and_their_nans_come_back(tmp_path):
+    """A row without a time to the goal is written as strict JSON (``null``, never a bare
+    ``NaN``) and read back with its NaNs where the reader names them; other nulls stay None."""
+    path = tmp_path / "cells.jsonl"
+    row = {
+        "time_to_goal_s": math.nan,
+        "time_ci": [math.nan, math.inf],
+        "settings": {"deep_steps": None},
+        "variants": [{"time_to_goal_s": math.nan, "success_rate": 0.5}],
+    }
+    with path.open("a") as f:
+        append_row(f, row)
+        append_row(f, {"time_to_goal_s": 6.5, "time_ci": [6.0, 7.0]})
+
+    def strict(constant: str) -> None:
+        raise AssertionError(f"non-standard JSON constant {constant}")
+
+    lines = path.read_text().splitlines()
+    parsed = [json.loads(line, parse_constant=strict) for line in lines]
+    assert parsed[0]["time_ci"] == [None, None] and len(parsed) == 2
+    back, second = finished_rows(path, ("time_to_goal_s", "time_ci"))
+    assert math.isnan(back["time_to_goal_s"]) and all(map(math.isnan, back["time_ci"]))
+    assert math.isnan(back["variants"][0]["time_to_goal_s"])
+    assert back["settings"] == {"deep_steps": None}
+    assert second == {"time_to_goal_s": 6.5, "time_ci": [6.0, 7.0]}
+    assert finished_rows(path)[0]["time_to_goal_s"] is None  # no keys named: nulls as written

@@ -1,10 +1,12 @@
 """benchmarks.scaling: cells, their intervals, the resume after a kill, the outputs."""
 
 import json
+import re
 
 import pytest
 
-from benchmarks.scaling import evaluate_cell, main
+from benchmarks.outputs import finished_rows
+from benchmarks.scaling import NAN_KEYS, evaluate_cell, main, parse_args, to_markdown
 from benchmarks.tabular_learners import train_independent
 from policies import IndependentLearners, load
 
@@ -27,6 +29,12 @@ def test_the_benchmark_resumes_grows_and_refuses_rows_of_other_settings(tmp_path
     main([*flags, "--docs", str(tmp_path / "docs")])
     lines = (out / "cells.jsonl").read_text().splitlines()
     assert len(lines) == 2
+    published = (tmp_path / "docs" / "scaling.md").read_text()
+    # the table's Regenerate line names every setting it depends on, the scripted subset too
+    command = re.search(r"Regenerate: `python -m benchmarks\.scaling (.*) --docs docs`", published)
+    assert command is not None and "--policies random drive-from-behind" in command[1]
+    again = parse_args(command[1].split())
+    assert to_markdown(finished_rows(out / "cells.jsonl", NAN_KEYS), again) == published
     # a finished cell is read back, not run again (as after a kill): mark one and rerun; a
     # last line cut short by the kill is run again
     marked = json.loads(lines[0])
@@ -36,7 +44,6 @@ def test_the_benchmark_resumes_grows_and_refuses_rows_of_other_settings(tmp_path
     text = (out / "scaling.md").read_text()
     assert "0.12 [" in text and len((out / "cells.jsonl").read_text().splitlines()) == 2
     assert (tmp_path / "docs" / "scaling.png").stat().st_size > 1000
-    assert "python -m benchmarks.scaling" in (tmp_path / "docs" / "scaling.md").read_text()
     with pytest.raises(SystemExit, match="other settings"):
         main([*flags, "--max-cycles", "50"])
     # --table-only runs nothing: the new policy's cell is named as still to run
