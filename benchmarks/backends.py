@@ -43,6 +43,7 @@ from matplotlib.figure import Figure
 
 from benchmarks.curves import window_curve, window_label
 from benchmarks.outputs import unusable_folder
+from benchmarks.processes import hold
 from benchmarks.single_herder.__main__ import main as single_herder
 from benchmarks.single_herder.figures import read_trials
 from benchmarks.single_herder.job import job_dir
@@ -269,42 +270,43 @@ def main(argv: Sequence[str] | None = None) -> int:
                 folder.mkdir(parents=True, exist_ok=True)
                 plot(args.out, args.methods, args.window, folder / "backends.png")
         return 0
-    common = [
-        "--methods",
-        *args.methods,
-        "--seeds",
-        *map(str, args.seeds),
-        "--trials",
-        str(args.trials),
-        "--set",
-        f"eval_episodes={args.eval_episodes}",
-        "--workers",
-        str(args.workers),
-        *(["--no-progress"] if args.no_progress else []),
-    ]
-    # the vector run first: it is short, and a long pymunk run after it cannot slow it down
-    for backend in ("vector", "pymunk"):
-        code = single_herder([*common, "--backend", backend, "--out", str(args.out / backend)])
-        if code != 0:
-            return code
-    result = {
-        "command": _command(args),
-        "methods": args.methods,
-        "seeds": args.seeds,
-        "trials": args.trials,
-        "rows": compare(args.out, args.methods, args.seeds, args.at, args.window),
-        "timing": timing(args.out, args.workers),
-    }
-    (args.out / "backends.json").write_text(json.dumps(result, indent=2))
-    text = to_markdown(result)
-    (args.out / "backends.md").write_text(text)
-    plot(args.out, args.methods, args.window, args.out / "backends.png")
-    if args.docs is not None:
-        args.docs.mkdir(parents=True, exist_ok=True)
-        (args.docs / "backends.md").write_text(text)
-        plot(args.out, args.methods, args.window, args.docs / "backends.png")
-    print(text)
-    return 0
+    with hold(args.out):
+        common = [
+            "--methods",
+            *args.methods,
+            "--seeds",
+            *map(str, args.seeds),
+            "--trials",
+            str(args.trials),
+            "--set",
+            f"eval_episodes={args.eval_episodes}",
+            "--workers",
+            str(args.workers),
+            *(["--no-progress"] if args.no_progress else []),
+        ]
+        # the vector run first: it is short, and a long pymunk run after it cannot slow it down
+        for backend in ("vector", "pymunk"):
+            code = single_herder([*common, "--backend", backend, "--out", str(args.out / backend)])
+            if code != 0:
+                return code
+        result = {
+            "command": _command(args),
+            "methods": args.methods,
+            "seeds": args.seeds,
+            "trials": args.trials,
+            "rows": compare(args.out, args.methods, args.seeds, args.at, args.window),
+            "timing": timing(args.out, args.workers),
+        }
+        (args.out / "backends.json").write_text(json.dumps(result, indent=2))
+        text = to_markdown(result)
+        (args.out / "backends.md").write_text(text)
+        plot(args.out, args.methods, args.window, args.out / "backends.png")
+        if args.docs is not None:
+            args.docs.mkdir(parents=True, exist_ok=True)
+            (args.docs / "backends.md").write_text(text)
+            plot(args.out, args.methods, args.window, args.docs / "backends.png")
+        print(text)
+        return 0
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ table to ``--docs``/first_use.md when given.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
@@ -30,7 +29,8 @@ from typing import Any
 
 from tqdm import tqdm
 
-from benchmarks.outputs import unusable_file
+from benchmarks.outputs import unusable_file, write_result
+from benchmarks.processes import hold
 
 __all__ = ["SNIPPETS", "main", "run", "time_process", "to_markdown"]
 
@@ -146,16 +146,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     problem = unusable_file(out) or (unusable_file(Path(args.docs) / "x.md") if args.docs else None)
     if problem:
         parser.error(problem)
-    result = run(args.warm_rounds, progress=not args.no_progress)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    text = to_markdown(result)
-    out.with_suffix(".md").write_text(text)
-    if args.docs:
-        Path(args.docs).mkdir(parents=True, exist_ok=True)
-        (Path(args.docs) / "first_use.md").write_text(text)
-    print(text)
-    print(f"results written to {out}")
+    with hold(out, file=True):
+        result = run(args.warm_rounds, progress=not args.no_progress)
+        text = to_markdown(result)
+        write_result(out, result, text, args.docs, "first_use.md")
+        print(text)
+        print(f"results written to {out}")
 
 
 if __name__ == "__main__":

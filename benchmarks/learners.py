@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.processes import hold
 from policies import GridRepresentation, QLearner, TreeRepresentation
 from policies.representation import StateRepresentation
 
@@ -179,7 +180,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__.splitlines()[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -189,21 +190,22 @@ def main() -> None:
     parser.add_argument(
         "--out", type=Path, default=Path("results/learners.json"), help="JSON file of the timings"
     )
-    args = parser.parse_args()
-    rows = run(args.steps, args.repeats)
-    print(markdown(rows))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    payload = {
-        "benchmark": "learners",
-        "steps": args.steps,
-        "repeats": args.repeats,
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "machine": platform.machine(),
-        "rows": rows,
-    }
-    args.out.write_text(json.dumps(payload, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    args = parser.parse_args(argv)
+    with hold(args.out, file=True):
+        rows = run(args.steps, args.repeats)
+        print(markdown(rows))
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        payload = {
+            "benchmark": "learners",
+            "steps": args.steps,
+            "repeats": args.repeats,
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "machine": platform.machine(),
+            "rows": rows,
+        }
+        args.out.write_text(json.dumps(payload, indent=2) + "\n")
+        print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

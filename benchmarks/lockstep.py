@@ -20,7 +20,6 @@ from the same distribution), so the successes agree in distribution, not trial b
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,6 +28,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.outputs import write_result
+from benchmarks.processes import hold
 from benchmarks.single_herder.cases import training_seed
 from benchmarks.single_herder.methods import METHODS, make_learner
 from benchmarks.single_herder.settings import Settings
@@ -181,16 +182,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.trials < 4:
         parser.error(f"--trials {args.trials} is too few; expected at least 4")
-    result = run(args.methods, args.seeds, args.trials)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    text = to_markdown(result)
-    out.with_suffix(".md").write_text(text)
-    if args.docs:
-        Path(args.docs).mkdir(parents=True, exist_ok=True)
-        (Path(args.docs) / "lockstep.md").write_text(text)
-    print(text)
+    with hold(args.out, file=True):
+        result = run(args.methods, args.seeds, args.trials)
+        text = to_markdown(result)
+        write_result(Path(args.out), result, text, args.docs, "lockstep.md")
+        print(text)
 
 
 if __name__ == "__main__":

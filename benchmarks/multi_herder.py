@@ -53,6 +53,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_folder
+from benchmarks.processes import hold
 from herd_marl.extras import missing_extra
 from policies.heuristic import DriveFromBehind
 
@@ -470,8 +471,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the benchmark and print the table."""
     options = parse_args(argv)
-    run_benchmark(options)
-    print((Path(options.out) / "multi_herder.md").read_text())
+    with hold(options.out):
+        run_benchmark(options)
+        print((Path(options.out) / "multi_herder.md").read_text())
 
 
 if __name__ == "__main__":

@@ -18,7 +18,14 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
-__all__ = ["SummedSeconds", "append_row", "finished_rows", "unusable_file", "unusable_folder"]
+__all__ = [
+    "SummedSeconds",
+    "append_row",
+    "finished_rows",
+    "unusable_file",
+    "unusable_folder",
+    "write_result",
+]
 
 
 class SummedSeconds:
@@ -150,3 +157,16 @@ def unusable_file(path: Path) -> str | None:
     if path.is_dir():
         return f"{path} is a folder; expected a file path"
     return unusable_folder(path.parent)
+
+
+def write_result(
+    out: Path, result: Mapping[str, Any], table: str, docs: str | Path | None, name: str
+) -> None:
+    """Write a one-file study's outputs: ``result`` as the JSON file ``out``, its Markdown
+    ``table`` beside it (``out`` with ``.md``) and, with ``docs``, as ``docs/<name>``."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    out.with_suffix(".md").write_text(table)
+    if docs:
+        Path(docs).mkdir(parents=True, exist_ok=True)
+        (Path(docs) / name).write_text(table)

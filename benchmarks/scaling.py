@@ -62,6 +62,7 @@ from tqdm import tqdm
 
 from benchmarks.deep_learners import DEEP, deep_settings, evaluation_returns, train_deep
 from benchmarks.outputs import append_row, finished_rows
+from benchmarks.processes import hold
 from benchmarks.scaling_vector import HEURISTICS, SCRIPTED, VECTOR_SUFFIX, scripted_on_vector
 from benchmarks.tabular_learners import (
     DISTILLED,
@@ -658,17 +659,18 @@ def main(argv: Sequence[str] | None = None) -> None:
             raise SystemExit(f"--figure-from {args.figure_from}: {error}") from error
         print(f"{folder / 'scaling.png'}: {len(rows)} cells from {args.figure_from}")
         return
-    rows = run(args)
-    text = to_markdown(rows, args)
-    out = Path(args.out)
-    (out / "scaling.md").write_text(text)
-    plot(rows, args, out / "scaling.png")
-    if args.docs:
-        docs = Path(args.docs)
-        docs.mkdir(parents=True, exist_ok=True)
-        (docs / "scaling.md").write_text(text)
-        plot(rows, args, docs / "scaling.png")
-    print(text)
+    with hold(args.out):
+        rows = run(args)
+        text = to_markdown(rows, args)
+        out = Path(args.out)
+        (out / "scaling.md").write_text(text)
+        plot(rows, args, out / "scaling.png")
+        if args.docs:
+            docs = Path(args.docs)
+            docs.mkdir(parents=True, exist_ok=True)
+            (docs / "scaling.md").write_text(text)
+            plot(rows, args, docs / "scaling.png")
+        print(text)
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import append_row, finished_rows
+from benchmarks.processes import hold
 from benchmarks.tabular_learners import greedy_team, train_independent
 from herd_marl.actions import ABSTRACT_COMMANDS
 from herd_marl.envs import herding_v0
@@ -330,12 +331,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> None:
     args = parse_args(argv)
-    text = to_markdown(run(args), args)
-    (Path(args.out) / "scaling_replays.md").write_text(text)
-    if args.docs:
-        Path(args.docs).mkdir(parents=True, exist_ok=True)
-        (Path(args.docs) / "scaling_replays.md").write_text(text)
-    print(text)
+    with hold(args.out):
+        text = to_markdown(run(args), args)
+        (Path(args.out) / "scaling_replays.md").write_text(text)
+        if args.docs:
+            Path(args.docs).mkdir(parents=True, exist_ok=True)
+            (Path(args.docs) / "scaling_replays.md").write_text(text)
+        print(text)
 
 
 if __name__ == "__main__":

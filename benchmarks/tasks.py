@@ -47,6 +47,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_folder
+from benchmarks.processes import hold
 from herd_marl.config import WorldParams
 from herd_marl.env import HerdMarlEnv
 from herd_marl.registry import Metric, RegisteredEnv, TaskBenchmark, discover
@@ -325,32 +326,33 @@ def main(argv: list[str] | None = None) -> None:
         problem = unusable_folder(folder) if folder is not None else None
         if problem is not None:
             parser.error(f"{flag} {folder} is not usable: {problem}")
-    records = run(args.episodes)
-    rows = summarise(records)
-    table = to_markdown(rows, args.episodes)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "episodes.json").write_text(json.dumps(records, indent=1))
-    summary = {
-        "episodes_per_cell": args.episodes,
-        "team_sizes": list(TEAM_SIZES),
-        "max_cycles": MAX_CYCLES,
-        "env_arguments": {task: dict(_benchmark(task).arguments) for task in benchmarked()},
-        "action_types": {
-            "random": "continuous",
-            "random abstract": "abstract",
-            "heuristic": "continuous",
-        },
-        "heuristics": {task: repr(make_policy(task, "heuristic", 0)) for task in benchmarked()},
-        "versions": _versions(),
-        "rows": rows,
-    }
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
-    targets = [args.out] + ([args.docs] if args.docs is not None else [])
-    for folder in targets:
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / "tasks.md").write_text(table)
-        plot(rows, folder / "tasks.png")
-    print(table)
+    with hold(args.out):
+        records = run(args.episodes)
+        rows = summarise(records)
+        table = to_markdown(rows, args.episodes)
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "episodes.json").write_text(json.dumps(records, indent=1))
+        summary = {
+            "episodes_per_cell": args.episodes,
+            "team_sizes": list(TEAM_SIZES),
+            "max_cycles": MAX_CYCLES,
+            "env_arguments": {task: dict(_benchmark(task).arguments) for task in benchmarked()},
+            "action_types": {
+                "random": "continuous",
+                "random abstract": "abstract",
+                "heuristic": "continuous",
+            },
+            "heuristics": {task: repr(make_policy(task, "heuristic", 0)) for task in benchmarked()},
+            "versions": _versions(),
+            "rows": rows,
+        }
+        (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        targets = [args.out] + ([args.docs] if args.docs is not None else [])
+        for folder in targets:
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "tasks.md").write_text(table)
+            plot(rows, folder / "tasks.png")
+        print(table)
 
 
 if __name__ == "__main__":

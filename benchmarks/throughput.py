@@ -56,6 +56,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_file, unusable_folder
+from benchmarks.processes import hold
 from benchmarks.task_throughput import count_measurements, measure_tasks, task_markdown
 from herd_marl.config import FlockParams
 from herd_marl.envs import herding_v0
@@ -788,18 +789,21 @@ def main(argv: list[str] | None = None) -> None:
     for flag, problem in problems.items():
         if problem is not None:
             parser.error(f"{flag} {getattr(args, flag[2:])} is not usable: {problem}")
-    result = run(args.seconds, args.rounds, vector=not args.no_vector, quick=args.quick)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
-    table = to_markdown(result)
-    targets = [args.out.with_suffix("")] + ([Path(args.docs) / "throughput"] if args.docs else [])
-    for stem in targets:
-        stem.parent.mkdir(parents=True, exist_ok=True)
-        stem.with_suffix(".md").write_text(table)
-        plot(result, stem.with_suffix(".png"))
-        if result["vector_rows"]:
-            plot_vector(result, stem.with_name(stem.name + "_vector.png"))
-    print(table)
+    with hold(args.out, file=True):
+        result = run(args.seconds, args.rounds, vector=not args.no_vector, quick=args.quick)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(result, indent=2))
+        table = to_markdown(result)
+        targets = [args.out.with_suffix("")] + (
+            [Path(args.docs) / "throughput"] if args.docs else []
+        )
+        for stem in targets:
+            stem.parent.mkdir(parents=True, exist_ok=True)
+            stem.with_suffix(".md").write_text(table)
+            plot(result, stem.with_suffix(".png"))
+            if result["vector_rows"]:
+                plot_vector(result, stem.with_name(stem.name + "_vector.png"))
+        print(table)
 
 
 if __name__ == "__main__":

@@ -41,6 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_folder
+from benchmarks.processes import hold
 from benchmarks.task_fidelity import hunting_outcomes, tracking_outcomes
 from herd_marl.envs import herding_v0
 from herd_marl.wrappers.vector_parallel import VectorParallelEnv
@@ -521,35 +522,36 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--starts must be >= 1 and --trials a positive multiple of 250")
     if not 2 <= args.aa_seeds <= 9:
         parser.error("--aa-seeds must be 2 to 9 (the t quantiles tabled)")
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / "fidelity.json"
-    settings = {
-        "starts": args.starts,
-        "trials": args.trials,
-        "seed": args.seed,
-        "aa_seeds": args.aa_seeds,
-        "tracking_episodes": args.tracking_episodes,
-    }
-    result: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
-    if result.get("settings", settings) != settings:
-        parser.error(
-            f"{path} holds a run with other settings {result['settings']}; use a new --out"
-        )
-    result["settings"] = settings
-    for name, part in PARTS.items():
-        if name in result:
-            continue  # finished by an earlier (interrupted) run
-        print(f"running {name} ...", flush=True)
-        result[name] = part(args)
-        path.write_text(json.dumps(result, indent=2))
-    table = to_markdown(result)
-    (args.out / "fidelity.md").write_text(table)
-    plot(result, args.out / "fidelity.png")
-    print(table)
-    if args.docs is not None:
-        args.docs.mkdir(parents=True, exist_ok=True)
-        shutil.copy(args.out / "fidelity.md", args.docs / "vector_fidelity.md")
-        shutil.copy(args.out / "fidelity.png", args.docs / "vector_fidelity.png")
+    with hold(args.out):
+        args.out.mkdir(parents=True, exist_ok=True)
+        path = args.out / "fidelity.json"
+        settings = {
+            "starts": args.starts,
+            "trials": args.trials,
+            "seed": args.seed,
+            "aa_seeds": args.aa_seeds,
+            "tracking_episodes": args.tracking_episodes,
+        }
+        result: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
+        if result.get("settings", settings) != settings:
+            parser.error(
+                f"{path} holds a run with other settings {result['settings']}; use a new --out"
+            )
+        result["settings"] = settings
+        for name, part in PARTS.items():
+            if name in result:
+                continue  # finished by an earlier (interrupted) run
+            print(f"running {name} ...", flush=True)
+            result[name] = part(args)
+            path.write_text(json.dumps(result, indent=2))
+        table = to_markdown(result)
+        (args.out / "fidelity.md").write_text(table)
+        plot(result, args.out / "fidelity.png")
+        print(table)
+        if args.docs is not None:
+            args.docs.mkdir(parents=True, exist_ok=True)
+            shutil.copy(args.out / "fidelity.md", args.docs / "vector_fidelity.md")
+            shutil.copy(args.out / "fidelity.png", args.docs / "vector_fidelity.png")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The run folder's lock (``benchmarks.single_herder.processes.RunLock``): one live run per
+"""The run folder's lock (``benchmarks.processes.RunLock``): one live run per
 folder, no ``run.lock`` left after a run ends, and a lock file left by a killed run taken over."""
 
 from __future__ import annotations
@@ -12,14 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.single_herder import processes
-from benchmarks.single_herder.processes import LOCK_NAME, RunLock, RunLockedError
+from benchmarks import processes
+from benchmarks.processes import LOCK_NAME, RunLock, RunLockedError
 
 ROOT = Path(__file__).resolve().parents[1]
 HOLDER = (
     "import sys\n"
     "from pathlib import Path\n"
-    "from benchmarks.single_herder.processes import RunLock\n"
+    "from benchmarks.processes import RunLock\n"
     "with RunLock(Path(sys.argv[1])):\n"
     "    print('locked', flush=True)\n"
     "    sys.stdin.readline()\n"
@@ -108,3 +108,43 @@ def test_a_run_that_opened_the_file_its_holder_removes_locks_the_next_one(tmp_pa
         with pytest.raises(RunLockedError), RunLock(tmp_path):
             pass
     assert not (tmp_path / LOCK_NAME).exists()
+
+
+_FOLDER_STUDIES = {
+    "scaling": ["--herders", "1", "--sheep", "5", "--episodes", "2", "--policies", "random"],
+    "scaling_replays": ["--sheep", "5", "--episodes", "2"],
+    "multi_herder": [],
+    "tasks": ["--episodes", "2"],
+    "backends": ["--trials", "30", "--at", "20", "--window", "10"],
+    "vector_fidelity": [],
+}
+_FILE_STUDIES = {
+    "lockstep": [],
+    "throughput": ["--seconds", "0.1"],
+    "first_use": [],
+    "learners": ["--steps", "10"],
+}
+
+
+@pytest.mark.parametrize("study", [*_FOLDER_STUDIES, *_FILE_STUDIES])
+def test_every_study_refuses_a_busy_run_before_any_work(tmp_path, capsys, study):
+    """Two runs into one --out: the second ends at once (status 2, the holder named), writes
+    nothing, and leaves the first one's lock in place."""
+    module = __import__(f"benchmarks.{study}", fromlist=["main"])
+    if study in _FOLDER_STUDIES:
+        folder = out = tmp_path / "run"
+        args, name = _FOLDER_STUDIES[study], LOCK_NAME
+    else:
+        folder, out = tmp_path, tmp_path / f"{study}.json"
+        args, name = _FILE_STUDIES[study], f"{out.name}.lock"
+    docs = [] if study == "learners" else ["--docs", str(tmp_path / "docs")]
+    folder.mkdir(exist_ok=True)
+    with RunLock(folder, name):
+        with pytest.raises(SystemExit) as exit_info:
+            module.main([*args, "--out", str(out), *docs])
+        assert exit_info.value.code == 2
+        message = capsys.readouterr().err
+        assert "is in use by another run" in message and f'"pid": {os.getpid()}' in message
+        assert sorted(p.name for p in folder.iterdir()) == [name]
+        expected = [folder.name] if out is folder else [name]
+        assert sorted(p.name for p in tmp_path.iterdir()) == expected  # no --docs either

@@ -13,11 +13,11 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from benchmarks.processes import LOCK_NAME, RunLock
 from benchmarks.single_herder.__main__ import main
 from benchmarks.single_herder.cases import CASES, case_options
 from benchmarks.single_herder.evaluation import case_trajectories, evaluate_starts
 from benchmarks.single_herder.job import TRIAL_COLUMNS
-from benchmarks.single_herder.processes import LOCK_NAME, RunLock
 from benchmarks.single_herder.report import last_window_label, last_window_trials
 from herd_marl.config import FlockParams
 from herd_marl.envs import herding_v0

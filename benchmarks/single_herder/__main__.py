@@ -32,12 +32,12 @@ from typing import Any
 from tqdm import tqdm
 
 from benchmarks.outputs import SummedSeconds, unusable_folder
+from benchmarks.processes import RunLock, RunLockedError, end_with_parent
 from herd_marl.envs import herding_v0
 from policies import PolicyFileError
 
 from .job import TRIAL_COLUMNS, JobSpec, job_dir, read_json, run_job
 from .methods import DEFAULT_METHODS, METHODS, make_learner, parse_methods
-from .processes import RunLock, RunLockedError, end_with_parent
 from .settings import check_settings
 
 __all__ = ["main"]

@@ -1,4 +1,4 @@
-"""One run per folder, and no worker outliving its run.
+"""One run per folder, and no worker outliving its run: for every benchmark.
 
 Two things can make a job write the same trial rows twice: a second run on the same ``--out``
 while the first is still running, and pool workers that keep training after their main process
@@ -9,6 +9,9 @@ was killed (a restart then replays the trials they also write). So:
   (``fcntl.flock`` on POSIX, ``msvcrt.locking`` on Windows), so it is released when its holder
   dies, however it dies: a lock file left by a killed process is simply taken over. The file
   names the holder's pid, so a refused run can say who holds the folder.
+- :func:`hold` is how a benchmark's command takes it: the folder (or, for a benchmark that
+  writes one file, ``<file>.lock`` beside that file) is created and held for the ``with``
+  block, and a busy one ends the command at once with exit status 2 and the holder's name.
 - :func:`end_with_parent` is the pool's initializer: on Linux the worker asks the kernel for
   SIGKILL when its parent dies (``prctl(PR_SET_PDEATHSIG)``), and on every platform a daemon
   thread checks every half second that the parent is alive and ends the worker if not.
@@ -26,11 +29,12 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
 from typing import IO
 
-__all__ = ["LOCK_NAME", "RunLock", "RunLockedError", "end_with_parent"]
+__all__ = ["LOCK_NAME", "RunLock", "RunLockedError", "end_with_parent", "hold"]
 
 LOCK_NAME = "run.lock"
 _PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
@@ -72,10 +76,11 @@ class RunLock:
 
     Args:
         folder: the run folder (``--out``); it must exist.
+        name: the lock file's name in ``folder``.
     """
 
-    def __init__(self, folder: Path) -> None:
-        self.path = Path(folder) / LOCK_NAME
+    def __init__(self, folder: Path, name: str = LOCK_NAME) -> None:
+        self.path = Path(folder) / name
         self._handle: IO[str] | None = None
 
     def __enter__(self) -> RunLock:
@@ -122,6 +127,27 @@ class RunLock:
             self.path.unlink(missing_ok=True)  # while locked: a run that opened it retries
         finally:
             handle.close()  # closing releases the OS lock
+
+
+@contextlib.contextmanager
+def hold(out: Path | str, file: bool = False) -> Iterator[Path]:
+    """Hold the run folder ``out`` (created if missing) for the ``with`` block; with ``file``,
+    ``out`` is the one file a benchmark writes, and ``<out>.lock`` beside it is held instead.
+    Another live run holding it ends this command before any work: ``error: ...`` naming the
+    holder on stderr, exit status 2 (``SystemExit``)."""
+    out = Path(out)
+    folder, name = (out.parent, f"{out.name}.lock") if file else (out, LOCK_NAME)
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = RunLock(folder, name)
+    try:
+        lock.__enter__()
+    except RunLockedError as error:
+        print(f"error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
+    try:
+        yield out
+    finally:
+        lock.__exit__(None, None, None)
 
 
 def _is_at(handle: IO[str], path: Path) -> bool:
