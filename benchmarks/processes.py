@@ -12,6 +12,9 @@ was killed (a restart then replays the trials they also write). So:
 - :func:`hold` is how a benchmark's command takes it: the folder (or, for a benchmark that
   writes one file, ``<file>.lock`` beside that file) is created and held for the ``with``
   block, and a busy one ends the command at once with exit status 2 and the holder's name.
+- :func:`run_each` and :func:`run_all` run a study's independent parts (cells, seeds, jobs):
+  here, in a local process pool, or as Ray tasks on a cluster (``--ray-address``); a part is a
+  function of its spec alone, so the three give the same results.
 - :func:`end_with_parent` is the pool's initializer: on Linux the worker asks the kernel for
   SIGKILL when its parent dies (``prctl(PR_SET_PDEATHSIG)``), and on every platform a daemon
   thread checks every half second that the parent is alive and ends the worker if not.
@@ -29,12 +32,24 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from types import TracebackType
-from typing import IO
+from typing import IO, TypeVar
 
-__all__ = ["LOCK_NAME", "RunLock", "RunLockedError", "end_with_parent", "hold"]
+__all__ = [
+    "LOCK_NAME",
+    "RunLock",
+    "RunLockedError",
+    "end_with_parent",
+    "hold",
+    "run_all",
+    "run_each",
+]
+
+S = TypeVar("S")
+R = TypeVar("R")
 
 LOCK_NAME = "run.lock"
 _PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
@@ -187,3 +202,59 @@ def end_with_parent(parent: int) -> None:
     if not _parent_alive(parent):
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def run_each(
+    work: Callable[[S], R], specs: Sequence[S], workers: int = 1, ray_address: str | None = None
+) -> Iterator[tuple[int, R]]:
+    """``(i, work(specs[i]))`` for every spec, as each finishes (so a study can write every
+    result the moment it exists): as Ray tasks on the cluster at ``ray_address`` (``"auto"``:
+    the one this machine has joined; ``"local"``: a new one on this machine), else in a pool of
+    ``workers`` local processes (which end with this one), else here, in order."""
+    if not specs:
+        return
+    if ray_address is not None:
+        yield from _on_ray(work, specs, ray_address)
+        return
+    if workers <= 1 or len(specs) <= 1:
+        for i, spec in enumerate(specs):
+            yield i, work(spec)
+        return
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(specs)),
+        initializer=end_with_parent,
+        initargs=(os.getpid(),),
+    ) as pool:
+        futures = {pool.submit(work, spec): i for i, spec in enumerate(specs)}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+
+def run_all(
+    work: Callable[[S], R], specs: Sequence[S], workers: int = 1, ray_address: str | None = None
+) -> list[R]:
+    """``[work(spec) for spec in specs]``, the parts run as :func:`run_each` runs them."""
+    results: dict[int, R] = dict(run_each(work, specs, workers, ray_address))
+    return [results[i] for i in range(len(specs))]
+
+
+def _on_ray(work: Callable[[S], R], specs: Sequence[S], address: str) -> Iterator[tuple[int, R]]:
+    """:func:`run_each` on a Ray cluster (connected here, and left, unless already connected)."""
+    try:
+        import ray
+    except ImportError as error:
+        raise SystemExit(
+            "--ray-address needs Ray: pip install -e '.[ray]' (or '.[rllib]')"
+        ) from error
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address)
+    try:
+        remote = ray.remote(work)
+        pending = {remote.remote(spec): i for i, spec in enumerate(specs)}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            yield pending.pop(ready[0]), ray.get(ready[0])
+    finally:
+        if started_here:
+            ray.shutdown()

@@ -43,9 +43,12 @@ Each row keeps the settings it ran with (starts, episode length; a learned row a
 and trials), so a later invocation into the same ``--out`` may ask for more policies or cells
 and reuses the rows it shares, but a row run with other settings is refused. ``--table-only``
 runs nothing and writes the table and figure of the rows finished so far (the table names the
-cells still to run).
+cells still to run). The cells are independent (each a function of its policy, M, N and the
+settings), so ``--workers K`` runs K at once in local processes and ``--ray-address ADDRESS``
+runs them as Ray tasks on a cluster (the ``ray`` extra), with the same rows as one process.
 
     python -m benchmarks.scaling --docs docs
+    python -m benchmarks.scaling --ray-address auto --docs docs   # on a running Ray cluster
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ import argparse
 import json
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -62,7 +66,7 @@ from tqdm import tqdm
 
 from benchmarks.deep_learners import DEEP, deep_settings, evaluation_returns, train_deep
 from benchmarks.outputs import append_row, finished_rows
-from benchmarks.processes import hold
+from benchmarks.processes import hold, run_each
 from benchmarks.scaling_vector import HEURISTICS, SCRIPTED, VECTOR_SUFFIX, scripted_on_vector
 from benchmarks.tabular_learners import (
     DISTILLED,
@@ -329,18 +333,39 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     }
     if args.table_only:
         return [done[key] for key in keys if key in done]
-    finished = sum(key in done for key in keys)
-    with cells.open("a") as f, tqdm(total=len(keys), initial=finished, unit="cell") as bar:
-        for key in keys:
-            if key in done:
-                continue
-            bar.set_description(f"{key[0]} M={key[1]} N={key[2]}")
-            row = evaluate_cell(*key, args.episodes, args.seed, args.max_cycles, learn, out)
-            row["settings"] = _row_settings(key[0], args)
+    todo = [key for key in keys if key not in done]
+    specs = [
+        CellSpec(key, args.episodes, args.seed, args.max_cycles, learn, str(out)) for key in todo
+    ]
+    parts = run_each(run_cell, specs, args.workers, args.ray_address)
+    with cells.open("a") as f, tqdm(total=len(keys), initial=len(keys) - len(todo)) as bar:
+        for i, row in parts:
+            row["settings"] = _row_settings(todo[i][0], args)
             append_row(f, row)
-            done[key] = row
+            done[todo[i]] = row
+            bar.set_postfix_str(f"last: {todo[i][0]} M={todo[i][1]} N={todo[i][2]}")
             bar.update()
     return [done[key] for key in keys]
+
+
+@dataclass(frozen=True)
+class CellSpec:
+    """One cell of the study, as :func:`run_cell` takes it (here, in a pool or on Ray)."""
+
+    key: tuple[str, int, int]
+    episodes: int
+    seed: int
+    max_cycles: int
+    learn: dict[str, Any]
+    folder: str
+
+
+def run_cell(spec: CellSpec) -> dict[str, Any]:
+    """The row of ``spec``'s cell: :func:`evaluate_cell`, a function of the spec alone."""
+    policy, m, n = spec.key
+    return evaluate_cell(
+        policy, m, n, spec.episodes, spec.seed, spec.max_cycles, spec.learn, Path(spec.folder)
+    )
 
 
 def _cell(row: dict[str, Any]) -> str:
@@ -571,6 +596,15 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--max-cycles", type=int, default=400, help="steps per episode at most")
     parser.add_argument("--out", default="results/scaling", help="output folder")
     parser.add_argument(
+        "--workers", type=int, default=1, help="cells run at once in local processes"
+    )
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        help="run the cells as Ray tasks on this cluster ('auto': the one this machine has "
+        "joined; 'local': a new one here); None: --workers local processes",
+    )
+    parser.add_argument(
         "--docs", default=None, help="also write scaling.md and scaling.png here; None: not copied"
     )
     parser.add_argument(
@@ -643,6 +677,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         if bad:
             flag = name.replace("_", "-")
             parser.error(f"--{flag} {bad} is not valid; expected integers >= 1")
+    if args.workers < 1:
+        parser.error(f"--workers {args.workers} is not valid; expected an integer >= 1")
     if args.episodes < 1 or args.max_cycles < 1:
         parser.error("--episodes and --max-cycles must be >= 1")
     return args

@@ -196,3 +196,27 @@ def test_the_distilled_row_gives_every_herder_a_small_tree_of_its_own_aa(tmp_pat
     team = load(tmp_path / "policies" / "aa-distilled-independent_M2_N5_seed1.npz")
     assert [team.learners[a].n_states for a in sorted(team.learners)] == leaves
     assert "visited_states" not in row  # fixed trees: never updated
+
+
+def _rows_by_cell(out):
+    rows = finished_rows(out / "cells.jsonl", NAN_KEYS)
+    return {(r["policy"], r["num_herders"], r["num_sheep"]): r for r in rows}
+
+
+def test_cells_in_a_pool_and_on_ray_give_the_rows_of_one_process(tmp_path):
+    """The cells are independent: two local processes and Ray tasks on a local cluster give
+    every row exactly as one process does (scripted rows and a learned row)."""
+    ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    flags = ["--herders", "1", "--sheep", "5", "6", "--episodes", "3", "--max-cycles", "60"]
+    flags += ["--policies", "random", "drive-from-behind", "aa-independent"]
+    flags += ["--learn-herders", "1", "--learn-sheep", "5", "--learn-seeds", "0", "1"]
+    flags += ["--learn-trials", "4"]
+    runs = {"one": [], "pool": ["--workers", "2"], "ray": ["--ray-address", "local"]}
+    rows = {}
+    for name, extra in runs.items():
+        main([*flags, *extra, "--out", str(tmp_path / name)])
+        rows[name] = _rows_by_cell(tmp_path / name)
+    assert not ray.is_initialized()  # the run left the cluster it started
+    assert len(rows["one"]) == 5
+    assert rows["pool"] == rows["one"]
+    assert rows["ray"] == rows["one"]

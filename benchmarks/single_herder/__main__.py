@@ -23,7 +23,6 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -32,7 +31,7 @@ from typing import Any
 from tqdm import tqdm
 
 from benchmarks.outputs import SummedSeconds, unusable_folder
-from benchmarks.processes import RunLock, RunLockedError, end_with_parent
+from benchmarks.processes import RunLock, RunLockedError, run_all
 from herd_marl.envs import herding_v0
 from policies import PolicyFileError
 
@@ -184,38 +183,6 @@ def _write_config(out: Path, args: argparse.Namespace, settings: dict[str, Any])
     path.write_text(json.dumps(config, indent=2))
 
 
-def _run_all(
-    work: Callable[[Any], Any], specs: list[Any], workers: int, ray_address: str | None
-) -> list[Any]:
-    """``work(spec)`` for every spec: on a Ray cluster, in a local process pool, or here."""
-    if ray_address is not None:
-        try:
-            import ray
-        except ImportError as error:
-            raise SystemExit(
-                "--ray-address needs Ray: pip install -e '.[ray]' (or '.[rllib]')"
-            ) from error
-        started_here = not ray.is_initialized()
-        if started_here:
-            ray.init(address=ray_address)
-        try:
-            remote = ray.remote(work)
-            return ray.get([remote.remote(spec) for spec in specs])
-        finally:
-            if started_here:
-                ray.shutdown()
-    if not specs:
-        return []
-    if workers == 1 or len(specs) == 1:
-        return [work(spec) for spec in specs]
-    with ProcessPoolExecutor(
-        max_workers=min(workers, len(specs)),
-        initializer=end_with_parent,
-        initargs=(os.getpid(),),
-    ) as pool:
-        return list(pool.map(work, specs))
-
-
 def _train_vector(
     args: argparse.Namespace, methods: list[Any], settings: dict[str, Any]
 ) -> dict[str, Any]:
@@ -244,7 +211,7 @@ def _train_vector(
     groups = [g for g in groups if any(pending(g, seed) for seed in g.seeds)]
     if groups:
         with SummedSeconds(path, key, {"backend": "vector"}, read=_reader(key)):
-            _run_all(train_group, groups, args.workers, args.ray_address)
+            run_all(train_group, groups, args.workers, args.ray_address)
     return read_json(path, (key,)) if path.exists() else {key: 0.0}
 
 
@@ -320,7 +287,7 @@ def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any])
         done = {
             (s.method, s.seed): r
             for phase in (first, second)
-            for s, r in zip(phase, _run_all(run_job, phase, args.workers, ras), strict=True)
+            for s, r in zip(phase, run_all(run_job, phase, args.workers, ras), strict=True)
         }
     results = [done[(s.method, s.seed)] for s in specs]
     elapsed = time.perf_counter() - started
