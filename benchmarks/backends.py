@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -47,24 +46,12 @@ from benchmarks.processes import hold
 from benchmarks.single_herder.__main__ import main as single_herder
 from benchmarks.single_herder.figures import read_trials
 from benchmarks.single_herder.job import job_dir
+from benchmarks.stats import student_ci
 
-__all__ = ["compare", "main", "student_ci"]
+__all__ = ["compare", "main"]
 
 BACKENDS = ("pymunk", "vector")
 HELD_OUT = ("held_out_constrained", "held_out_unconstrained")
-
-
-def student_ci(values: Sequence[float]) -> tuple[float, float, float]:
-    """Mean and 95% Student-t interval of the mean of ``values`` (NaN interval below 2),
-    clipped to [0, 1]: the values are success rates."""
-    from scipy import stats
-
-    x = np.asarray(values, dtype=np.float64)
-    mean = float(x.mean())
-    if x.size < 2:
-        return (mean, math.nan, math.nan)
-    half = float(stats.t.ppf(0.975, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
-    return (mean, max(0.0, mean - half), min(1.0, mean + half))
 
 
 def _per_seed(

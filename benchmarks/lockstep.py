@@ -33,7 +33,7 @@ from benchmarks.processes import hold
 from benchmarks.single_herder.cases import training_seed
 from benchmarks.single_herder.methods import METHODS, make_learner
 from benchmarks.single_herder.settings import Settings
-from benchmarks.vector_fidelity import mean_ci
+from benchmarks.stats import mean_ci
 from herd_marl.envs import herding_v0
 from policies import run_episode
 from policies.batched import BatchedGridLearners

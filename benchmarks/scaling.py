@@ -68,6 +68,7 @@ from benchmarks.deep_learners import DEEP, deep_settings, evaluation_returns, tr
 from benchmarks.outputs import append_row, finished_rows
 from benchmarks.processes import hold, run_each
 from benchmarks.scaling_vector import HEURISTICS, SCRIPTED, VECTOR_SUFFIX, scripted_on_vector
+from benchmarks.stats import mean_ci, wilson
 from benchmarks.tabular_learners import (
     DISTILLED,
     TABULAR,
@@ -77,7 +78,6 @@ from benchmarks.tabular_learners import (
     save_teams,
     train_independent,
 )
-from benchmarks.vector_fidelity import mean_ci, wilson
 from herd_marl.envs import herding_v0
 
 __all__ = ["CELL_GROUPS", "LEARNED", "POLICIES", "evaluate_cell", "main", "run"]

@@ -93,7 +93,7 @@ def tracking_outcomes(
 ) -> dict[str, Any]:
     """The scripted trackers on both backends from the same ``episodes`` seeds (module
     docstring); ``kwargs`` configure ``tracking_v0`` (:data:`TRACKING_CONFIG` otherwise)."""
-    from benchmarks.vector_fidelity import mean_ci
+    from benchmarks.stats import mean_ci
     from herd_marl.envs import tracking_v0
     from herd_marl.tasks.tracking import PursueAndSpread
 
@@ -145,7 +145,7 @@ def hunting_outcomes(
 ) -> dict[str, Any]:
     """The scripted hunters on both backends from the same ``episodes`` seeds (module
     docstring); ``kwargs`` configure ``hunting_v0`` (:data:`HUNTING_CONFIG` otherwise)."""
-    from benchmarks.vector_fidelity import mean_ci, wilson
+    from benchmarks.stats import mean_ci, wilson
     from herd_marl.envs import hunting_v0
     from herd_marl.tasks.hunting import CutOffAgainstWall
 

@@ -42,6 +42,7 @@ from tqdm import tqdm
 
 from benchmarks.outputs import unusable_folder
 from benchmarks.processes import hold
+from benchmarks.stats import mean_ci, t975, wilson
 from benchmarks.task_fidelity import hunting_outcomes, tracking_outcomes
 from herd_marl.envs import herding_v0
 from herd_marl.wrappers.vector_parallel import VectorParallelEnv
@@ -59,8 +60,6 @@ __all__ = [
 ]
 
 BACKENDS = ("numba", "pymunk")
-Z95 = 1.959963984540054
-"""Two-sided 95% normal quantile."""
 
 
 def common_starts(num: int, seed: int, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -240,10 +239,6 @@ def nearest_neighbour(sheep: np.ndarray) -> np.ndarray:
     return d.min(axis=2).mean(axis=1)
 
 
-_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306}
-"""Two-sided 95% quantiles of Student's t by degrees of freedom (seeds - 1)."""
-
-
 def aa_curves(
     trials: int = 2000,
     seeds: tuple[int, ...] = (0, 1, 2, 3),
@@ -265,8 +260,8 @@ def aa_curves(
     from benchmarks.single_herder.settings import Settings
     from policies import run_episode
 
-    if len(seeds) < 2 or len(seeds) - 1 not in _T975:
-        raise ValueError(f"seeds={seeds!r}: expected 2 to {max(_T975) + 1} seeds")
+    if not 2 <= len(seeds) <= 9:
+        raise ValueError(f"seeds={seeds!r}: expected 2 to 9 seeds")
     settings = Settings()
     env_kwargs = dict(settings.env)
     reference = herding_v0.parallel_env(action_type="abstract", **env_kwargs)
@@ -285,7 +280,7 @@ def aa_curves(
 
     envs = {"pymunk": reference, "numba": vector}
     out: dict[str, Any] = {"trials": trials, "block": block, "seeds": list(seeds)}
-    t = _T975[len(seeds) - 1]
+    t = t975(len(seeds) - 1)
     for backend, env in envs.items():
         per_seed = []
         for seed in seeds:
@@ -312,26 +307,6 @@ def aa_curves(
         for k in range(trials // block)
     ]
     return out
-
-
-def wilson(successes: int, n: int) -> tuple[float, float]:
-    """95% Wilson score interval of a binomial proportion."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = successes / n
-    denom = 1.0 + Z95 * Z95 / n
-    centre = (p + Z95 * Z95 / (2 * n)) / denom
-    half = Z95 * math.sqrt(p * (1 - p) / n + Z95 * Z95 / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
-def mean_ci(values: np.ndarray) -> tuple[float, float]:
-    """95% normal CI of the mean of ``values``."""
-    if values.size < 2:
-        return (math.nan, math.nan)
-    half = Z95 * float(np.std(values, ddof=1)) / math.sqrt(values.size)
-    mean = float(values.mean())
-    return (mean - half, mean + half)
 
 
 def to_markdown(result: dict[str, Any]) -> str:

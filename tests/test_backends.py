@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from benchmarks.backends import main, student_ci
+from benchmarks.backends import main
+from benchmarks.stats import student_ci
 
 
 def test_student_interval_of_success_rates():

@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("rliable", reason="the summaries need rliable: pip install -e '.[paper]'")
 
-from benchmarks.single_herder.stats import iqm_ci
+from benchmarks.stats import iqm_ci
 
 VALUES = [0.9, 0.95, 1.0, 0.5, 0.97]
 

@@ -134,7 +134,7 @@ def _validate(args: argparse.Namespace) -> tuple[list[Any], dict[str, Any]]:
         raise ValueError(f"--out {args.out} is not usable: {problem}")
     action_types = sorted({m.action_type for m in methods})
     settings = check_settings(args.overrides, action_types).to_dict()
-    from .stats import require_rliable
+    from benchmarks.stats import require_rliable
 
     require_rliable()
     if any(m.teacher is not None for m in methods):

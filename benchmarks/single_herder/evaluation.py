@@ -2,28 +2,18 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from benchmarks.stats import wilson
 from herd_marl.env import HerdMarlEnv
 from policies import QLearner, info_features
 
 from .cases import CASES, case_options
 
-__all__ = ["case_trajectories", "evaluate_starts", "wilson_interval"]
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """The 95% Wilson score interval of a binomial proportion."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
+__all__ = ["case_trajectories", "evaluate_starts"]
 
 
 def _greedy_episode(
@@ -68,7 +58,7 @@ def evaluate_starts(
             times.append(steps * env.task.world_params.dt)
     n = len(seeds)
     k = int(sum(wins))
-    low, high = wilson_interval(k, n)
+    low, high = wilson(k, n)
     return {
         "episodes": n,
         "success_rate": k / n if n else float("nan"),

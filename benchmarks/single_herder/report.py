@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .stats import iqm_ci
+from benchmarks.stats import iqm_ci
 
 __all__ = [
     "PAPER",
