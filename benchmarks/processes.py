@@ -22,6 +22,7 @@ was killed (a restart then replays the trials they also write). So:
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import ctypes
 import json
@@ -42,6 +43,7 @@ __all__ = [
     "LOCK_NAME",
     "RunLock",
     "RunLockedError",
+    "add_parallel_arguments",
     "end_with_parent",
     "hold",
     "run_all",
@@ -258,3 +260,31 @@ def _on_ray(work: Callable[[S], R], specs: Sequence[S], address: str) -> Iterato
     finally:
         if started_here:
             ray.shutdown()
+
+
+def add_parallel_arguments(parser: argparse.ArgumentParser, parts: str) -> None:
+    """Add a study's ``--workers`` (default 1) and ``--ray-address`` (default None), which
+    :func:`run_each` takes, ``parts`` naming what runs at once ("cells", "comparisons")."""
+    parser.add_argument(
+        "--workers",
+        type=_positive,
+        default=1,
+        help=f"{parts} run at once in local processes (an integer >= 1)",
+    )
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        help=f"run the {parts} as Ray tasks on this cluster ('auto': the one this machine has "
+        "joined; 'local': a new one here); None: --workers local processes",
+    )
+
+
+def _positive(text: str) -> int:
+    """An integer >= 1, for argparse (which names the flag in its error)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not valid; expected an integer >= 1")
+    return value

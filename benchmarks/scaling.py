@@ -66,7 +66,7 @@ from tqdm import tqdm
 
 from benchmarks.deep_learners import DEEP, deep_settings, evaluation_returns, train_deep
 from benchmarks.outputs import append_row, finished_rows
-from benchmarks.processes import hold, run_each
+from benchmarks.processes import add_parallel_arguments, hold, run_each
 from benchmarks.scaling_vector import HEURISTICS, SCRIPTED, VECTOR_SUFFIX, scripted_on_vector
 from benchmarks.stats import mean_ci, wilson
 from benchmarks.tabular_learners import (
@@ -595,15 +595,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=30_000, help="first reset seed")
     parser.add_argument("--max-cycles", type=int, default=400, help="steps per episode at most")
     parser.add_argument("--out", default="results/scaling", help="output folder")
-    parser.add_argument(
-        "--workers", type=int, default=1, help="cells run at once in local processes"
-    )
-    parser.add_argument(
-        "--ray-address",
-        default=None,
-        help="run the cells as Ray tasks on this cluster ('auto': the one this machine has "
-        "joined; 'local': a new one here); None: --workers local processes",
-    )
+    add_parallel_arguments(parser, "cells")
     parser.add_argument(
         "--docs", default=None, help="also write scaling.md and scaling.png here; None: not copied"
     )
@@ -677,8 +669,6 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         if bad:
             flag = name.replace("_", "-")
             parser.error(f"--{flag} {bad} is not valid; expected integers >= 1")
-    if args.workers < 1:
-        parser.error(f"--workers {args.workers} is not valid; expected an integer >= 1")
     if args.episodes < 1 or args.max_cycles < 1:
         parser.error("--episodes and --max-cycles must be >= 1")
     return args

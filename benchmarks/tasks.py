@@ -21,16 +21,20 @@ fraction of steps on which a tracker was within the tracking radius of the targe
 and the time of the last capture (s; undefined without a capture). The table gives means with
 95% confidence intervals (normal approximation over episodes) and the range over episodes.
 
-Outputs: ``<out>/episodes.json`` (one record per episode), ``<out>/summary.json`` (settings,
-versions, table rows) and the table and figure, ``<out>/tasks.md`` and ``<out>/tasks.png``. A run
-writes nothing outside ``--out``; ``--docs DIR`` (no default) also writes the table and figure
-into DIR, which is how the README's copies in ``docs/`` are published (``--docs docs``).
+Outputs: ``<out>/cells.jsonl`` (a line per finished cell: a rerun into the same ``--out``
+continues after the last one), ``<out>/episodes.json`` (one record per episode),
+``<out>/summary.json`` (settings, versions, table rows) and the table and figure,
+``<out>/tasks.md`` and ``<out>/tasks.png``. A run writes nothing outside ``--out``; ``--docs
+DIR`` (no default) also writes the table and figure into DIR, which is how the README's copies
+in ``docs/`` are published (``--docs docs``). The cells are independent: ``--workers K`` runs K
+at once and ``--ray-address ADDRESS`` runs them as Ray tasks, with the same records.
 
 Usage::
 
     python -m benchmarks.tasks                   # 30 episodes per configuration, ~1 min
     python -m benchmarks.tasks --docs docs       # the same, and publish to docs/
     python -m benchmarks.tasks --episodes 5      # quick look
+    python -m benchmarks.tasks --ray-address auto  # the cells as tasks on a running Ray cluster
 """
 
 from __future__ import annotations
@@ -46,8 +50,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from benchmarks.outputs import unusable_folder
-from benchmarks.processes import hold
+from benchmarks.outputs import append_row, finished_rows, unusable_folder
+from benchmarks.processes import add_parallel_arguments, hold, run_each
 from herd_marl.config import WorldParams
 from herd_marl.env import HerdMarlEnv
 from herd_marl.registry import Metric, RegisteredEnv, TaskBenchmark, discover
@@ -273,16 +277,41 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def run(episodes: int) -> list[dict[str, Any]]:
-    """Every (task, policy, M, seed) episode, with a progress bar."""
-    jobs = [
-        (task, m, name, seed)
-        for task in benchmarked()
-        for name in POLICIES
-        for m in TEAM_SIZES
-        for seed in range(episodes)
-    ]
-    return [run_episode(*job) for job in tqdm(jobs, desc="tasks", unit="episode")]
+def run(
+    episodes: int, out: Path, workers: int = 1, ray_address: str | None = None
+) -> list[dict[str, Any]]:
+    """Every (task, policy, M, seed) episode, in that order. A (task, policy, M) cell's
+    episodes are one line of ``<out>/cells.jsonl``, appended as the cell finishes, so a killed
+    run keeps its finished cells (a cell of another ``--episodes`` is refused); the cells run
+    here, in ``workers`` local processes or as Ray tasks (:func:`benchmarks.processes.run_each`),
+    with the same records."""
+    cells = [(task, name, m) for task in benchmarked() for name in POLICIES for m in TEAM_SIZES]
+    path = out / "cells.jsonl"
+    done = {(r["task"], r["policy"], r["m"]): r for r in finished_rows(path)}
+    for key, row in done.items():
+        if row["episodes"] != episodes:
+            raise SystemExit(
+                f"{path} holds the cell {key} with {row['episodes']} episodes, not {episodes}; "
+                "give another --out or remove it"
+            )
+    todo = [cell for cell in cells if cell not in done]
+    parts = run_each(run_cell, [(cell, episodes) for cell in todo], workers, ray_address)
+    with path.open("a") as f, tqdm(total=len(cells), initial=len(cells) - len(todo)) as bar:
+        for i, records in parts:
+            task, name, m = todo[i]
+            row = {"task": task, "policy": name, "m": m, "episodes": episodes}
+            done[todo[i]] = {**row, "records": records}
+            append_row(f, done[todo[i]])
+            bar.set_postfix_str(f"last: {task} {name} M={m}")
+            bar.update()
+    return [record for cell in cells for record in done[cell]["records"]]
+
+
+def run_cell(spec: tuple[tuple[str, str, int], int]) -> list[dict[str, Any]]:
+    """The records of one cell's episodes (seeds 0 to ``episodes`` - 1): ``spec`` is
+    ``((task, policy, M), episodes)``."""
+    (task, name, m), episodes = spec
+    return [run_episode(task, m, name, seed) for seed in range(episodes)]
 
 
 def _versions() -> dict[str, str]:
@@ -319,6 +348,7 @@ def main(argv: list[str] | None = None) -> None:
         help="also write tasks.md and tasks.png into DIR (the README's copies are in docs/: "
         "--docs docs); None: a run writes only into --out",
     )
+    add_parallel_arguments(parser, "cells")
     args = parser.parse_args(argv)
     if args.episodes < 2:
         parser.error(f"--episodes must be >= 2 (confidence intervals), got {args.episodes}")
@@ -327,7 +357,7 @@ def main(argv: list[str] | None = None) -> None:
         if problem is not None:
             parser.error(f"{flag} {folder} is not usable: {problem}")
     with hold(args.out):
-        records = run(args.episodes)
+        records = run(args.episodes, args.out, args.workers, args.ray_address)
         rows = summarise(records)
         table = to_markdown(rows, args.episodes)
         args.out.mkdir(parents=True, exist_ok=True)

@@ -41,7 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_folder
-from benchmarks.processes import hold
+from benchmarks.processes import add_parallel_arguments, hold, run_each
 from benchmarks.stats import mean_ci, t975, wilson
 from benchmarks.task_fidelity import hunting_outcomes, tracking_outcomes
 from herd_marl.envs import herding_v0
@@ -449,7 +449,14 @@ PARTS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     "tracking": lambda a: tracking_outcomes(a.tracking_episodes, a.seed + 3),
     "hunting": lambda a: hunting_outcomes(a.tracking_episodes, a.seed + 4),
 }
-"""The comparisons, in the order they run; each result is saved as soon as it is done."""
+"""The comparisons, in the order they are tabled; each result is saved as soon as it is done."""
+
+
+def run_part(spec: tuple[str, dict[str, Any]]) -> dict[str, Any]:
+    """The comparison ``spec = (name, settings)`` of :data:`PARTS` (a function of the two
+    alone, so it can run in another process or on Ray)."""
+    name, settings = spec
+    return PARTS[name](argparse.Namespace(**settings))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -486,6 +493,7 @@ def main(argv: list[str] | None = None) -> None:
         default=200,
         help="tracking_v0 and hunting_v0 episodes per backend under the scripted baselines",
     )
+    add_parallel_arguments(parser, "comparisons")
     args = parser.parse_args(argv)
     for name, folder in (("--out", args.out), ("--docs", args.docs)):
         why = unusable_folder(folder) if folder is not None else None
@@ -513,12 +521,17 @@ def main(argv: list[str] | None = None) -> None:
                 f"{path} holds a run with other settings {result['settings']}; use a new --out"
             )
         result["settings"] = settings
-        for name, part in PARTS.items():
-            if name in result:
-                continue  # finished by an earlier (interrupted) run
-            print(f"running {name} ...", flush=True)
-            result[name] = part(args)
-            path.write_text(json.dumps(result, indent=2))
+        todo = [name for name in PARTS if name not in result]  # others: an earlier run's
+        specs = [(name, settings) for name in todo]
+        print(f"running {', '.join(todo) or 'nothing'} ...", flush=True)
+        for i, value in run_each(run_part, specs, args.workers, args.ray_address):
+            result[todo[i]] = value
+            order = ["settings", *PARTS]
+            result = {key: result[key] for key in sorted(result, key=order.index)}
+            tmp = path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(result, indent=2))
+            tmp.replace(path)  # a kill leaves the last finished parts, never half a file
+            print(f"finished {todo[i]}", flush=True)
         table = to_markdown(result)
         (args.out / "fidelity.md").write_text(table)
         plot(result, args.out / "fidelity.png")

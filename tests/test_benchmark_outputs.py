@@ -36,11 +36,33 @@ def test_tasks_writes_only_its_out(tiny_tasks, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     tasks.main(["--episodes", "2", "--out", "run"])
     assert _files(tmp_path) == {
+        "run/cells.jsonl",
         "run/episodes.json",
         "run/summary.json",
         "run/tasks.md",
         "run/tasks.png",
     }
+
+
+def test_tasks_resumes_after_its_last_cell_and_runs_the_same_in_a_pool(tiny_tasks, tmp_path):
+    """A cell cut short by a kill runs again, the finished ones are kept (not rerun), and two
+    local processes give every record of one; another --episodes into the folder is refused."""
+    straight, resumed, pooled = tmp_path / "straight", tmp_path / "resumed", tmp_path / "pool"
+    tasks.main(["--episodes", "2", "--out", str(straight)])
+    lines = (straight / "cells.jsonl").read_text().splitlines()
+    assert len(lines) == 2 * len(tasks.POLICIES)  # tracking and hunting, one team size
+    marked = json.loads(lines[0])
+    marked["records"][0]["steps"] = -1  # a finished cell is read back, not run again
+    resumed.mkdir()
+    (resumed / "cells.jsonl").write_text(json.dumps(marked) + "\n" + lines[1][:30])
+    tasks.main(["--episodes", "2", "--out", str(resumed)])
+    records = json.loads((resumed / "episodes.json").read_text())
+    expected = json.loads((straight / "episodes.json").read_text())
+    assert records[0]["steps"] == -1 and records[1:] == expected[1:]
+    tasks.main(["--episodes", "2", "--workers", "2", "--out", str(pooled)])
+    assert (pooled / "episodes.json").read_text() == (straight / "episodes.json").read_text()
+    with pytest.raises(SystemExit, match="with 2 episodes, not 3"):
+        tasks.main(["--episodes", "3", "--out", str(straight)])
 
 
 def test_tasks_publishes_with_docs(tiny_tasks, tmp_path, monkeypatch):

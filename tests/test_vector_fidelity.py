@@ -3,6 +3,8 @@ the fidelity bounds, at full size where marked ``fidelity`` (CI runs those once)
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from benchmarks import vector_fidelity as vf
@@ -86,3 +88,33 @@ def test_block_agreement_rejects_curves_far_apart():
     lo, hi = vf.wilson(450, 500)
     assert 0.86 < lo < 0.9 < hi < 0.93
     assert not lo <= 0.5 <= hi
+
+
+def test_the_comparisons_resume_and_run_the_same_in_a_pool(tmp_path, monkeypatch):
+    """Each comparison is saved as it finishes, in the tabled order; a rerun runs only the
+    missing ones; two local processes give what one does. (Cheap stand-ins for the parts.)"""
+    calls = []
+
+    def part(k):
+        def run(a):
+            calls.append(k)
+            return {"value": a.seed * 10 + k, "starts": a.starts}
+
+        return run
+
+    monkeypatch.setattr(vf, "PARTS", {f"part{k}": part(k) for k in range(3)})
+    monkeypatch.setattr(vf, "to_markdown", lambda result: json.dumps(result))
+    monkeypatch.setattr(vf, "plot", lambda result, path: path.write_text("figure"))
+    one, pool = tmp_path / "one", tmp_path / "pool"
+    vf.main(["--out", str(one), "--seed", "4", "--starts", "7"])
+    saved = json.loads((one / "fidelity.json").read_text())
+    assert list(saved) == ["settings", "part0", "part1", "part2"]
+    assert saved["part2"] == {"value": 42, "starts": 7} and calls == [0, 1, 2]
+    del saved["part1"]
+    (one / "fidelity.json").write_text(json.dumps(saved))
+    vf.main(["--out", str(one), "--seed", "4", "--starts", "7"])
+    assert calls == [0, 1, 2, 1]  # only the missing comparison ran again
+    vf.main(["--out", str(pool), "--seed", "4", "--starts", "7", "--workers", "2"])
+    assert (pool / "fidelity.json").read_text() == (one / "fidelity.json").read_text()
+    with pytest.raises(SystemExit):
+        vf.main(["--out", str(one), "--seed", "5"])  # another run's settings are refused
