@@ -53,7 +53,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import unusable_folder
-from benchmarks.processes import hold
+from benchmarks.processes import add_parallel_arguments, hold, run_each
 from herd_marl.extras import missing_extra
 from policies.heuristic import DriveFromBehind
 
@@ -135,56 +135,49 @@ def run_benchmark(options: argparse.Namespace) -> dict[str, Any]:
             save=False,
         )
 
-    probe = args_for(options.herders[0], options.seeds[0])
-    total = len(options.herders) * len(options.seeds) * probe.num_updates * probe.batch_size
     curves: dict[tuple[int, int], list[dict[str, float]]] = {}
     baselines: dict[tuple[str, int], Any] = {}
     final_rows: list[dict[str, Any]] = []
     train_seconds: dict[tuple[int, int], float] = {}
     resumed: list[tuple[int, int]] = []
     started = time.time()
-    with tqdm(total=total, unit="step", desc="IPPO env steps", smoothing=0.05) as bar:
-        for m in options.herders:
-            base = args_for(m, options.seeds[0])
-            for name, policy in (("heuristic", heuristic_policy()), ("random", random_policy(0))):
-                baselines[(name, m)] = ippo.evaluate(
-                    policy, base, options.eval_episodes, options.curve_seed
-                )
-                final = ippo.evaluate(policy, base, options.final_episodes, options.final_seed)
-                final_rows.append(_evaluation_row(name, m, None, final))
-            for seed in options.seeds:
-                args = args_for(m, seed)
-                csv_path = out / "runs" / f"ippo_M{m}_seed{seed}.csv"
-                meta_path = csv_path.with_suffix(".json")
-                meta = {"args": dataclasses.asdict(args), "backend": options.backend}
-                if (
-                    csv_path.exists()
-                    and meta_path.exists()
-                    and _same_run(json.loads(meta_path.read_text()), meta)
-                ):
-                    saved = json.loads(meta_path.read_text())
-                    curves[(m, seed)] = _read_rows(csv_path)
-                    final_rows.append(saved["final"])
-                    train_seconds[(m, seed)] = saved["seconds"]
-                    resumed.append((m, seed))
-                    bar.update(args.num_updates * args.batch_size)
-                    continue
-                result = ippo.train(args, on_update=lambda _row, n=args.batch_size: bar.update(n))
-                final = ippo.evaluate(
-                    ippo.agent_policy(result.agent),
-                    args,
-                    options.final_episodes,
-                    options.final_seed,
-                )
-                row = _evaluation_row("ippo", m, seed, final)
-                ippo.write_csv(csv_path, result.history)
-                meta_path.write_text(
-                    json.dumps({**meta, "final": row, "seconds": result.seconds}, indent=2)
-                )
-                curves[(m, seed)] = result.history
-                final_rows.append(row)
-                train_seconds[(m, seed)] = result.seconds
-                bar.set_postfix(M=m, seed=seed, final_success=f"{final.success_rate:.2f}")
+    runs = []
+    for m in options.herders:
+        base = args_for(m, options.seeds[0])
+        for name, policy in (("heuristic", heuristic_policy()), ("random", random_policy(0))):
+            baselines[(name, m)] = ippo.evaluate(
+                policy, base, options.eval_episodes, options.curve_seed
+            )
+            final = ippo.evaluate(policy, base, options.final_episodes, options.final_seed)
+            final_rows.append(_evaluation_row(name, m, None, final))
+        for seed in options.seeds:
+            args = args_for(m, seed)
+            csv_path = out / "runs" / f"ippo_M{m}_seed{seed}.csv"
+            meta_path = csv_path.with_suffix(".json")
+            meta = {"args": dataclasses.asdict(args), "backend": options.backend}
+            if (
+                csv_path.exists()
+                and meta_path.exists()
+                and _same_run(json.loads(meta_path.read_text()), meta)
+            ):
+                resumed.append((m, seed))
+            else:
+                place = len(runs) % options.workers + 1  # a line under the runs' bar
+                runs.append(SeedRun(options.backend, args, str(csv_path), options.final_episodes,
+                                    options.final_seed, meta, place))  # fmt: skip
+    # the seeds train here, in --workers local processes or as Ray tasks; each writes its own
+    # curve and metadata as it finishes, and a rerun reuses them
+    with tqdm(total=len(runs), unit="run", desc="IPPO seed runs") as bar:
+        for _ in run_each(train_seed, runs, options.workers, options.ray_address):
+            bar.update()
+    for m in options.herders:
+        for seed in options.seeds:
+            csv_path = out / "runs" / f"ippo_M{m}_seed{seed}.csv"
+            saved = json.loads(csv_path.with_suffix(".json").read_text())
+            curves[(m, seed)] = _read_rows(csv_path)
+            final_rows.append(saved["final"])
+            train_seconds[(m, seed)] = saved["seconds"]
+    final_rows.sort(key=lambda r: (r["num_herders"], r["policy"] == "ippo"))
 
     _write_final_csv(out / "final.csv", final_rows)
     table = summarise(final_rows, curves, options)
@@ -208,6 +201,40 @@ def run_benchmark(options: argparse.Namespace) -> dict[str, Any]:
         (docs / "multi_herder.png").write_bytes(figure.read_bytes())
         (docs / "multi_herder.md").write_text(markdown.read_text())
     return summary
+
+
+@dataclasses.dataclass(frozen=True)
+class SeedRun:
+    """One IPPO seed run, as :func:`train_seed` takes it (here, in a pool or on Ray)."""
+
+    backend: str
+    args: Any
+    csv_path: str
+    final_episodes: int
+    final_seed: int
+    meta: dict[str, Any]
+    position: int = 1
+
+
+def train_seed(run: SeedRun) -> float:
+    """Train one seed (a progress bar of its env steps), evaluate it on the held-out starts
+    and write its curve (``.csv``) and metadata with the final row (``.json``, last: its
+    presence marks the run finished); returns its training seconds."""
+    ippo = load_trainer(run.backend)
+    steps = run.args.num_updates * run.args.batch_size
+    label = f"IPPO M={run.args.num_herders} seed {run.args.seed}"
+    with tqdm(total=steps, unit="step", desc=label, position=run.position, leave=False) as bar:
+        result = ippo.train(run.args, on_update=lambda _row: bar.update(run.args.batch_size))
+    final = ippo.evaluate(
+        ippo.agent_policy(result.agent), run.args, run.final_episodes, run.final_seed
+    )
+    row = _evaluation_row("ippo", run.args.num_herders, run.args.seed, final)
+    csv_path = Path(run.csv_path)
+    ippo.write_csv(csv_path, result.history)
+    csv_path.with_suffix(".json").write_text(
+        json.dumps({**run.meta, "final": row, "seconds": result.seconds}, indent=2)
+    )
+    return float(result.seconds)
 
 
 def _same_run(saved: Mapping[str, Any], meta: Mapping[str, Any]) -> bool:
@@ -452,6 +479,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         help="train IPPO on a loop of PettingZoo envs or on the batched vector env (numba)",
     )
     parser.add_argument("--out", default="results/multi_herder", help="output folder")
+    add_parallel_arguments(parser, "seed runs")
     parser.add_argument(
         "--docs",
         type=Path,

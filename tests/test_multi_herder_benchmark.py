@@ -97,3 +97,21 @@ def test_a_saved_run_is_reused_only_for_its_backend() -> None:
     assert multi_herder._same_run({"args": {"seed": 1}}, {**meta, "backend": "pettingzoo"})
     assert not multi_herder._same_run({"args": {"seed": 2}, "backend": "vector"}, meta)
     assert multi_herder.load_trainer("vector").__name__ == "policies.ippo_vector"
+
+
+def test_seed_runs_in_a_pool_give_the_rows_and_curves_of_one_process(tmp_path: Path) -> None:
+    """The seed runs are independent: two local processes write every curve (but its wall
+    seconds) and final row exactly as one process does."""
+    flags = [*FLAGS, "--seeds", "4", "5"]
+    one, pool = tmp_path / "one", tmp_path / "pool"
+    multi_herder.run_benchmark(multi_herder.parse_args([*flags, "--out", str(one)]))
+    multi_herder.run_benchmark(
+        multi_herder.parse_args([*flags, "--workers", "2", "--out", str(pool)])
+    )
+    assert (pool / "final.csv").read_text() == (one / "final.csv").read_text()
+    for seed in (4, 5):
+        name = f"ippo_M2_seed{seed}.csv"
+        curves = [list(csv.DictReader((run / "runs" / name).open())) for run in (one, pool)]
+        for row in (row for curve in curves for row in curve):
+            assert float(row.pop("seconds")) > 0
+        assert curves[0] == curves[1] and len(curves[0]) == 2
