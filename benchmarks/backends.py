@@ -219,6 +219,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--workers", type=int, default=2, help="local processes of each run")
     parser.add_argument(
+        "--ray-address",
+        default=None,
+        help="run both runs' jobs on this Ray cluster (their timing is then the cluster's); "
+        "None: --workers local processes",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         default=Path("results/backends"),
@@ -270,6 +276,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "--workers",
             str(args.workers),
             *(["--no-progress"] if args.no_progress else []),
+            *(["--ray-address", args.ray_address] if args.ray_address else []),
         ]
         # the vector run first: it is short, and a long pymunk run after it cannot slow it down
         for backend in ("vector", "pymunk"):
