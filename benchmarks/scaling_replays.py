@@ -40,7 +40,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.outputs import append_row, finished_rows
-from benchmarks.processes import hold
+from benchmarks.processes import add_parallel_arguments, hold, run_each
 from benchmarks.tabular_learners import greedy_team, train_independent
 from herd_marl.actions import ABSTRACT_COMMANDS
 from herd_marl.envs import herding_v0
@@ -192,41 +192,64 @@ def _chosen(variants: list[dict[str, Any]]) -> CommandDriver:
 
 
 def run(args: argparse.Namespace) -> list[dict[str, Any]]:
-    """The variants on validation starts, then every cell; finished parts are read back."""
+    """The variants on validation starts, then every cell (they need the validation winner);
+    finished parts are read back, and the missing ones of each phase run here, in
+    ``--workers`` local processes or as Ray tasks, each appended as it finishes. Returns the
+    rows in the order of :data:`VARIANTS`, then of ``--sheep``."""
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "cells.jsonl"
-    settings = {k: v for k, v in vars(args).items() if k not in ("out", "docs")}
-    done = finished_rows(path, ("time_to_goal_s", "time_ci", "delay_s", "delay_approach_s"))
-    if done and done[0]["settings"] != settings:
-        raise SystemExit(f"{path} was run with other settings ({done[0]['settings']})")
-    parts = [("variant", i) for i in range(len(VARIANTS))] + [("cell", n) for n in args.sheep]
-    with path.open("a") as f:
-        for part, key in tqdm(parts[len(done) :], desc="replays", unit="part"):
-            if part == "variant":
-                row = variant_outcomes(
-                    VARIANTS[key],
-                    args.sheep[0],
-                    args.episodes,
-                    args.validation_seed,
-                    args.max_cycles,
-                )
-                row["part"] = "variant"
-            else:
-                driver = _chosen([r for r in done if r["part"] == "variant"])
-                row = replay_cell(
-                    key,
-                    args.learn_seeds,
-                    args.learn_trials,
-                    args.episodes,
-                    args.seed,
-                    args.max_cycles,
-                    driver,
-                )
-            row["settings"] = settings
-            append_row(f, row)
-            done.append(row)
-    return done
+    settings = {
+        k: v for k, v in vars(args).items() if k not in ("out", "docs", "workers", "ray_address")
+    }
+    rows = finished_rows(path, ("time_to_goal_s", "time_ci", "delay_s", "delay_approach_s"))
+    if rows and rows[0]["settings"] != settings:
+        raise SystemExit(f"{path} was run with other settings ({rows[0]['settings']})")
+    done = {_part_of(row): row for row in rows}
+    variants = [("variant", i) for i in range(len(VARIANTS))]
+    cells = [("cell", n) for n in args.sheep]
+    with path.open("a") as f, tqdm(total=len(variants) + len(cells), initial=len(done)) as bar:
+        for phase in (variants, cells):
+            todo = [part for part in phase if part not in done]
+            driver = _chosen([done[v] for v in variants]) if phase is cells and todo else None
+            specs = [(part, args, driver) for part in todo]
+            for i, row in run_each(run_part, specs, args.workers, args.ray_address):
+                row["settings"] = settings
+                append_row(f, row)
+                done[todo[i]] = row
+                bar.update()
+    return [done[part] for part in (*variants, *cells)]
+
+
+def _part_of(row: dict[str, Any]) -> tuple[str, int]:
+    """A row's part: ``("variant", index in VARIANTS)`` or ``("cell", N)``."""
+    if row["part"] == "cell":
+        return ("cell", row["num_sheep"])
+    return ("variant", [asdict(v) for v in VARIANTS].index(row["variant"]))
+
+
+def run_part(
+    spec: tuple[tuple[str, int], argparse.Namespace, CommandDriver | None],
+) -> dict[str, Any]:
+    """The row of one part, ``spec = ((kind, key), args, driver)``: a variant's validation
+    outcomes, or a cell's replays with the chosen ``driver`` (a function of the spec alone)."""
+    (part, key), args, driver = spec
+    if part == "variant":
+        row = variant_outcomes(
+            VARIANTS[key], args.sheep[0], args.episodes, args.validation_seed, args.max_cycles
+        )
+        row["part"] = "variant"
+        return row
+    assert driver is not None  # a cell runs once the variants have chosen it
+    return replay_cell(
+        key,
+        args.learn_seeds,
+        args.learn_trials,
+        args.episodes,
+        args.seed,
+        args.max_cycles,
+        driver,
+    )
 
 
 def _time(row: dict[str, Any]) -> str:
@@ -314,6 +337,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--docs", default=None, help="also write scaling_replays.md here; None: not copied"
     )
+    add_parallel_arguments(parser, "parts (the variants, then the cells)")
     args = parser.parse_args(argv)
     for name in ("sheep", "learn_seeds"):
         if any(v < (1 if name == "sheep" else 0) for v in getattr(args, name)):

@@ -98,3 +98,19 @@ def test_a_tiny_replay_writes_its_table_resumes_and_refuses_other_settings(tmp_p
     assert len(again) == 13 and json.loads(again[-1])["part"] == "cell"  # the cell ran again
     with pytest.raises(SystemExit, match="other settings"):
         main([*flags[:-1], "4", "--out", str(out)])
+
+
+def test_a_pool_of_two_gives_the_table_of_one_process(tmp_path):
+    """Variants and cells are independent within their phase: two local processes write the
+    same rows (in their finishing order) and the same table as one process."""
+    flags = ["--sheep", "5", "6", "--episodes", "2", "--learn-seeds", "0", "--learn-trials", "3"]
+    one, pool = tmp_path / "one", tmp_path / "pool"
+    main([*flags, "--out", str(one)])
+    main([*flags, "--workers", "2", "--out", str(pool)])
+    assert (pool / "scaling_replays.md").read_text() == (one / "scaling_replays.md").read_text()
+
+    def rows(folder):
+        lines = (folder / "cells.jsonl").read_text().splitlines()
+        return sorted(lines, key=lambda line: json.dumps(json.loads(line), sort_keys=True))
+
+    assert rows(pool) == rows(one) and len(rows(one)) == 14
