@@ -499,6 +499,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> None:
     """Run the benchmark and print the table."""
     options = parse_args(argv)
+    load_trainer(options.backend)  # a missing torch is named before --out is made
     with hold(options.out):
         run_benchmark(options)
         print((Path(options.out) / "multi_herder.md").read_text())
