@@ -130,6 +130,8 @@ _FILE_STUDIES = {
 def test_every_study_refuses_a_busy_run_before_any_work(tmp_path, capsys, study):
     """Two runs into one --out: the second ends at once (status 2, the holder named), writes
     nothing, and leaves the first one's lock in place."""
+    if study == "multi_herder":  # it names a missing torch first, before any folder
+        pytest.importorskip("torch", reason="the 'torch' extra: pip install -e '.[torch]'")
     module = __import__(f"benchmarks.{study}", fromlist=["main"])
     if study in _FOLDER_STUDIES:
         folder = out = tmp_path / "run"
