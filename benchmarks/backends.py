@@ -11,9 +11,10 @@ settings, into ``<out>/vector`` and ``<out>/pymunk`` (each resumable: a rerun wi
   evaluate on the pymunk env.
 
 Each is a mean over seeds with a 95% Student-t interval; the backends *agree* on a quantity
-when their intervals overlap. The trials on the two backends are not the same episodes (the
-vector env samples its starts with its own sampler, and its contact solver is not pymunk's), so
-agreement is in distribution, not trial by trial.
+when their intervals overlap. Trial t of a seed starts alike on both (the vector env's sub-env
+reset with the trial's seed starts as the PettingZoo env does, bit for bit), but the contact
+solvers differ, and two learning runs part at their first different greedy choice, so agreement
+is in distribution, not trial by trial.
 
 Timing, from the same invocation: the vector run's training wall time (every method's seeds in
 lockstep, the methods in parallel over ``--workers``), and the pymunk run's training seconds

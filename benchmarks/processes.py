@@ -206,6 +206,12 @@ def end_with_parent(parent: int) -> None:
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 
+POOL_START_METHOD: str | None = None
+"""The local pool's multiprocessing start method; None: the process-wide default (which some
+libraries change on import: torchrl sets ``"spawn"``). The tests set ``"fork"``, so that a pool
+worker sees the stand-ins they patch in."""
+
+
 def run_each(
     work: Callable[[S], R], specs: Sequence[S], workers: int = 1, ray_address: str | None = None
 ) -> Iterator[tuple[int, R]]:
@@ -224,6 +230,7 @@ def run_each(
         return
     with ProcessPoolExecutor(
         max_workers=min(workers, len(specs)),
+        mp_context=multiprocessing.get_context(POOL_START_METHOD),
         initializer=end_with_parent,
         initargs=(os.getpid(),),
     ) as pool:

@@ -417,9 +417,13 @@ class HerdingVectorEnv:
 
         ``options`` may hold ``"mask"`` (B,) bool, ``"herder_positions"`` (B, M, 2),
         ``"sheep_positions"`` (B, N, 2) and ``"seeds"`` (B,) integers >= 0: each reset sub-env
-        i first takes the Generator ``numpy.random.default_rng(seeds[i])``, so its start is a
-        function of that seed alone (a training run can give every trial its own seed and be
-        resumed exactly). Rows of sub-envs outside the mask are ignored.
+        i then starts exactly as ``parallel_env(...).reset(seed=seeds[i])`` does, bit for bit
+        (the PettingZoo sampler's draws from ``numpy.random.default_rng(seeds[i])``, compiled;
+        the sub-env keeps that Generator for its later autoresets, which draw in faster blocks
+        and so are not the PettingZoo env's later starts). A start is then a function of its
+        seed alone: a training run can give every trial its own seed and be resumed exactly,
+        and a held-out evaluation on the vector env needs no positions copied. Rows of
+        sub-envs outside the mask are ignored.
         Returns the observations (B, M, D) float32 and the infos.
         """
         self._check_open("reset")
@@ -434,7 +438,7 @@ class HerdingVectorEnv:
         if seeds is not None:
             for b, s in zip(envs.tolist(), seeds, strict=True):
                 self._rngs[b] = np.random.default_rng(s)
-        self._reset_envs(envs, fixed)
+        self._reset_envs(envs, fixed, exact=seeds is not None)
         self._was_reset = True
         return self._obs32.copy(), self._infos(np.zeros(self.num_envs, dtype=bool))
 
@@ -467,8 +471,11 @@ class HerdingVectorEnv:
                 )
         return fixed
 
-    def _reset_envs(self, envs: NDArray[np.intp], fixed: Mapping[str, FloatArray]) -> None:
-        """Sample (or place) the starts of ``envs``, zero their state, observe them."""
+    def _reset_envs(
+        self, envs: NDArray[np.intp], fixed: Mapping[str, FloatArray], exact: bool = False
+    ) -> None:
+        """Sample (or place) the starts of ``envs``, zero their state, observe them; ``exact``
+        samples as the PettingZoo env does (a seeded reset; see :func:`sample_starts`)."""
         m = self.num_herders
         if "herder_positions" in fixed:
             self._pos[envs, :m] = fixed["herder_positions"]
@@ -482,6 +489,7 @@ class HerdingVectorEnv:
             m,
             fix_sheep="sheep_positions" in fixed,
             fix_herders="herder_positions" in fixed,
+            exact=exact,
         )
         self._vel[envs] = 0.0
         self._bias[envs] = 0.0

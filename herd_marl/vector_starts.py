@@ -12,22 +12,29 @@ start) would cost more than the step itself. This samples the same distribution 
   cone behind the flock for constrained starts, and touches no sheep and no placed herder.
 
 Randomness: each sub-env owns a ``numpy.random.Generator``; a reset draws a block of uniforms
-from that sub-env's Generator only, and the kernel consumes it in a fixed order. So sub-env i's
-starts depend on its own seed, never on the batch size or on other sub-envs. A block that runs
-out (a start that needs many redraws) is drawn again, larger, from the same Generator.
+from that sub-env's Generator only, and the kernel consumes it in the order the PettingZoo env's
+sampler (:meth:`herd_marl.tasks.herding.HerdingTask.start_positions`) draws its uniforms. So
+sub-env i's starts depend on its own seed, never on the batch size or on other sub-envs.
+
+Two modes. The fast one (autoresets) keeps the whole block drawn, and a block that runs out (a
+start that needs many redraws) is followed by a larger one. The exact one (seeded resets) makes
+the start the PettingZoo sampler's bit for bit: a block that runs out is drawn again, larger,
+from the same point of the stream; the Generator is then left just past the uniforms the start
+used, as the Python sampler leaves it; and the flock is placed with numpy's arithmetic
+(:func:`herd_marl.starts.place_formation`), whose rounding the compiled rotation does not share.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import prange
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit, njit_batched
-from herd_marl.starts import BODY_TRIES, MAX_START_TRIES
+from herd_marl.starts import BODY_TRIES, MAX_START_TRIES, place_formation
 
 __all__ = ["StartRules", "StartScalars", "sample_starts"]
 
@@ -147,9 +154,12 @@ def _sample_one(
     fix_herders: bool,
     herders: FloatArray,
     sheep: FloatArray,
+    drawn: FloatArray,
 ) -> int:  # pragma: no cover - compiled
     """Place one start into ``herders`` (M, 2) and ``sheep`` (N, 2) (fixed ones are kept),
-    consuming ``u`` in order; return a status (:data:`_PLACED`, :data:`_SHORT`, ...)."""
+    consuming ``u`` in order; return a status (:data:`_PLACED`, :data:`_SHORT`, ...).
+
+    ``drawn`` (4,) receives the uniforms used, the flock's COM x, y and its rotation (rad)."""
     c = 0
     end = u.shape[0]
     m = herders.shape[0]
@@ -180,12 +190,16 @@ def _sample_one(
                 return _SHORT
             angle = 2.0 * math.pi * u[c]
             c += 1
+            drawn[1] = cx
+            drawn[2] = cy
+            drawn[3] = angle
             co = math.cos(angle)
             si = math.sin(angle)
             for j in range(offsets.shape[0]):
                 sheep[j, 0] = offsets[j, 0] * co - offsets[j, 1] * si + cx
                 sheep[j, 1] = offsets[j, 0] * si + offsets[j, 1] * co + cy
         if fix_herders:
+            drawn[0] = c
             return _PLACED
         placed = 0
         while placed < m:
@@ -204,6 +218,7 @@ def _sample_one(
                 break
             placed += 1
         if placed == m:
+            drawn[0] = c
             return _PLACED
     return _NO_ROOM
 
@@ -218,9 +233,10 @@ def _sample(
     positions: FloatArray,
     num_herders: int,
     status: NDArray[np.int64],
+    drawn: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """:func:`_sample_one` for sub-envs ``envs`` (their uniforms are the rows of ``u``) into
-    ``positions`` (B, M + N, 2), herders first."""
+    """:func:`_sample_one` for sub-envs ``envs`` (their uniforms are the rows of ``u``, what
+    they drew the rows of ``drawn``) into ``positions`` (B, M + N, 2), herders first."""
     for t in prange(envs.shape[0]):
         b = envs[t]
         status[t] = _sample_one(
@@ -231,6 +247,7 @@ def _sample(
             fix_herders,
             positions[b, :num_herders],
             positions[b, num_herders:],
+            drawn[t],
         )
 
 
@@ -248,11 +265,14 @@ def sample_starts(
     num_herders: int,
     fix_sheep: bool = False,
     fix_herders: bool = False,
+    exact: bool = False,
 ) -> None:
     """Sample the starts of sub-envs ``envs`` into ``positions`` (B, M + N, 2) in place.
 
-    ``rngs[b]`` is sub-env b's Generator. Fixed groups (``fix_sheep``, ``fix_herders``) must
-    already be in ``positions``.
+    ``rngs[b]`` is sub-env b's Generator (a PCG64 one if ``exact``). Fixed groups
+    (``fix_sheep``, ``fix_herders``) must already be in ``positions``. ``exact`` gives each
+    start of ``HerdingTask.start_positions(rngs[b], ...)`` bit for bit and leaves the Generator
+    where that sampler leaves it (see the module docstring).
 
     Raises:
         RuntimeError: a sub-env found no start in ``MAX_START_TRIES`` attempts (its start
@@ -261,10 +281,12 @@ def sample_starts(
     size = _BLOCK * (num_herders + 2)
     pending = np.asarray(envs, dtype=np.intp)
     while pending.size:
+        before = [rngs[b].bit_generator.state for b in pending.tolist()] if exact else []
         u = np.empty((pending.size, size))
         for t, b in enumerate(pending.tolist()):
             u[t] = rngs[b].random(size)
         status = np.zeros(pending.size, dtype=np.int64)
+        drawn = np.zeros((pending.size, 4))
         kernel = _sample_parallel if pending.size >= 64 else _sample_serial
         kernel(
             pending,
@@ -276,6 +298,7 @@ def sample_starts(
             positions,
             num_herders,
             status,
+            drawn,
         )
         if np.any(status == _NO_ROOM):
             b = int(pending[np.flatnonzero(status == _NO_ROOM)[0]])
@@ -283,5 +306,34 @@ def sample_starts(
                 f"could not sample a herding start for sub-env {b} in {MAX_START_TRIES} tries; "
                 "the start parameters leave no room (check start_* parameters and num_herders)"
             )
+        if exact:
+            _as_the_python_sampler(
+                rules, rngs, pending, before, status, drawn, positions, num_herders, fix_sheep
+            )
         pending = pending[status == _SHORT]
         size *= 4
+
+
+def _as_the_python_sampler(
+    rules: StartRules,
+    rngs: list[np.random.Generator],
+    envs: NDArray[np.intp],
+    before: list[dict[str, Any]],
+    status: NDArray[np.int64],
+    drawn: FloatArray,
+    positions: FloatArray,
+    num_herders: int,
+    fix_sheep: bool,
+) -> None:
+    """The exact mode's finish: rewind every Generator to its state ``before`` the block, then
+    move a placed start's past the uniforms it used, and place its flock with numpy."""
+    for t, b in enumerate(envs.tolist()):
+        generator = rngs[b].bit_generator
+        generator.state = before[t]
+        if status[t] != _PLACED:
+            continue  # short: its next, larger block starts from the same point
+        generator.advance(int(drawn[t, 0]))  # one 64-bit draw per float64 uniform
+        if not fix_sheep:
+            positions[b, num_herders:] = place_formation(
+                rules.offsets, drawn[t, 1:3].copy(), float(drawn[t, 3])
+            )

@@ -21,6 +21,16 @@ os.environ["NUMBA_CACHE_DIR"] = str(NUMBA_CACHE)
 if "numba" in sys.modules:  # a plugin imported numba before this file: tell its config too
     sys.modules["numba"].config.CACHE_DIR = str(NUMBA_CACHE)
 
+
+@pytest.fixture(autouse=True)
+def _forked_pools(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Study pools fork (a worker sees what a test patched in), whatever start method an
+    earlier test's imports chose process-wide (importing torchrl sets "spawn")."""
+    from benchmarks import processes
+
+    monkeypatch.setattr(processes, "POOL_START_METHOD", "fork")
+
+
 SKIPPED_TO = os.environ.get("HERD_MARL_SKIPPED_TO")
 """If set, a file that receives the node id of every test (or test module) this run skipped,
 one per line: CI's extras pass reruns exactly those once the optional extras are installed."""

@@ -6,21 +6,35 @@ import numpy as np
 import pytest
 
 from benchmarks.scaling import evaluate_cell, main, parse_args, to_markdown
-from benchmarks.scaling_vector import held_out_starts, scripted_on_vector
+from benchmarks.scaling_vector import scripted_on_vector
 from herd_marl.envs import herding_v0
 
 
-def test_the_starts_are_the_pettingzoo_resets_and_the_vector_env_keeps_them():
-    herders, sheep = held_out_starts(2, 5, 3, 30_000, 400)
-    assert herders.shape == (3, 2, 2) and sheep.shape == (3, 5, 2)
+def test_the_vector_rows_start_from_the_pettingzoo_rows_starts(monkeypatch):
+    """Each sub-env of a vector row starts as the PettingZoo row's reset of its seed."""
+    started = []
+    make = herding_v0.vector_env
+
+    def watched(*args, **kwargs):
+        env = make(*args, **kwargs)
+        reset = env.reset
+
+        def reset_and_record(**options):
+            out = reset(**options)
+            started.append((env.herder_positions, env.sheep_positions))
+            return out
+
+        env.reset = reset_and_record
+        return env
+
+    monkeypatch.setattr(herding_v0, "vector_env", watched)
+    scripted_on_vector("random", 2, 5, 3, 30_000, 5, random_seed=0)
+    herders, sheep = started[0]
     env = herding_v0.parallel_env(num_herders=2, num_sheep=5, action_type="continuous")
-    env.reset(seed=30_001)
-    assert np.array_equal(env.unwrapped.world.sheep_positions, sheep[1])
-    assert not np.array_equal(sheep[0], sheep[1])  # one start per reset seed
-    vector = herding_v0.vector_env(3, num_herders=2, num_sheep=5, action_type="continuous")
-    vector.reset(options={"herder_positions": herders, "sheep_positions": sheep})
-    assert np.array_equal(vector.herder_positions, herders)
-    assert np.array_equal(vector.sheep_positions, sheep)
+    for k in range(3):
+        env.reset(seed=30_000 + k)
+        assert np.array_equal(env.unwrapped.world.herder_positions, herders[k])
+        assert np.array_equal(env.unwrapped.world.sheep_positions, sheep[k])
 
 
 def test_drive_from_behind_scores_alike_on_both_backends_from_the_same_starts():

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from herd_marl import vector_starts
 from herd_marl.envs import herding_v0
 
 BACKENDS = ["numba", "pymunk"]
@@ -173,6 +174,75 @@ def test_seeded_reset_makes_each_start_a_function_of_its_seed_alone():
     assert np.array_equal(other.sheep_positions[1], first[0])
     assert np.array_equal(other.herder_positions[1], env.herder_positions[0])
     assert not np.array_equal(first[0], first[2])
+
+
+@pytest.mark.parametrize("block", [64, 1])
+@pytest.mark.parametrize(
+    ("m", "n", "start", "fix_sheep"),
+    [
+        (1, 5, "constrained", False),
+        (3, 30, "constrained", False),
+        (2, 10, "unconstrained", False),
+        (3, 6, "constrained", True),
+    ],
+)
+def test_the_exact_compiled_sampler_is_the_pettingzoo_sampler_bit_for_bit(
+    m, n, start, fix_sheep, block, monkeypatch
+):
+    """Over 200 seeds the exact mode gives ``HerdingTask.start_positions``'s start bit for bit
+    and leaves the Generator where that sampler does; with a block of 1 uniform per body every
+    start runs out of uniforms and is drawn again from the same point of the stream."""
+    monkeypatch.setattr(vector_starts, "_BLOCK", block)
+    venv = herding_v0.vector_env(1, num_herders=m, num_sheep=n, start=start)
+    fixed = venv.task.start_positions(np.random.default_rng(99), {})["sheep"]
+    options = {"sheep_positions": fixed} if fix_sheep else {}
+    for s in range(200):
+        reference = np.random.default_rng(s)
+        want = venv.task.start_positions(reference, options)
+        rng = np.random.default_rng(s)
+        pos = np.zeros((1, m + n, 2))
+        pos[0, m:] = fixed
+        vector_starts.sample_starts(
+            venv._rules, [rng], np.array([0]), pos, m, fix_sheep=fix_sheep, exact=True
+        )
+        assert np.array_equal(pos[0, :m], want["herder"]), s
+        assert np.array_equal(pos[0, m:], want["sheep"]), s
+        assert rng.random() == reference.random(), s
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_seeded_sub_env_starts_as_the_parallel_env_from_that_seed(backend):
+    """``reset(options={"seeds": s})`` gives sub-env i the start of ``parallel_env().reset(
+    seed=s[i])`` bit for bit (also around fixed positions); on pymunk the two then follow the
+    same trajectory under the same actions, with no positions copied."""
+    seeds = [5, 40000, 7]
+    venv = herding_v0.vector_env(3, num_herders=2, num_sheep=6, backend=backend, seed=1)
+    obs, _ = venv.reset(options={"seeds": np.array(seeds)})
+    twins = [herding_v0.parallel_env(num_herders=2, num_sheep=6) for _ in seeds]
+    for k, (twin, s) in enumerate(zip(twins, seeds, strict=True)):
+        twin_obs, _ = twin.reset(seed=s)
+        assert np.array_equal(obs[k], np.stack([twin_obs[a] for a in twin.agents]))
+        assert np.array_equal(venv.state()[k], twin.state())
+    sheep = np.stack([twin.unwrapped.world.sheep_positions for twin in twins])
+    venv.reset(options={"seeds": np.array(seeds), "sheep_positions": sheep[::-1].copy()})
+    for k, s in enumerate(seeds):
+        twin = herding_v0.parallel_env(num_herders=2, num_sheep=6)
+        twin.reset(seed=s, options={"sheep_positions": sheep[2 - k]})
+        assert np.array_equal(venv.herder_positions[k], twin.unwrapped.world.herder_positions)
+    if backend != "pymunk":
+        return
+    venv.reset(options={"seeds": np.array(seeds)})
+    actions = np.random.default_rng(3).integers(0, 6, (60, 3, 2))
+    for twin, s in zip(twins, seeds, strict=True):
+        twin.reset(seed=s)
+    for t in range(60):
+        obs, rewards, _, _, infos = venv.step(actions[t])
+        for k, twin in enumerate(twins):
+            if twin.agents:
+                o, r, _, _, _ = twin.step(dict(zip(twin.agents, actions[t, k], strict=True)))
+                view = infos["final_obs"] if infos["_final"][k] else obs
+                assert np.array_equal(view[k], np.stack([o[a] for a in o]))
+                assert rewards[k, 0] == np.float32(r["herder_0"])
 
 
 @pytest.mark.parametrize(
