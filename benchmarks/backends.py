@@ -49,16 +49,16 @@ from benchmarks.single_herder.figures import read_trials
 from benchmarks.single_herder.job import job_dir
 from benchmarks.stats import student_ci
 
-__all__ = ["compare", "main"]
+__all__ = ["compare", "compare_runs", "main", "per_seed"]
 
 BACKENDS = ("pymunk", "vector")
 HELD_OUT = ("held_out_constrained", "held_out_unconstrained")
 
 
-def _per_seed(
+def per_seed(
     out: Path, methods: Sequence[str], seeds: Sequence[int], at: Sequence[int], window: int
 ) -> dict[str, dict[str, list[float]]]:
-    """``{method: {quantity: one value per seed}}`` of a finished run folder."""
+    """``{method: {quantity: one value per seed}}`` of a finished single-herder run folder."""
     trials = read_trials(out)
     table: dict[str, dict[str, list[float]]] = {}
     for method in methods:
@@ -78,22 +78,38 @@ def _per_seed(
     return table
 
 
+def compare_runs(
+    folders: dict[str, Path],
+    methods: Sequence[str],
+    seeds: Sequence[int],
+    at: Sequence[int],
+    window: int,
+) -> list[dict[str, Any]]:
+    """One row per method and quantity: each of the two labelled run folders' mean and 95%
+    Student-t interval over the seeds (``row[label]``, and ``row[label + "_seeds"]``), and
+    whether the two intervals overlap (``row["agree"]``)."""
+    if len(folders) != 2:
+        raise ValueError(f"folders={list(folders)}: expected two labelled run folders")
+    values = {label: per_seed(f, methods, seeds, at, window) for label, f in folders.items()}
+    first, second = folders
+    rows = []
+    for method in methods:
+        for quantity in values[first][method]:
+            row: dict[str, Any] = {"method": method, "quantity": quantity}
+            for label in folders:
+                row[label] = student_ci(values[label][method][quantity])
+                row[f"{label}_seeds"] = values[label][method][quantity]
+            (_, lo_a, hi_a), (_, lo_b, hi_b) = row[first], row[second]
+            row["agree"] = bool(max(lo_a, lo_b) <= min(hi_a, hi_b))
+            rows.append(row)
+    return rows
+
+
 def compare(
     out: Path, methods: Sequence[str], seeds: Sequence[int], at: Sequence[int], window: int
 ) -> list[dict[str, Any]]:
-    """One row per method and quantity: both backends' mean and CI, and whether they overlap."""
-    values = {b: _per_seed(out / b, methods, seeds, at, window) for b in BACKENDS}
-    rows = []
-    for method in methods:
-        for quantity in values["pymunk"][method]:
-            row: dict[str, Any] = {"method": method, "quantity": quantity}
-            for backend in BACKENDS:
-                row[backend] = student_ci(values[backend][method][quantity])
-                row[f"{backend}_seeds"] = values[backend][method][quantity]
-            (_, lo_p, hi_p), (_, lo_v, hi_v) = row["pymunk"], row["vector"]
-            row["agree"] = bool(max(lo_p, lo_v) <= min(hi_p, hi_v))
-            rows.append(row)
-    return rows
+    """:func:`compare_runs` of the two backends' runs under ``out``."""
+    return compare_runs({b: out / b for b in BACKENDS}, methods, seeds, at, window)
 
 
 def timing(out: Path, workers: int) -> dict[str, Any]:
@@ -116,7 +132,8 @@ def timing(out: Path, workers: int) -> dict[str, Any]:
     }
 
 
-def _fmt(ci: Sequence[float]) -> str:
+def fmt_ci(ci: Sequence[float]) -> str:
+    """``mean [low, high]`` to three decimals."""
     mean, low, high = ci
     return f"{mean:.3f} [{low:.3f}, {high:.3f}]"
 
@@ -130,8 +147,8 @@ def to_markdown(result: dict[str, Any]) -> str:
     ]
     for row in result["rows"]:
         lines.append(
-            f"| {row['method']} | {row['quantity']} | {_fmt(row['pymunk'])} | "
-            f"{_fmt(row['vector'])} | {'yes' if row['agree'] else '**no**'} |"
+            f"| {row['method']} | {row['quantity']} | {fmt_ci(row['pymunk'])} | "
+            f"{fmt_ci(row['vector'])} | {'yes' if row['agree'] else '**no**'} |"
         )
     agree = sum(r["agree"] for r in result["rows"])
     lines += [

@@ -33,7 +33,7 @@ import argparse
 import json
 import math
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -131,15 +131,23 @@ def policy_outcomes(
     seed: int = 1,
     start: str = "unconstrained",
     num_sheep: int = 5,
+    num_herders: int = 1,
+    numba_iterations: int | None = None,
 ) -> dict[str, Any]:
     """A scripted ``policy`` (a key of :data:`POLICIES`) on both backends from the same
     ``starts``: per backend the success rate (95% Wilson CI) and mean time to goal in steps
     (95% normal CI) of the first episode of every sub-env, and on the pymunk side the share of
-    sub-env steps in which some bodies touched."""
+    sub-env steps in which some bodies touched. ``numba_iterations`` sets the numba backend's
+    ``solver_iterations`` (None: the default, as pymunk's)."""
     from policies.heuristic import DriveFromBehind
 
     heuristic = DriveFromBehind(standoff=POLICIES[policy])
-    kwargs = {"num_sheep": num_sheep, "start": start, "action_type": "continuous"}
+    kwargs = {
+        "num_sheep": num_sheep,
+        "num_herders": num_herders,
+        "start": start,
+        "action_type": "continuous",
+    }
     herders, sheep = common_starts(starts, seed, **kwargs)
     out: dict[str, Any] = {
         "policy": policy,
@@ -147,8 +155,13 @@ def policy_outcomes(
         "start": start,
         "num_sheep": num_sheep,
     }
+    if num_herders > 1 or numba_iterations is not None:  # the contact-heavy cells
+        out |= {"num_herders": num_herders, "numba_iterations": numba_iterations}
     for backend in BACKENDS:
-        env = herding_v0.vector_env(starts, backend=backend, seed=seed, **kwargs)
+        physics = {}
+        if backend == "numba" and numba_iterations is not None:
+            physics = {"solver_iterations": numba_iterations}
+        env = herding_v0.vector_env(starts, backend=backend, seed=seed, **kwargs, **physics)
         env.reset(options={"herder_positions": herders, "sheep_positions": sheep})
         contacts = [0]
 
@@ -330,6 +343,9 @@ def to_markdown(result: dict[str, Any]) -> str:
         h = result.get(key)
         if not key.startswith("policy") or not h:
             continue
+        if "num_herders" in h:
+            lines += _dense_lines(h)
+            continue
         a, b = h["numba"], h["pymunk"]
         label = (
             f"{h['policy']}, {h['start']} starts ({h['starts']}, N = {h['num_sheep']}; bodies "
@@ -409,6 +425,33 @@ def to_markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _overlap(a: Sequence[float], b: Sequence[float]) -> str:
+    return "CIs overlap" if a[0] <= b[1] and b[0] <= a[1] else "CIs DO NOT overlap"
+
+
+def _dense_lines(h: dict[str, Any]) -> list[str]:
+    """The two rows of a contact-heavy comparison (several herders, a large flock): judged by
+    whether the 95% intervals overlap, the bound of every comparison between learning runs."""
+    a, b = h["numba"], h["pymunk"]
+    sweeps = h["numba_iterations"]
+    solver = f"numba solver_iterations = {sweeps}" if sweeps is not None else "default solvers"
+    label = (
+        f"{h['policy']}, M = {h['num_herders']}, N = {h['num_sheep']}, {h['start']} starts "
+        f"({h['starts']}; {solver}; bodies touch in {100 * h['contact_share']:.0f}% of steps)"
+    )
+    return [
+        f"| {label}: success | {a['success']:.3f} [{a['success_ci'][0]:.3f}, "
+        f"{a['success_ci'][1]:.3f}] | {b['success']:.3f} [{b['success_ci'][0]:.3f}, "
+        f"{b['success_ci'][1]:.3f}] | {abs(a['success'] - b['success']):.3f} "
+        f"({_overlap(a['success_ci'], b['success_ci'])}) | CIs overlap |",
+        f"| {label}: mean time to goal (steps) | {a['time_to_goal']:.1f} "
+        f"[{a['time_to_goal_ci'][0]:.1f}, {a['time_to_goal_ci'][1]:.1f}] | "
+        f"{b['time_to_goal']:.1f} [{b['time_to_goal_ci'][0]:.1f}, "
+        f"{b['time_to_goal_ci'][1]:.1f}] | {abs(a['time_to_goal'] - b['time_to_goal']):.1f} "
+        f"({_overlap(a['time_to_goal_ci'], b['time_to_goal_ci'])}) | CIs overlap |",
+    ]
+
+
 def plot(result: dict[str, Any], path: Path) -> None:
     """AA training curves of both backends with their CIs."""
     import matplotlib
@@ -433,6 +476,10 @@ def plot(result: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+DENSE_SWEEPS = 100
+"""The numba backend's ``solver_iterations`` in the last contact-heavy comparison: enough for
+its solve from zero impulses to push a pile as pymunk's warm-started 10 sweeps do."""
+
 PARTS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     "no_contact": lambda a: no_contact_gap(seed=a.seed),
     "policy_drive_unconstrained": lambda a: policy_outcomes(
@@ -443,6 +490,15 @@ PARTS: dict[str, Callable[[argparse.Namespace], dict[str, Any]]] = {
     ),
     "policy_push_constrained": lambda a: policy_outcomes(
         "push-from-behind", a.starts, a.seed + 1, "constrained"
+    ),
+    "policy_drive_dense_n30": lambda a: policy_outcomes(
+        "drive-from-behind", a.dense_starts, a.seed + 5, "constrained", 30, 5
+    ),
+    "policy_drive_dense_n100": lambda a: policy_outcomes(
+        "drive-from-behind", a.dense_starts, a.seed + 5, "constrained", 100, 5
+    ),
+    "policy_drive_dense_n100_sweeps": lambda a: policy_outcomes(
+        "drive-from-behind", a.dense_starts, a.seed + 5, "constrained", 100, 5, DENSE_SWEEPS
     ),
     "spacing": lambda a: spacing_at_rest(seed=a.seed + 2),
     "aa": lambda a: aa_curves(a.trials, tuple(range(a.seed, a.seed + a.aa_seeds))),
@@ -481,6 +537,12 @@ def main(argv: list[str] | None = None) -> None:
         "--starts", type=int, default=1000, help="common starts of each scripted-herder comparison"
     )
     parser.add_argument(
+        "--dense-starts",
+        type=int,
+        default=200,
+        help="common starts of each contact-heavy comparison (five herders, 30 or 100 sheep)",
+    )
+    parser.add_argument(
         "--trials", type=int, default=2000, help="AA training trials per seed (a multiple of 250)"
     )
     parser.add_argument(
@@ -501,8 +563,10 @@ def main(argv: list[str] | None = None) -> None:
             parser.error(f"{name}: {why}")
     if args.tracking_episodes < 2:
         parser.error(f"--tracking-episodes must be >= 2, got {args.tracking_episodes}")
-    if args.starts < 1 or args.trials < 250 or args.trials % 250:
-        parser.error("--starts must be >= 1 and --trials a positive multiple of 250")
+    if args.starts < 1 or args.dense_starts < 1 or args.trials < 250 or args.trials % 250:
+        parser.error(
+            "--starts and --dense-starts must be >= 1 and --trials a positive multiple of 250"
+        )
     if not 2 <= args.aa_seeds <= 9:
         parser.error("--aa-seeds must be 2 to 9 (the t quantiles tabled)")
     with hold(args.out):
@@ -510,6 +574,7 @@ def main(argv: list[str] | None = None) -> None:
         path = args.out / "fidelity.json"
         settings = {
             "starts": args.starts,
+            "dense_starts": args.dense_starts,
             "trials": args.trials,
             "seed": args.seed,
             "aa_seeds": args.aa_seeds,

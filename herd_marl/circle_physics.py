@@ -30,6 +30,13 @@ impulses are not warm-started from the previous step (Chipmunk caches them per t
 contacts are visited in index order (Chipmunk in the order of its bounding-box tree). Where no
 bodies touch both integrate the same velocities and agree to rounding; with contacts they agree
 in distribution (the fidelity tests compare success rates, times to goal and flock spacing).
+
+The missing warm start matters in dense piles only: there the impulses of 10 sweeps from zero
+fall short of Chipmunk's 10 sweeps from the last step's, and a large flock pressed by several
+herders gives way more easily (drive-from-behind with five herders brings 100 sheep home
+far more often than on pymunk). With ``WorldParams.solver_iterations = 100`` the two agree there
+too (both rows are in docs/vector_fidelity.md); a solve stops at the first sweep that changes no
+impulse, so sparse contacts cost no more.
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ from numba import prange
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit, njit_batched
+from herd_marl.config import WorldParams
 from herd_marl.flock import LANES
 
 __all__ = [
@@ -63,9 +71,6 @@ FloatArray = NDArray[np.float64]
 
 CONTACT_SLOP = 0.002
 """Overlap (m) left uncorrected, the pymunk world's ``collision_slop``."""
-
-_ITERATIONS = 10
-"""Solver sweeps per substep, Chipmunk's default ``Space.iterations``."""
 
 PARKED = 1.0e6
 """A body whose centre lies this far from the origin or farther is out of the world (a removed
@@ -93,6 +98,7 @@ class StepConstants(NamedTuple):
     substep_dt: float
     substeps: int
     bias_coef: float
+    iterations: int
 
 
 class ContactModel:
@@ -104,6 +110,8 @@ class ContactModel:
         arena_radius: R of the wall (m).
         substep_dt: the substep (s).
         substeps: substeps per control step.
+        iterations: solver sweeps per substep (at most; a solve stops once a sweep changes no
+            impulse): ``WorldParams.solver_iterations``, Chipmunk's ``Space.iterations``.
     """
 
     def __init__(
@@ -113,8 +121,10 @@ class ContactModel:
         arena_radius: float,
         substep_dt: float,
         substeps: int,
+        iterations: int = 10,
     ) -> None:
         self.radius = np.ascontiguousarray(radius, dtype=np.float64)
+        self.iterations = int(iterations)
         self.inv_mass = 1.0 / np.ascontiguousarray(mass, dtype=np.float64)
         self.arena_radius = float(arena_radius)
         self.substep_dt = float(substep_dt)
@@ -122,10 +132,28 @@ class ContactModel:
         self.bias_coef = bias_coefficient(substep_dt)
         self.capacity = contact_capacity(len(self.radius))
 
+    @classmethod
+    def of_world(
+        cls, radius: FloatArray, mass: FloatArray, world_params: WorldParams
+    ) -> ContactModel:
+        """The model of bodies of ``radius`` and ``mass`` in the world ``world_params``
+        describes (its arena, substeps and solver sweeps)."""
+        wp = world_params
+        return cls(
+            radius,
+            mass,
+            wp.arena_radius,
+            wp.dt / wp.substeps,
+            wp.substeps,
+            wp.solver_iterations,
+        )
+
     @property
     def constants(self) -> StepConstants:
         """The model's scalars as one named bundle."""
-        return StepConstants(self.arena_radius, self.substep_dt, self.substeps, self.bias_coef)
+        return StepConstants(
+            self.arena_radius, self.substep_dt, self.substeps, self.bias_coef, self.iterations
+        )
 
 
 @njit(inline="always")
@@ -230,13 +258,15 @@ def _solve_one(
     bias_scale: float,
     pairs: NDArray[np.int64],
     data: FloatArray,
+    iterations: int,
 ) -> int:  # pragma: no cover - compiled
     """Find one env's contacts at ``pos`` (n, 2) and solve them into ``vel`` (already the
-    commanded velocities) and ``bias`` by sequential impulses; return the contact count."""
+    commanded velocities) and ``bias`` by at most ``iterations`` sweeps of sequential
+    impulses; return the contact count."""
     count = _find_contacts(
         pos, radius, inv_mass, arena_radius, bias_scale, CONTACT_SLOP, pairs, data
     )
-    for _ in range(_ITERATIONS):
+    for _ in range(iterations):
         changed = False
         for c in range(count):
             i = pairs[c, 0]
@@ -305,10 +335,7 @@ def advance_lanes(
     desired: FloatArray,
     radius: FloatArray,
     inv_mass: FloatArray,
-    arena_radius: float,
-    dt: float,
-    substeps: int,
-    bias_coef: float,
+    physics: StepConstants,
     count: int,
     touch: NDArray[np.int64],
     pairs: NDArray[np.int64],
@@ -317,7 +344,7 @@ def advance_lanes(
     split: int,
     hits: NDArray[np.int64],
 ) -> None:  # pragma: no cover - compiled; pinned to the pymunk world by the fidelity tests
-    """One control step of W worlds laid out world-innermost: ``substeps`` substeps of ``dt``
+    """One control step of W worlds laid out world-innermost: ``physics.substeps`` substeps
     driving the bodies at ``desired`` (2, n, W), contacts solved as in the module docstring;
     ``pos``, ``vel`` and ``bias`` (2, n, W) are updated in place and ``escapes[w]`` (W,) counts
     the bodies of world w projected back inside. Worlds ``count`` and up are padding (copies
@@ -336,7 +363,10 @@ def advance_lanes(
     alone.
     """
     n = pos.shape[1]
-    bias_scale = bias_coef / dt
+    arena_radius = physics.arena_radius
+    dt = physics.substep_dt
+    substeps = physics.substeps
+    bias_scale = physics.bias_coef / dt
     crowded = False
     for _ in range(substeps):
         _move_lanes(pos, vel, bias, desired, dt)
@@ -356,6 +386,7 @@ def advance_lanes(
                     bias_scale,
                     pairs,
                     data,
+                    physics.iterations,
                 )
                 touching += found > 0
                 if split > 0:
@@ -431,10 +462,7 @@ def advance_group(
         group[3],
         radius,
         inv_mass,
-        physics.arena_radius,
-        physics.substep_dt,
-        physics.substeps,
-        physics.bias_coef,
+        physics,
         size,
         touch,
         pairs,

@@ -169,6 +169,11 @@ class WorldParams:
         wall_thickness: radius of each wall segment (m); thick walls stop tunnelling.
         sheep_mass: mass of a sheep body (kg).
         herder_mass: mass of a herder body (kg); heavier than a sheep so it can push through.
+        solver_iterations: contact solver sweeps per substep (Chipmunk's ``Space.iterations``,
+            whose default is 10). The pymunk world starts each touching pair's impulse from
+            the last step's; the numba backend starts from zero, so in dense piles (a large
+            flock pressed by several herders) it needs about 100 sweeps to push as pymunk does
+            with 10 (docs/vector_fidelity.md).
     """
 
     arena_diameter: float = 7.0
@@ -181,6 +186,7 @@ class WorldParams:
     wall_thickness: float = 0.2
     sheep_mass: float = 1.0
     herder_mass: float = 5.0
+    solver_iterations: int = 10
 
     def __post_init__(self) -> None:
         check_types(self)
@@ -199,6 +205,12 @@ class WorldParams:
             isinstance(self.substeps, int) and self.substeps >= 1,
             "substeps",
             self.substeps,
+            "an integer >= 1",
+        )
+        require(
+            isinstance(self.solver_iterations, int) and self.solver_iterations >= 1,
+            "solver_iterations",
+            self.solver_iterations,
             "an integer >= 1",
         )
         require(

@@ -321,12 +321,10 @@ class HerdingVectorEnv:
         self._rngs: list[np.random.Generator] = []
         self._seed_all(seed)
         if backend == "numba":
-            model = ContactModel(
+            model = ContactModel.of_world(
                 np.array([wp.herder_radius] * m + [wp.sheep_radius] * n),
                 np.array([wp.herder_mass] * m + [wp.sheep_mass] * n),
-                wp.arena_radius,
-                wp.dt / wp.substeps,
-                wp.substeps,
+                wp,
             )
             self._model = model
             self._physics = model.constants

@@ -263,6 +263,7 @@ class World:
             raise ValueError(f"reset needs positions for groups {sorted(missing)}")
         space = pymunk.Space()
         space.collision_slop = _COLLISION_SLOP
+        space.iterations = self.params.solver_iterations
         # no damping memory: each substep a body's velocity becomes exactly force / mass * dt,
         # the commanded velocity (see step)
         space.damping = 0.0

@@ -29,10 +29,7 @@ def _advance(pos, vel, bias, desired, model, split=0):
         *lanes,
         model.radius,
         model.inv_mass,
-        model.arena_radius,
-        model.substep_dt,
-        model.substeps,
-        model.bias_coef,
+        model.constants,
         worlds,
         np.zeros(worlds, dtype=np.int64),
         np.zeros((model.capacity, 2), dtype=np.int64),
@@ -71,6 +68,27 @@ def test_a_head_on_contact_removes_the_approach_and_pushes_the_overlap_apart():
     expected = bias_coefficient(DT) / DT * (overlap - 0.002) / 2
     assert bias[0, 1, 0] == pytest.approx(expected, rel=1e-9)
     assert np.allclose(new_pos[0, :, 0], [-0.095 + 0.5 * DT, 0.095 - 0.5 * DT])
+
+
+def test_more_sweeps_push_a_pile_further_until_a_sweep_changes_nothing():
+    """A row of 12 touching bodies, the first driven into the others at 1 m/s: solved to
+    convergence the row moves as one rigid body (momentum 1 shared by 12 equal masses), but 10
+    sweeps from zero impulses leave it compliant (the pusher keeps twice that speed, the far
+    end half of it); past convergence more sweeps change no bit (the solve stops at a sweep
+    that changes no impulse)."""
+    n = 12
+    pos = np.array([[[0.19 * k - 1.0, 0.0] for k in range(n)]])  # each pair 1 cm into the next
+    desired = np.zeros_like(pos)
+    desired[0, 0, 0] = 1.0  # the first body pushes the chain
+
+    def after(iterations):
+        model = ContactModel(np.full(n, 0.1), np.ones(n), ARENA, DT, 1, iterations)
+        return _advance(pos, desired, np.zeros_like(pos), desired, model)[1]
+
+    ten, many, more = after(10), after(2000), after(4000)
+    assert np.allclose(many[0, :, 0], 1.0 / n, atol=1e-6) and np.allclose(many[0, :, 1], 0.0)
+    assert np.array_equal(many, more)
+    assert ten[0, 0, 0] > 2.0 / n and ten[0, -1, 0] < 0.5 / n
 
 
 def test_the_wall_stops_an_outward_body_and_projects_an_escape_back():
@@ -132,3 +150,15 @@ def test_contacts_across_the_split_are_recorded_and_parked_bodies_meet_nothing()
     pos[0, 2] = (0.0, model.arena_radius + 0.05)  # beyond the wall: projected back, counted
     _, _, _, escapes, hits = _advance(pos, desired, np.zeros_like(pos), desired, model, 1)
     assert escapes[0] == 1
+
+
+def test_solver_iterations_reach_both_physics_and_are_checked():
+    from herd_marl.envs import herding_v0
+
+    env = herding_v0.parallel_env(solver_iterations=37)
+    env.reset(seed=0)
+    assert env.unwrapped.world.space.iterations == 37
+    assert herding_v0.vector_env(2, solver_iterations=37)._physics.iterations == 37
+    assert herding_v0.vector_env(2)._physics.iterations == 10  # Chipmunk's default
+    with pytest.raises(ValueError, match="solver_iterations"):
+        herding_v0.parallel_env(solver_iterations=0)

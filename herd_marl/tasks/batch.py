@@ -85,9 +85,7 @@ class BatchRules(ABC):
             radius += [group.radius] * count
             mass += [group.mass] * count
             start += count
-        model = ContactModel(
-            np.array(radius), np.array(mass), wp.arena_radius, wp.dt / wp.substeps, wp.substeps
-        )
+        model = ContactModel.of_world(np.array(radius), np.array(mass), wp)
         self.physics = CircleBatch(model, num_envs, split)
         self.desired_velocities = np.zeros_like(self.physics.pos)
         self.rngs: list[np.random.Generator] = [np.random.default_rng(0)] * num_envs
