@@ -10,7 +10,9 @@ Two studies can be compared:
 * ``--single-herder BEFORE AFTER``: two finished run folders of
   :mod:`benchmarks.single_herder` with the same methods, seeds and settings: per method, the
   training success over the 500 trials before trial 2,000 and 5,000 and over the last 500, and
-  the greedy held-out success, as a mean over the seeds with a 95% Student-t interval;
+  the greedy held-out success, as a mean over the seeds with a 95% Student-t interval. BEFORE
+  may instead be a published ``backends.md`` (its ``vector`` column, at its three decimals),
+  when the raw runs behind it are gone;
 * ``--scaling TABLE CELLS``: a published ``scaling.md`` (the before) and the ``cells.jsonl`` of
   a rerun of some of its policies: per (policy, M, N) cell of the rerun, the success rate with
   its 95% Wilson interval.
@@ -29,10 +31,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmarks.backends import compare_runs, fmt_ci
+from benchmarks.backends import compare_runs, fmt_ci, per_seed
 from benchmarks.outputs import finished_rows, unusable_file
 from benchmarks.scaling import NAN_KEYS
 from benchmarks.scaling_figure import read_table
+from benchmarks.stats import student_ci
 
 __all__ = ["main", "scaling_rows", "single_herder_rows"]
 
@@ -52,6 +55,8 @@ def single_herder_rows(
         ValueError: a folder has no ``config.json``, or the two runs differ in methods, seeds,
             trials or settings.
     """
+    if before.is_file():
+        return _against_published(before, after, at, window)
     configs = []
     for folder in (before, after):
         path = folder / "config.json"
@@ -65,6 +70,41 @@ def single_herder_rows(
     config = configs[0]
     folders = {"before": before, "after": after}
     return compare_runs(folders, config["methods"], config["seeds"], at, window)
+
+
+def _against_published(
+    table: Path, after: Path, at: Sequence[int], window: int
+) -> list[dict[str, Any]]:
+    """:func:`single_herder_rows` with the before side read from the ``vector`` column of a
+    published ``backends.md``."""
+    published = {}
+    for line in table.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 5 and cells[3][:1].isdigit():
+            mean, interval = cells[3].split(" ", 1)
+            low, high = interval.strip("[]").split(", ")
+            published[(cells[0], cells[1])] = [float(mean), float(low), float(high)]
+    if not published:
+        raise ValueError(f"{table} holds no backends table (method | quantity | pymunk | vector)")
+    config = json.loads((after / "config.json").read_text())
+    values = per_seed(after, config["methods"], config["seeds"], at, window)
+    rows = []
+    for method, quantities in values.items():
+        for quantity, seeds in quantities.items():
+            if (method, quantity) not in published:
+                raise ValueError(f"{table} has no row for {method} {quantity!r}")
+            before, now = published[(method, quantity)], student_ci(seeds)
+            rows.append(
+                {
+                    "method": method,
+                    "quantity": quantity,
+                    "before": before,
+                    "after": now,
+                    "before_seeds": seeds,
+                    "agree": bool(max(before[1], now[1]) <= min(before[2], now[2])),
+                }
+            )
+    return rows
 
 
 def scaling_rows(table: Path, cells: Path) -> list[dict[str, Any]]:

@@ -169,7 +169,7 @@ class FrameDrawer:
 
     def draw(self, base: Any, seconds: float, outcome: str) -> NDArray[np.uint8]:
         """The frame of ``base`` (an env's ``unwrapped``) at episode time ``seconds``."""
-        draw_scene(self.ax, base.world, base.task)
+        draw_scene(self.ax, base)
         if self.half_width is None:
             self.half_width = self._view(base.world.arena_radius)
         self.ax.set_xlim(-self.half_width, self.half_width)

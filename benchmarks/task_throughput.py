@@ -134,8 +134,8 @@ def task_markdown(rows: list[dict[str, Any]], rounds: int, seconds: float) -> li
     lines += [
         "",
         f"A ratio is the quotient of the two sides' median rates over {rounds} alternating "
-        f"rounds of {seconds:g} s each in the same run. The pymunk backend steps B PettingZoo "
-        "envs, so it runs at about their speed; the numba backend runs the task's batched rules "
-        "on the compiled circle physics.",
+        f"rounds of {seconds:g} s each in the same run. Both backends and the PettingZoo env run "
+        "the task's batched rules: the pymunk backend on B pymunk worlds, at about the "
+        "PettingZoo env's speed per sub-env, the numba backend on the compiled circle physics.",
     ]
     return lines

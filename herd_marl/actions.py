@@ -109,6 +109,13 @@ class ActionType(ABC):
     ) -> FloatArray:
         """Velocities (k, 2) in m/s for canonical ``actions`` of k agents at ``positions``."""
 
+    def batch(self, num_envs: int, agents: int) -> NDArray[Any]:
+        """Zeroed actions of ``agents`` agents in ``num_envs`` sub-envs as batched rules take
+        them: (B, A) int64 indices, or (B, A, 2) float64 moves for :data:`CONTINUOUS`."""
+        if self.kind == CONTINUOUS:
+            return np.zeros((num_envs, agents, 2))
+        return np.zeros((num_envs, agents), dtype=np.int64)
+
     def _reject(self, agent: str, action: Any, why: str) -> ValueError:
         return ValueError(
             f"invalid action for agent {agent!r}: {action!r} ({why}); expected an element of "

@@ -610,6 +610,11 @@ class CircleBatch:
         self.vel[b, k] = 0.0
         self.bias[b, k] = 0.0
 
+    def commit(self, rows: NDArray[np.intp]) -> None:
+        """Nothing to do after the rules parked bodies of worlds ``rows``: a parked body meets
+        nothing here (the pymunk physics, :class:`~herd_marl.pymunk_batch.PymunkBatch`, takes
+        such bodies out of its spaces)."""
+
     def step(self, desired: FloatArray) -> None:
         """One control step of every world, bodies driven at ``desired`` (B, n, 2)."""
         m = self.model

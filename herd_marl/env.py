@@ -20,12 +20,16 @@ from pettingzoo import ParallelEnv
 
 from herd_marl.actions import ActionType, make_action_type
 from herd_marl.render import Renderer
-from herd_marl.tasks.base import Drive, Role, Task
+from herd_marl.tasks.base import Drive, Outcome, Role, Task
+from herd_marl.tasks.batch import BatchRules
 from herd_marl.world import World
 
 __all__ = ["RENDER_MODES", "HerdMarlEnv"]
 
 RENDER_MODES = ("human", "rgb_array")
+
+_NEVER = np.iinfo(np.int64).max
+"""The rules' own truncation step: never (the env truncates at its ``max_cycles``)."""
 
 
 class HerdMarlEnv(ParallelEnv):
@@ -77,9 +81,8 @@ class HerdMarlEnv(ParallelEnv):
         self.task = task
         self.max_cycles = max_cycles
         self.render_mode = render_mode
-        self.world = World(task.world_params, task.body_groups())
-        task.configure_world(self.world)
         self._roles: list[Role] = task.roles()
+        self._names = [(role.prefix, role.agents) for role in self._roles]
         self.possible_agents: list[str] = [a for role in self._roles for a in role.agents]
         self.agents: list[str] = []
         self._role_of: dict[str, Role] = {a: role for role in self._roles for a in role.agents}
@@ -105,6 +108,33 @@ class HerdMarlEnv(ParallelEnv):
         self._drive_key: tuple[int, list[str]] | None = None
         self._drive_plan: list[Drive] = []
         self._live_set: frozenset[str] = frozenset()
+        self.episode: BatchRules | None = task.batch_rules(
+            1, self._action_types, _NEVER, physics="pymunk"
+        )
+        """The task's batched rules over this one sub-env on pymunk, which run the env (None:
+        a task that runs through its per-world hooks)."""
+        if self.episode is None:
+            self._world = World(task.world_params, task.body_groups())
+            task.configure_world(self._world)
+        else:
+            self._world = self.episode.physics.worlds[0]  # type: ignore[union-attr]
+            self._actions = {
+                role.prefix: self._action_types[role.prefix].batch(1, role.count)
+                for role in self._roles
+            }
+
+    @property
+    def world(self) -> World:
+        """The pymunk world of this env's bodies."""
+        return self._world
+
+    def body_positions(self) -> dict[str, NDArray[np.float64]]:
+        """Every body group's positions (n, 2) by name, each group's bodies in their original
+        order (a body taken out of the world, a captured prey, parked far outside it)."""
+        if self.episode is None:
+            return self._world.positions_by_group()
+        pos = self.episode.physics.pos[0]
+        return {name: pos[part] for name, part in self.episode.slices.items()}
 
     # ------------------------------------------------------------------ spaces
     @property
@@ -144,13 +174,18 @@ class HerdMarlEnv(ParallelEnv):
                 f"{sorted(self.task.option_keys)}",
                 stacklevel=2,
             )
-        positions = self.task.start_positions(self.np_random, options)
-        self.world.reset(positions)
-        self.task.on_reset(self.world, self.np_random)
         self.agents = self.possible_agents[:]
         self._cycles = 0
+        if self.episode is None:
+            positions = self.task.start_positions(self.np_random, options)
+            self.world.reset(positions)
+            self.task.on_reset(self.world, self.np_random)
+            outcome = self.task.evaluate(self.world, self.agents, first=True)
+        else:
+            self.episode.set_generator(0, self.np_random)
+            self.episode.reset([0], [options])
+            outcome = self._outcome(self.agents)
         self._was_reset = True
-        outcome = self.task.evaluate(self.world, self.agents, first=True)
         if self.render_mode == "human":
             self.render()  # the window shows the start, not only the states after a step
         return outcome.observations, outcome.infos
@@ -173,16 +208,24 @@ class HerdMarlEnv(ParallelEnv):
         """
         if not self._was_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
-        drives = self._drives()
+        drives = self._drives() if self.episode is None else self._live()
         canonical = self._validate(actions)
         if not self.agents:
             return {}, {}, {}, {}, {}
-        world = self.world
-        task = self.task
-        world.step(task.desired_velocities(world, drives, canonical, self.np_random))
-        task.after_step(world, self.np_random)
+        if self.episode is None:
+            world = self.world
+            task = self.task
+            world.step(task.desired_velocities(world, drives, canonical, self.np_random))
+            task.after_step(world, self.np_random)
+            outcome = task.evaluate(world, self.agents, first=False)
+        else:
+            for prefix, names in self._names:
+                row = self._actions[prefix][0]
+                for i, agent in enumerate(names):
+                    row[i] = canonical.get(agent, 0)
+            self.episode.advance(self._actions)
+            outcome = self._outcome(self.agents)
         self._cycles += 1
-        outcome = task.evaluate(world, self.agents, first=False)
         truncated = self.max_cycles is not None and self._cycles >= self.max_cycles
         truncations = dict.fromkeys(self.agents, truncated)
         terminations = outcome.terminations
@@ -197,6 +240,25 @@ class HerdMarlEnv(ParallelEnv):
             truncations,
             outcome.infos,
         )
+
+    def _outcome(self, agents: list[str]) -> Outcome:
+        """What the rules of :attr:`episode` hold for ``agents`` after a reset or a step."""
+        rules = self.episode
+        assert rules is not None
+        wanted = set(agents)
+        observations: dict[str, NDArray[np.float32]] = {}
+        rewards: dict[str, float] = {}
+        terminations: dict[str, bool] = {}
+        for prefix, names in self._names:
+            obs = rules.observations[prefix][0].copy()
+            reward = rules.rewards[prefix][0].tolist()
+            done = rules.terminations[prefix][0].tolist()
+            for i, agent in enumerate(names):
+                if agent in wanted:
+                    observations[agent] = obs[i]
+                    rewards[agent] = reward[i]
+                    terminations[agent] = done[i]
+        return Outcome(observations, rewards, terminations, rules.infos(0, agents))
 
     def _drives(self) -> list[Drive]:
         """How each role's live agents drive their bodies; rebuilt only when the live agents
@@ -222,6 +284,13 @@ class HerdMarlEnv(ParallelEnv):
                     )
                 )
         return self._drive_plan
+
+    def _live(self) -> list[Drive]:
+        """Bring the set of live agents up to date (the rules drive every body themselves)."""
+        if self._drive_key is None or self._drive_key[1] != self.agents:
+            self._drive_key = (0, list(self.agents))
+            self._live_set = frozenset(self.agents)
+        return []
 
     def _validate(self, actions: Mapping[str, Any]) -> dict[str, Any]:
         """Check ``actions`` against the live agents (``_drives`` brought their set up to date)
@@ -254,6 +323,8 @@ class HerdMarlEnv(ParallelEnv):
     # ------------------------------------------------------------------ extras
     def state(self) -> NDArray[np.float32]:
         """The global state (an element of ``state_space``), documented by the task."""
+        if self.episode is not None:
+            return self.episode.state()[0]
         return self.task.state(self.world)
 
     def render(self) -> NDArray[np.uint8] | None:
@@ -263,7 +334,7 @@ class HerdMarlEnv(ParallelEnv):
             return None
         if self._renderer is None:
             self._renderer = Renderer(self.render_mode)
-        return self._renderer.draw(self.world, self.task)
+        return self._renderer.draw(self)
 
     def close(self) -> None:
         """Close the render window, if any."""

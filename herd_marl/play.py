@@ -392,10 +392,11 @@ class PlaySession:
 
     def human_action(self) -> Any:
         """The user's agent's action from the keys, about its position and reference point."""
-        task, world = self.env.task, self.env.world
+        task = self.env.task
+        positions = self.env.body_positions()
         group, row = task.agent_body(self.agent)
-        reference = task.reference_points(world, [self.agent])[0]
-        return self.keys.action(world.positions(group)[row], reference)
+        reference = task.reference_points(positions, [self.agent])[0]
+        return self.keys.action(positions[group][row], reference)
 
     def tick(self) -> bool:
         """One timer tick: a :meth:`step` unless paused; return whether it stepped."""
@@ -615,7 +616,7 @@ class PlayWindow:
 
     def draw(self) -> None:
         """Redraw the arena with the user's agent marked, the status and the rate."""
-        draw_scene(self.ax, self.session.env.world, self.session.env.task)
+        draw_scene(self.ax, self.session.env)
         draw_player(self.ax, self.session)
         self.text.set_text(self.session.status())
         self.rate_text.set_text(self.session.rate_line())

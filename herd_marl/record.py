@@ -206,7 +206,7 @@ def record_episode(
     renderer = Renderer("rgb_array", size)
     try:
         observations, infos = env.reset(seed=seed, options=options)
-        frame = renderer.draw(base.world, base.task)
+        frame = renderer.draw(base)
         assert frame is not None  # rgb_array mode always returns the frame
         frames = [frame]
         returns = dict.fromkeys(env.agents, 0.0)
@@ -218,7 +218,7 @@ def record_episode(
             for agent, reward in rewards.items():
                 returns[agent] = returns.get(agent, 0.0) + float(reward)
             if steps % every == 0 or not env.agents or steps == max_steps:
-                frame = renderer.draw(base.world, base.task)
+                frame = renderer.draw(base)
                 assert frame is not None
                 frames.append(frame)
                 drawn_at = steps

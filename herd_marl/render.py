@@ -10,8 +10,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from herd_marl.world import World
-
 __all__ = ["GROUP_COLOURS", "Renderer", "draw_scene"]
 
 GROUP_COLOURS = {
@@ -23,10 +21,13 @@ GROUP_COLOURS = {
 """Face colour of each body group; other groups get matplotlib's default cycle."""
 
 
-def draw_scene(ax: Any, world: World, task: Any) -> None:
-    """Draw the arena, the task's overlay and every body on the matplotlib axes ``ax`` (cleared
-    first). The renderer's frames and the interactive mode's window both draw through this."""
+def draw_scene(ax: Any, env: Any) -> None:
+    """Draw the arena, the task's overlay and every body of ``env`` (a
+    :class:`~herd_marl.env.HerdMarlEnv`) on the matplotlib axes ``ax`` (cleared first). The
+    renderer's frames and the interactive mode's window both draw through this."""
     import matplotlib.patches as mpatches
+
+    world = env.world
 
     ax.clear()
     r = world.arena_radius
@@ -35,7 +36,7 @@ def draw_scene(ax: Any, world: World, task: Any) -> None:
     ax.set_aspect("equal")
     ax.set_axis_off()
     ax.add_patch(mpatches.Circle((0, 0), r, fill=False, linewidth=2, color="black"))
-    task.draw(ax, world)
+    env.task.draw(ax, env)
     for k, (name, group) in enumerate(world.groups.items()):
         colour = GROUP_COLOURS.get(name, f"C{k}")
         for x, y in world.positions(name):
@@ -68,9 +69,9 @@ class Renderer:
         self.mode = mode
         self.ax = self.figure.add_axes((0, 0, 1, 1))
 
-    def draw(self, world: World, task: Any) -> NDArray[np.uint8] | None:
-        """Draw the current frame; return it for "rgb_array", None for "human"."""
-        draw_scene(self.ax, world, task)
+    def draw(self, env: Any) -> NDArray[np.uint8] | None:
+        """Draw the current frame of ``env``; return it for "rgb_array", None for "human"."""
+        draw_scene(self.ax, env)
         self.figure.canvas.draw()
         if self.mode == "rgb_array":
             buffer = np.asarray(self.figure.canvas.buffer_rgba())

@@ -1,8 +1,8 @@
 """B sub-envs of any task as one batched env: the vector API for tracking_v0 and hunting_v0.
 
-A :class:`TaskVectorEnv` holds B PettingZoo envs of one task (each its own pymunk world and
-task state: the B = 1 case is the PettingZoo env itself, so no rule is written twice) and
-steps them together, with the array API of ``herding_v0.vector_env``:
+A :class:`TaskVectorEnv` holds B sub-envs of one task, run by the task's batched rules
+(:class:`~herd_marl.tasks.batch.BatchRules`, the same rules that run its PettingZoo env with
+B = 1), and steps them together with the array API of ``herding_v0.vector_env``:
 
 * observations, rewards, terminations and truncations as arrays, (B, A, ...) per role of
   learnable agents in agent order; a task with one role (tracking, hunting with scripted prey)
@@ -18,17 +18,15 @@ steps them together, with the array API of ``herding_v0.vector_env``:
   ``parallel_env(...).reset(seed=s_i)`` does, the same start and, under the same actions, the
   same trajectory bit for bit.
 
-Two backends:
+Two backends, the two physics of the rules:
 
-* ``backend="pymunk"`` (the default, every task): the B sub-envs are B PettingZoo envs of the
-  task, each its own pymunk world, stepped through the task's hooks; a step costs what B
-  PettingZoo steps cost.
-* ``backend="numba"`` (a task that supplies :class:`~herd_marl.tasks.batch.BatchRules`; today
-  tracking_v0): the sub-envs are arrays stepped by the task's batched kernels on the compiled
-  circle physics, on all cores. Starts and random draws are the PettingZoo env's, from the
-  same Generators in the same order; the physics is the circle physics (exact circular wall,
-  contacts not warm-started), so trajectories follow the pymunk ones to rounding until bodies
-  touch and agree in distribution after.
+* ``backend="pymunk"`` (the default): one pymunk world per sub-env, each sub-env bit for bit the
+  PettingZoo env; a step costs about what B PettingZoo steps cost. (A task without batched
+  rules, run by its per-world hooks, gets this backend as B PettingZoo envs.)
+* ``backend="numba"``: the compiled circle physics, on all cores. Starts and random draws are
+  the PettingZoo env's, from the same Generators in the same order; the physics is the circle
+  physics (exact circular wall, contacts not warm-started), so trajectories follow the pymunk
+  ones to rounding until bodies touch and agree in distribution after.
 """
 
 from __future__ import annotations
@@ -52,9 +50,9 @@ Batch = NDArray[Any] | dict[str, NDArray[Any]]
 
 
 class _EnvBatch:
-    """The pymunk backend: B PettingZoo envs behind the array interface of
-    :class:`~herd_marl.tasks.batch.BatchRules` (observations, rewards and terminations per
-    role; an agent that left its episode keeps a zero row, terminated)."""
+    """The pymunk backend of a task without batched rules: B PettingZoo envs behind the array
+    interface of :class:`~herd_marl.tasks.batch.BatchRules` (observations, rewards and
+    terminations per role; an agent that left its episode keeps a zero row, terminated)."""
 
     def __init__(self, envs: list[HerdMarlEnv], roles: list[Role]) -> None:
         self.envs = envs
@@ -157,15 +155,16 @@ class TaskVectorEnv:
         self.max_cycles = first.max_cycles
         self._option_keys = frozenset(first.task.option_keys)
         self._batch: _EnvBatch | BatchRules
-        if backend == "pymunk":
+        rules = first.task.batch_rules(
+            self.num_envs,
+            first.action_types,
+            np.iinfo(np.int64).max if first.max_cycles is None else first.max_cycles,
+            physics=backend,
+        )
+        if rules is None and backend == "pymunk":  # a task run by its per-world hooks
             envs = [first] + [make_env() for _ in range(self.num_envs - 1)]
             self._batch = _EnvBatch(envs, self.roles)
         else:
-            rules = first.task.batch_rules(
-                self.num_envs,
-                first.action_types,
-                np.iinfo(np.int64).max if first.max_cycles is None else first.max_cycles,
-            )
             if rules is None:
                 raise ValueError(
                     f"backend='numba' is not available for the {first.task.name} task (it has "
@@ -281,7 +280,7 @@ class TaskVectorEnv:
             raise RuntimeError("step() called before reset(); call reset() first")
         batch = self._check_actions(actions)
         truncated = self._batch.step(batch)
-        rewards = {p: r.copy() for p, r in self._batch.rewards.items()}
+        rewards = {p: r.astype(np.float32) for p, r in self._batch.rewards.items()}
         terminated = {p: t.copy() for p, t in self._batch.terminations.items()}
         done = np.ones(self.num_envs, dtype=np.bool_)
         for prefix, term in terminated.items():

@@ -507,6 +507,17 @@ class World:
         """Positions of ``group``'s bodies, shape (n, 2), metres (a view: do not modify)."""
         return self._pos_of[group]
 
+    def read_into(self, pos: FloatArray, vel: FloatArray) -> None:
+        """Copy every body's position and velocity, in group order, into ``pos`` and ``vel``
+        (each (bodies in the world, 2))."""
+        records = self._records
+        pos[:] = records[:, self._pos_cols]
+        vel[:] = records[:, self._vel_cols]
+
+    def positions_by_group(self) -> dict[str, FloatArray]:
+        """Every group's positions by name (views, as :meth:`positions`)."""
+        return dict(self._pos_of)
+
     def velocities(self, group: str) -> FloatArray:
         """Velocities of ``group``'s bodies, shape (n, 2), m/s (a view: do not modify)."""
         return self._vel_of[group]

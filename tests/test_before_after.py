@@ -5,6 +5,7 @@ import json
 import pytest
 
 from benchmarks import before_after, scaling
+from benchmarks.backends import fmt_ci
 from benchmarks.single_herder.__main__ import main as single_herder
 
 
@@ -35,6 +36,32 @@ def test_two_runs_of_one_seed_list_agree_to_the_digit(runs):
         before_after.single_herder_rows(runs / "a", runs / "c")
     with pytest.raises(ValueError, match="no config"):
         before_after.single_herder_rows(runs / "a", runs)
+
+
+def test_a_published_backends_table_stands_in_for_a_lost_before_run(runs, tmp_path):
+    """The before side read from a published backends.md (its vector column): a table written
+    from run a, read against run b (the same seeds), agrees to its three decimals; a table
+    without the quantity is refused by name."""
+    rows = before_after.single_herder_rows(runs / "a", runs / "b", at=(30, 50), window=20)
+    table = tmp_path / "backends.md"
+    lines = [
+        "| method | quantity | pymunk [95% CI] | vector [95% CI] | CIs overlap |",
+        "|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['method']} | {r['quantity']} | 0.1 [0.0, 0.2] | {fmt_ci(r['before'])} | yes |"
+        for r in rows
+    ]
+    table.write_text("\n".join(lines) + "\n")
+    again = before_after.single_herder_rows(table, runs / "b", at=(30, 50), window=20)
+    assert [r["quantity"] for r in again] == [r["quantity"] for r in rows]
+    for old, new in zip(rows, again, strict=True):
+        assert new["agree"]
+        assert new["before"] == [round(v, 3) for v in old["before"]]
+        assert new["after"] == old["after"]
+    table.write_text("\n".join(lines[:-1]) + "\n")
+    with pytest.raises(ValueError, match="has no row for AA 'greedy held-out unconstrained'"):
+        before_after.single_herder_rows(table, runs / "b", at=(30, 50), window=20)
 
 
 def test_a_rerun_scaling_cell_is_set_beside_its_published_row(tmp_path, capsys):

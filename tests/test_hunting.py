@@ -174,9 +174,9 @@ def test_reference_point_is_the_nearest_prey_for_hunters_and_nearest_hunter_for_
             "sheep_positions": [[-1.0, 1.0], [1.0, -1.0]],
         },
     )
-    task, world = env.unwrapped.task, env.unwrapped.world
+    task, positions = env.unwrapped.task, env.unwrapped.body_positions()
     np.testing.assert_array_equal(
-        task.reference_points(world, ["hunter_0", "prey_1", "hunter_1", "prey_0"]),
+        task.reference_points(positions, ["hunter_0", "prey_1", "hunter_1", "prey_0"]),
         [[-1.0, 1.0], [2.0, 0.0], [1.0, -1.0], [-2.0, 0.0]],
     )
 

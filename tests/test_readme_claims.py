@@ -193,24 +193,21 @@ def test_the_ties_and_the_tabular_rows():
 
 
 def test_the_backends_part_where_bodies_crowd():
-    pairs = [
-        (p, m, n)
-        for p, m, n in TABLE
-        if p.endswith("@vector") and (p.removesuffix("@vector"), m, n) in TABLE
-    ]
-    apart = [
-        (p, m, n)
-        for p, m, n in pairs
-        if TABLE[(p, m, n)].low > TABLE[(p.removesuffix("@vector"), m, n)].high
-        or TABLE[(p, m, n)].high < TABLE[(p.removesuffix("@vector"), m, n)].low
-    ]
-    assert apart == [("drive-from-behind@vector", 5, 100)]
-    pymunk, vector = TABLE[("drive-from-behind", 5, 100)], TABLE[apart[0]]
+    """The dense-flock sentence is docs/vector_fidelity.md's M = 5, N = 100 success rows."""
+    lines = (ROOT / "docs" / "vector_fidelity.md").read_text().splitlines()
+    dense = [line for line in lines if "M = 5, N = 100" in line and "): success |" in line]
+    (default,) = [line for line in dense if "default solvers" in line]
+    (swept,) = [line for line in dense if "solver_iterations = 100" in line]
+    numba, pymunk = (float(cell.split()[0]) for cell in default.split("|")[2:4])
+    swept_numba = float(swept.split("|")[2].split()[0])
+    assert "(CIs DO NOT overlap)" in default and "(CIs overlap)" in swept
+    starts = re.search(r"constrained starts \((\d+);", default)
+    assert starts
     said(
-        f"drive-from-behind succeeds {pymunk.interval()} on the pymunk env and "
-        f"{vector.interval()} on the vector env, the one of {len(pairs)} scripted (policy, cell) "
-        "pairs whose intervals are disjoint"
+        f"with five herders and 100 sheep drive-from-behind succeeds {numba:.3f} on numba and "
+        f"{pymunk:.3f} on pymunk ({starts.group(1)} starts, intervals disjoint)"
     )
+    said(f"with `solver_iterations=100` numba gives {swept_numba:.3f} too")
 
 
 def test_the_vector_commands_time_is_its_timing_file():

@@ -1,4 +1,4 @@
-"""tracking_v0.vector_env and hunting_v0.vector_env: B PettingZoo envs of the task as one
+"""tracking_v0.vector_env and hunting_v0.vector_env: B sub-envs of the task as one
 batched env, each sub-env the PettingZoo env bit for bit (same starts from the same seeds, same
 trajectories under the same actions), same-step autoreset, masks, errors."""
 

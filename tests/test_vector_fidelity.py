@@ -118,3 +118,37 @@ def test_the_comparisons_resume_and_run_the_same_in_a_pool(tmp_path, monkeypatch
     assert (pool / "fidelity.json").read_text() == (one / "fidelity.json").read_text()
     with pytest.raises(SystemExit):
         vf.main(["--out", str(one), "--seed", "5"])  # another run's settings are refused
+
+
+def test_a_dense_cell_runs_both_physics_with_the_numba_sweeps_set_and_renders_its_rows():
+    """The contact-heavy comparison at a tiny size: five herders and 30 sheep touch in many
+    steps, the numba solver's sweeps are recorded, and both rows state whether the intervals
+    overlap."""
+    result = vf.policy_outcomes(
+        "drive-from-behind", 3, 7, "constrained", num_sheep=30, num_herders=5, numba_iterations=40
+    )
+    assert result["num_herders"] == 5 and result["numba_iterations"] == 40
+    assert result["contact_share"] > 0.1
+    rows = vf.to_markdown({"policy_dense": result}).splitlines()
+    dense = [row for row in rows if "M = 5, N = 30" in row]
+    assert len(dense) == 2
+    assert all("numba solver_iterations = 40" in row for row in dense)
+    assert all("(CIs overlap)" in row or "(CIs DO NOT overlap)" in row for row in dense)
+
+
+def test_the_published_dense_rows_show_the_gap_and_its_fix():
+    """docs/vector_fidelity.md, as the site's fidelity section reads it: with the default
+    solvers five herders bring 100 sheep home more often on numba than on pymunk, intervals
+    apart; with 100 numba sweeps the intervals overlap; 30 sheep agree with the defaults."""
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "vector_fidelity.md").read_text()
+    success = [line for line in text.splitlines() if "M = 5" in line and "): success |" in line]
+    assert len(success) == 3
+    (default_30,) = [row for row in success if "N = 30" in row]
+    (default_100,) = [row for row in success if "N = 100" in row and "default solvers" in row]
+    (swept_100,) = [row for row in success if "solver_iterations = 100" in row]
+    numba, pymunk = (float(cell.split()[0]) for cell in default_100.split("|")[2:4])
+    assert numba > pymunk and "(CIs DO NOT overlap)" in default_100
+    assert "(CIs overlap)" in swept_100 and "(CIs overlap)" in default_30
+    assert "| 0.745 [" in default_100 and "| 0.410 [" in default_100 and "| 0.410 [" in swept_100

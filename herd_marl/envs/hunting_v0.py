@@ -91,10 +91,11 @@ and `"prey"` (actions too). A captured prey keeps its row: terminated, reward 0 
 observed after the step it was captured in. Same-step autoreset (`infos["final_obs"]`,
 `infos["_final"]`), reset options `mask`, `seeds` (sub-env i starts as
 `parallel_env(...).reset(seed=seeds[i])`) and the placement keys above with one row per
-sub-env (`herd_marl.task_vector_env.TaskVectorEnv`). `backend="pymunk"`: each sub-env is this
-env, so a step costs about B of its steps; `backend="numba"`: the sub-envs are arrays stepped on
-all cores by the compiled rules this env's hooks call (`herd_marl.tasks.hunting_batch`), on the
-compiled circle physics, a capture being a hunter-prey contact in any substep as here: the same
+sub-env (`herd_marl.task_vector_env.TaskVectorEnv`). This env and both backends run one
+simulator, the task's rules over B sub-envs (`herd_marl.tasks.hunting_batch`; this env is B = 1 on
+pymunk). `backend="pymunk"`: one pymunk world per sub-env, bit for bit this env, a step costing
+about B of its steps; `backend="numba"`: the sub-envs stepped on all cores on the compiled
+circle physics, a capture being a hunter-prey contact in any substep as here: the same
 starts from the same seeds, the same trajectories until bodies touch, the same behaviour in
 distribution after.
 `hunting_v0.torchrl_env(num_envs, device="cpu", state=False, **kwargs)` wraps it as a TorchRL

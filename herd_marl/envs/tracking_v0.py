@@ -97,10 +97,11 @@ potential field with any `herd_marl.flock.SheepBehaviour`. The world is `env.unw
 actions (B, M) or (B, M, 2), rewards, terminations and truncations (B, M), same-step autoreset
 (`infos["final_obs"]`, `infos["_final"]`), reset options `mask`, `seeds` (sub-env i starts as
 `parallel_env(...).reset(seed=seeds[i])`) and the placement keys above with one row per
-sub-env (`herd_marl.task_vector_env.TaskVectorEnv`). `backend="pymunk"`: each sub-env is this
-env, so a step costs about B of its steps; `backend="numba"`: the sub-envs are arrays stepped on
-all cores by the compiled rules this env's hooks call (`herd_marl.tasks.tracking_batch`), on the
-compiled circle physics: the same starts from the same seeds, the same trajectories until bodies
+sub-env (`herd_marl.task_vector_env.TaskVectorEnv`). This env and both backends run one
+simulator, the task's rules over B sub-envs (`herd_marl.tasks.tracking_batch`; this env is B = 1 on
+pymunk). `backend="pymunk"`: one pymunk world per sub-env, bit for bit this env, a step costing
+about B of its steps; `backend="numba"`: the sub-envs stepped on all cores on the compiled
+circle physics: the same starts from the same seeds, the same trajectories until bodies
 touch, the same behaviour in distribution after.
 `tracking_v0.torchrl_env(num_envs, device="cpu", state=False, **kwargs)` wraps it as a TorchRL
 `EnvBase`, one agent group per role (the `torchrl` extra; `herd_marl.wrappers.torchrl_tasks`).

@@ -5,7 +5,11 @@ learnable agents, samples start states, scripts the bodies no learner drives, an
 into observations, rewards, terminations and infos. The generic :class:`herd_marl.env.HerdMarlEnv`
 runs any task; a new task is a file under ``tasks/`` plus a versioned module under ``envs/``.
 
-Hooks, in the order the env calls them:
+A task runs one of two ways. A task with batched rules (:meth:`Task.batch_rules`, tracking and
+hunting) is run by them on every backend: the PettingZoo env is those rules over one sub-env on
+its pymunk world, the vector env the same rules over B sub-envs, so no rule is written twice.
+A task without them (herding today, or a new task in plain numpy) implements the per-world hooks
+below, which the PettingZoo env calls in this order:
 
 1. :meth:`Task.start_positions` at every reset: body positions for the world (uses the env's
    Generator and the reset options).
@@ -51,6 +55,13 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+
+def _no_hook(task: Task, name: str) -> NotImplementedError:
+    return NotImplementedError(
+        f"{type(task).__name__}.{name} is a per-world hook, which a task run by its batched "
+        "rules (batch_rules) does not implement"
+    )
 
 
 @dataclass(frozen=True)
@@ -231,12 +242,16 @@ class Task(ABC):
         raise KeyError(agent)
 
     @abstractmethod
-    def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
-        """Reference point (k, 2) of each agent's discrete actions (flock COM, target, prey)."""
+    def reference_points(
+        self, positions: Mapping[str, FloatArray], agents: Sequence[str]
+    ) -> FloatArray:
+        """Reference point (k, 2) of each agent's discrete actions (flock COM, target, prey),
+        from the bodies' ``positions`` by group (every body of a group in its original order;
+        a removed one parked beyond :data:`~herd_marl.circle_physics.PARKED`)."""
 
-    @abstractmethod
     def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
         """Desired velocities of the bodies no learner drives, per group."""
+        raise _no_hook(self, "scripted_velocities")
 
     def desired_velocities(
         self,
@@ -261,7 +276,7 @@ class Task(ABC):
             moved = drive.action_type.velocities(
                 [actions[a] for a in drive.agents],
                 positions,
-                self.reference_points(world, drive.agents),
+                self.reference_points(world.positions_by_group(), drive.agents),
             )
             if drive.indices is not None or drive.group in velocities:
                 # the role's live agents drive only some bodies of the group (or not in
@@ -277,24 +292,30 @@ class Task(ABC):
     def after_step(self, world: World, rng: np.random.Generator) -> None:  # noqa: B027
         """Rules applied after physics (captures, removals); optional."""
 
-    @abstractmethod
     def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
         """Observations, rewards, terminations and infos of ``agents``.
 
         ``first`` is True right after reset (rewards then are ignored by the env).
         """
+        raise _no_hook(self, "evaluate")
 
-    @abstractmethod
     def state(self, world: World) -> NDArray[np.float32]:
         """The global state vector (an element of :meth:`state_space`)."""
+        raise _no_hook(self, "state")
 
     def batch_rules(
-        self, num_envs: int, action_types: Mapping[str, ActionType], max_cycles: int
+        self,
+        num_envs: int,
+        action_types: Mapping[str, ActionType],
+        max_cycles: int,
+        physics: str = "numba",
     ) -> BatchRules | None:
         """The task's rules over B sub-envs as arrays
-        (:class:`~herd_marl.tasks.batch.BatchRules`), which give its vector env
-        ``backend="numba"``; None (the default): the task runs on the pymunk world only."""
+        (:class:`~herd_marl.tasks.batch.BatchRules`) on ``physics`` (``"pymunk"`` or
+        ``"numba"``), which run its PettingZoo env and both backends of its vector env; None
+        (the default): the task runs through its per-world hooks, on pymunk only."""
         return None
 
-    def draw(self, ax: Any, world: World) -> None:  # noqa: B027
-        """Task-specific drawing (goal, radius) on a matplotlib axis; optional."""
+    def draw(self, ax: Any, env: Any) -> None:  # noqa: B027
+        """Task-specific drawing (goal, radius) of ``env`` (its ``world`` and, for a task run
+        by batched rules, its ``episode``) on a matplotlib axis; optional."""

@@ -1,15 +1,17 @@
-"""A task's rules over B sub-envs as arrays: what the compiled backend of a task vector env runs.
+"""A task's rules over B sub-envs as arrays: the one simulator its envs run on.
 
-The PettingZoo env steps one pymunk world through the task's hooks
-(:class:`~herd_marl.tasks.base.Task`). A task that also supplies :class:`BatchRules`
-(``Task.batch_rules``) gets the ``backend="numba"`` of its vector env: B sub-envs held as (B,
-bodies, 2) arrays of the compiled circle physics
-(:class:`~herd_marl.circle_physics.CircleBatch`), the task's rules as batched kernels over them.
-The rules are the same compiled functions the task's hooks call for one world, and every random
-number comes from sub-env i's own Generator in the order the PettingZoo env draws it (the start
-from ``Task.start_positions``, then the task's per-episode and per-step draws), so sub-env i of
-the numba backend starts exactly as ``parallel_env().reset(seed=s_i)`` and differs from it only
-by the physics (exact circle wall, no warm-started contacts).
+A task that supplies :class:`BatchRules` (``Task.batch_rules``; tracking and hunting) is run by
+them everywhere: B sub-envs held as (B, bodies, 2) arrays, the task's rules as batched kernels
+over them, on one of two physics with the same array interface: ``"pymunk"``
+(:class:`~herd_marl.pymunk_batch.PymunkBatch`, one pymunk world per sub-env, the reference) or
+``"numba"`` (:class:`~herd_marl.circle_physics.CircleBatch`, the compiled circle physics on all
+cores). The PettingZoo env is these rules over one sub-env on pymunk
+(:class:`~herd_marl.env.HerdMarlEnv`), the vector env's two backends the same rules over B
+sub-envs on either physics, so no rule is written twice. Every random number comes from
+sub-env i's own Generator in one order (the start from ``Task.start_positions``, then the task's
+per-episode and per-step draws), so sub-env i of either backend starts exactly as
+``parallel_env().reset(seed=s_i)``; on pymunk it then runs the same trajectory bit for bit, on
+numba it differs only by the physics (exact circle wall, no warm-started contacts).
 
 A subclass declares how its episode starts and ends (:meth:`BatchRules.begin`), what its
 scripted bodies and its agents' actions ask of the bodies (:meth:`BatchRules.desired`), and
@@ -27,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from herd_marl.circle_physics import CircleBatch, ContactModel
+from herd_marl.pymunk_batch import PymunkBatch
 
 if TYPE_CHECKING:
     from herd_marl.actions import ActionType
@@ -47,6 +50,8 @@ class BatchRules(ABC):
         max_cycles: steps after which a sub-env is truncated.
         split: the physics records contacts between the bodies below this index and the
             others (:class:`~herd_marl.circle_physics.CircleBatch`; 0: none).
+        physics: ``"numba"`` (the compiled circle physics) or ``"pymunk"`` (one pymunk world
+            per sub-env, :class:`~herd_marl.pymunk_batch.PymunkBatch`).
 
     Attributes:
         physics: the bodies of every sub-env, in the task's body-group order.
@@ -55,7 +60,8 @@ class BatchRules(ABC):
         slices: each body group's slice of the bodies, by group name.
         observations: per role, (B, A, D) float32 of the last reset or step (zeros for an
             agent out of its episode).
-        rewards: per role, (B, A) float32 rewards of the last step.
+        rewards: per role, (B, A) float64 rewards of the last step (the PettingZoo env's
+            values; the vector env hands them out as float32).
         terminations: per role, (B, A) bool terminations of the last step.
         desired_velocities: (B, bodies, 2) what :meth:`desired` wrote for this step.
     """
@@ -67,6 +73,7 @@ class BatchRules(ABC):
         action_types: Mapping[str, ActionType],
         max_cycles: int,
         split: int = 0,
+        physics: str = "numba",
     ) -> None:
         self.task = task
         self.num_envs = num_envs
@@ -85,19 +92,24 @@ class BatchRules(ABC):
             radius += [group.radius] * count
             mass += [group.mass] * count
             start += count
-        model = ContactModel.of_world(np.array(radius), np.array(mass), wp)
-        self.physics = CircleBatch(model, num_envs, split)
+        if physics == "numba":
+            model = ContactModel.of_world(np.array(radius), np.array(mass), wp)
+            self.physics: CircleBatch | PymunkBatch = CircleBatch(model, num_envs, split)
+        elif physics == "pymunk":
+            self.physics = PymunkBatch(wp, groups, sizes, num_envs, split)
+        else:
+            raise ValueError(f"physics={physics!r} is invalid: expected 'pymunk' or 'numba'")
         self.desired_velocities = np.zeros_like(self.physics.pos)
         self.rngs: list[np.random.Generator] = [np.random.default_rng(0)] * num_envs
         self.cycles = np.zeros(num_envs, dtype=np.int64)
         self.observations: dict[str, NDArray[np.float32]] = {}
-        self.rewards: dict[str, NDArray[np.float32]] = {}
+        self.rewards: dict[str, NDArray[np.float64]] = {}
         self.terminations: dict[str, NDArray[np.bool_]] = {}
         for role in task.roles():
             shape = (num_envs, role.count)
             space = task.observation_space(role)
             self.observations[role.prefix] = np.zeros((*shape, *space.shape), dtype=np.float32)
-            self.rewards[role.prefix] = np.zeros(shape, dtype=np.float32)
+            self.rewards[role.prefix] = np.zeros(shape)
             self.terminations[role.prefix] = np.zeros(shape, dtype=np.bool_)
 
     # ------------------------------------------------------------------ declarations
@@ -126,6 +138,19 @@ class BatchRules(ABC):
     def state(self) -> NDArray[np.float32]:
         """(B, S) global states, each laid out as the task's ``state``."""
 
+    @abstractmethod
+    def infos(self, b: int, agents: Sequence[str]) -> dict[str, dict[str, Any]]:
+        """The PettingZoo infos of sub-env b's ``agents`` after its last reset or step."""
+
+    def flock_velocities(self, b: int, rows: NDArray[np.intp] | slice) -> FloatArray:
+        """What a task's own (uncompiled) sheep behaviour asks of bodies ``rows`` of sub-env b,
+        reacting to its ``"herder"`` bodies; drawn from b's Generator. A task whose sheep do not
+        follow the compiled potential field calls it per sub-env after its kernel: that is the
+        plain-numpy path, slower and otherwise the same."""
+        pos, vel = self.physics.pos[b], self.physics.vel[b]
+        herders = pos[self.slices["herder"]]
+        return self.task.behaviour(pos[rows], vel[rows], herders, self.rngs[b])  # type: ignore[attr-defined]
+
     # ------------------------------------------------------------------ episode
     def reset(self, rows: Sequence[int], options: Sequence[Mapping[str, Any]]) -> None:
         """New episodes for sub-envs ``rows``: each one's start drawn by the task's sampler
@@ -148,12 +173,17 @@ class BatchRules(ABC):
         agents in their episode at the step's start of a sub-env that reached ``max_cycles``
         (an agent that left before, a captured prey, is not truncated again)."""
         before = {prefix: t.copy() for prefix, t in self.terminations.items()}
+        self.advance(actions)
+        cut = self.cycles >= self.max_cycles
+        return {prefix: cut[:, None] & ~left for prefix, left in before.items()}
+
+    def advance(self, actions: Mapping[str, NDArray[Any]]) -> None:
+        """One control step of every sub-env without the truncations (the PettingZoo env
+        truncates by its own step count)."""
         self.desired(actions)
         self.physics.step(self.desired_velocities)
         self.cycles += 1
         self.outcome()
-        cut = self.cycles >= self.max_cycles
-        return {prefix: cut[:, None] & ~left for prefix, left in before.items()}
 
     def set_generator(self, b: int, rng: np.random.Generator) -> None:
         """Give sub-env b the Generator ``rng``."""

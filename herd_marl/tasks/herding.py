@@ -407,8 +407,10 @@ class HerdingTask(Task):
         self._prev_d2 = float(np.hypot(*(world.sheep_positions.mean(axis=0) - self.goal)))
 
     # --------------------------------------------------------------- stepping
-    def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
-        return com_rows(world.sheep_positions, len(agents))
+    def reference_points(
+        self, positions: Mapping[str, FloatArray], agents: Sequence[str]
+    ) -> FloatArray:
+        return com_rows(positions["sheep"], len(agents))
 
     def desired_velocities(
         self,
@@ -547,9 +549,10 @@ class HerdingTask(Task):
         high = self.state_columns.high
         return np.clip(state, -high, high).astype(np.float32)
 
-    def draw(self, ax: Any, world: World) -> None:
+    def draw(self, ax: Any, env: Any) -> None:
         import matplotlib.patches as mpatches
 
+        world = env.world
         ax.add_patch(
             mpatches.Circle(tuple(self.goal), self.params.goal_radius, color="tab:green", alpha=0.4)
         )

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from herd_marl._jit import njit
 from herd_marl.actions import ActionType
+from herd_marl.circle_physics import PARKED
 from herd_marl.config import (
     ActionParams,
     FlockParams,
@@ -49,10 +50,10 @@ from herd_marl.tasks._kernels import (
     fill_own_state,
     own_state_blocks,
 )
-from herd_marl.tasks.base import Outcome, Role, Task
+from herd_marl.tasks.base import Role, Task
 from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.layout import Block, Layout, Record
-from herd_marl.world import BodyGroup, World
+from herd_marl.world import BodyGroup
 
 __all__ = [
     "HUNTER_OBSERVATION",
@@ -234,7 +235,7 @@ class HuntingTask(Task):
         self._prey_role = Role("prey", "sheep", self.num_prey, flock_params.sheep_max_speed)
         self._roles = [self._hunter_role] + ([self._prey_role] if self.learnable_prey else [])
         self._hunter_index = {a: i for i, a in enumerate(self._hunter_role.agents)}
-        self._prey_index = {a: k for k, a in enumerate(self._prey_role.agents)}
+        self.prey_index = {a: k for k, a in enumerate(self._prey_role.agents)}
         r = world_params.arena_radius
         vh, vp = (
             world_params.herder_max_speed,
@@ -249,15 +250,6 @@ class HuntingTask(Task):
         """The global state's layout with this task's bounds and sizes."""
         self._spaces = {"hunter": self.hunter_columns.box(), "prey": self.prey_columns.box()}
         self._state_space = self.state_columns.box()
-        n = self.num_prey
-        # per-episode bookkeeping, indexed by the prey's original index k
-        self._live: list[int] = list(range(n))
-        self._alive = np.ones(n, dtype=bool)
-        self._last_positions = np.zeros((n, 2))
-        self._captured_now: list[int] = []
-        self._captured_total = 0
-        self._steps = 0
-        self._last_capture_step: int | None = None
 
     # --------------------------------------------------------------- declarations
     def body_groups(self) -> list[BodyGroup]:
@@ -269,9 +261,6 @@ class HuntingTask(Task):
 
     def roles(self) -> list[Role]:
         return list(self._roles)
-
-    def configure_world(self, world: World) -> None:
-        world.record_contacts("herder", "sheep")
 
     @property
     def hunter_obs_size(self) -> int:
@@ -341,157 +330,24 @@ class HuntingTask(Task):
 
         return place_bodies(rng, self.num_hunters, self._hunter_limit(), free, log=log)
 
-    def on_reset(self, world: World, rng: np.random.Generator) -> None:
-        self._live = list(range(self.num_prey))
-        self._alive[:] = True
-        self._last_positions = world.sheep_positions.copy()
-        self._captured_now = []
-        self._captured_total = 0
-        self._steps = 0
-        self._last_capture_step = None
-
     # --------------------------------------------------------------- stepping
     def agent_body(self, agent: str) -> tuple[str, int]:
         if agent in self._hunter_index:
             return "herder", self._hunter_index[agent]
-        return "sheep", self._live.index(self._prey_index[agent])
+        return "sheep", self.prey_index[agent]
 
-    def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
-        """The nearest live prey for a hunter; the nearest hunter for a prey (m)."""
-        bodies = [self.agent_body(agent) for agent in agents]
+    def reference_points(
+        self, positions: Mapping[str, FloatArray], agents: Sequence[str]
+    ) -> FloatArray:
+        """The nearest free prey for a hunter; the nearest hunter for a prey (m)."""
+        hunters, prey = positions["herder"], positions["sheep"]
+        free = prey[prey[:, 0] < PARKED]
         out = np.empty((len(agents), 2))
-        for group, others in (
-            ("herder", world.sheep_positions),
-            ("sheep", world.herder_positions),
-        ):
-            rows = [row for row, (g, _) in enumerate(bodies) if g == group]
-            if not rows:
-                continue
-            own = world.positions(group)
-            indices = [bodies[row][1] for row in rows]
-            if indices != list(range(own.shape[0])):
-                own = own[indices]
-            nearest = nearest_points(own, others)
-            if len(rows) == len(agents):
-                return nearest
-            out[rows] = nearest
+        for row, agent in enumerate(agents):
+            group, k = self.agent_body(agent)
+            own, others = (hunters, free) if group == "herder" else (prey, hunters)
+            out[row] = nearest_points(own[k : k + 1], others)[0]
         return out
-
-    def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
-        if self.learnable_prey:
-            return {}
-        prey = world.sheep_positions
-        return {"sheep": self.behaviour(prey, world.sheep_velocities, world.herder_positions, rng)}
-
-    def after_step(self, world: World, rng: np.random.Generator) -> None:
-        self._steps += 1
-        touched = sorted({prey for _, prey in world.contacts("herder", "sheep")})
-        self._captured_now = [self._live[index] for index in touched]
-        if not touched:
-            return
-        positions = world.sheep_positions
-        for index, k in zip(touched, self._captured_now, strict=True):
-            self._last_positions[k] = positions[index]
-            self._alive[k] = False
-        world.remove("sheep", touched)
-        self._live = [k for k in self._live if self._alive[k]]
-        self._captured_total += len(touched)
-        self._last_capture_step = self._steps
-
-    def _prey_slots(self, world: World) -> tuple[FloatArray, FloatArray]:
-        """Positions and velocities of all K prey by original index; captured ones hold their
-        capture position and zero velocity. Read-only: while no prey is captured these are the
-        world's own arrays."""
-        if len(self._live) == self.num_prey:
-            return world.sheep_positions, world.sheep_velocities
-        positions = self._last_positions.copy()
-        velocities = np.zeros((self.num_prey, 2))
-        if self._live:
-            positions[self._live] = world.sheep_positions
-            velocities[self._live] = world.sheep_velocities
-        return positions, velocities
-
-    def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
-        p = self.params
-        prey_pos, prey_vel = self._prey_slots(world)
-        captured_now = 0 if first else len(self._captured_now)
-        done = not self._live
-        hunter_obs = self._hunter_observations(world, prey_pos, prey_vel)
-        prey_obs = (
-            self._prey_observations(world, prey_pos, prey_vel) if self.learnable_prey else None
-        )
-        hunter_info = {
-            "captures": captured_now,
-            "captured": self._captured_total,
-            "remaining": len(self._live),
-            "last_capture_step": self._last_capture_step,
-            "escapes": world.escapes,
-        }
-        observations: dict[str, NDArray[np.float32]] = {}
-        rewards: dict[str, float] = {}
-        terminations: dict[str, bool] = {}
-        infos: dict[str, dict[str, Any]] = {}
-        for agent in agents:
-            if agent in self._hunter_index:
-                observations[agent] = hunter_obs[self._hunter_index[agent]]
-                rewards[agent] = p.capture_reward * captured_now
-                terminations[agent] = done
-                infos[agent] = dict(hunter_info)
-            else:
-                k = self._prey_index[agent]
-                caught = not self._alive[k]
-                observations[agent] = prey_obs[k]  # type: ignore[index]
-                rewards[agent] = -p.capture_reward if caught and not first else 0.0
-                terminations[agent] = caught
-                infos[agent] = {"captured": caught, "escapes": world.escapes}
-        return Outcome(observations, rewards, terminations, infos)
-
-    def _hunter_observations(
-        self, world: World, prey_pos: FloatArray, prey_vel: FloatArray
-    ) -> NDArray[np.float32]:
-        """All hunters' observations (M, size) in the documented layout, clipped."""
-        obs = np.empty((self.num_hunters, self.hunter_obs_size))
-        hunter_observation(
-            world.herder_positions,
-            world.herder_velocities,
-            prey_pos,
-            prey_vel,
-            self._alive,
-            len(self._live) / self.num_prey,
-            self.hunter_columns.low,
-            self.hunter_columns.high,
-            obs,
-        )
-        return obs.astype(np.float32)
-
-    def _prey_observations(
-        self, world: World, prey_pos: FloatArray, prey_vel: FloatArray
-    ) -> NDArray[np.float32]:
-        """All prey's observations (K, size) in the documented layout, clipped; a captured
-        prey observes from its capture position."""
-        obs = np.empty((self.num_prey, self.prey_obs_size))
-        prey_observation(
-            world.herder_positions,
-            world.herder_velocities,
-            prey_pos,
-            prey_vel,
-            self._alive,
-            self.world_params.arena_radius,
-            self.prey_columns.low,
-            self.prey_columns.high,
-            obs,
-        )
-        return obs.astype(np.float32)
-
-    def state(self, world: World) -> NDArray[np.float32]:
-        prey_pos, prey_vel = self._prey_slots(world)
-        return self.batched_state(
-            world.herder_positions[None],
-            world.herder_velocities[None],
-            prey_pos[None],
-            prey_vel[None],
-            self._alive[None],
-        )[0]
 
     def batched_state(
         self,
@@ -519,27 +375,28 @@ class HuntingTask(Task):
         return np.clip(state, columns.low, columns.high).astype(np.float32)
 
     def batch_rules(
-        self, num_envs: int, action_types: Mapping[str, ActionType], max_cycles: int
+        self,
+        num_envs: int,
+        action_types: Mapping[str, ActionType],
+        max_cycles: int,
+        physics: str = "numba",
     ) -> BatchRules:
-        """The rules over B sub-envs of the vector env's numba backend
-        (:class:`~herd_marl.tasks.hunting_batch.HuntingBatch`); scripted prey must follow the
-        paper's potential field, whose compiled kernel they run."""
-        if not self.learnable_prey and not isinstance(self.behaviour, PotentialField):
-            raise ValueError(
-                f"backend='numba' runs scripted prey on the compiled potential field; this "
-                f"task's prey follow {type(self.behaviour).__name__}: use backend='pymunk'"
-            )
+        """The task's rules over B sub-envs on ``physics``
+        (:class:`~herd_marl.tasks.hunting_batch.HuntingBatch`): they run this task's PettingZoo env
+        (B = 1 on pymunk) and both backends of its vector env. Scripted prey of another
+        behaviour than the compiled potential field are moved by it per sub-env (slower)."""
         from herd_marl.tasks.hunting_batch import HuntingBatch  # it imports this module
 
-        return HuntingBatch(self, num_envs, action_types, max_cycles)
+        return HuntingBatch(self, num_envs, action_types, max_cycles, physics)
 
-    def draw(self, ax: Any, world: World) -> None:
-        for k in np.flatnonzero(~self._alive).tolist():
-            ax.plot(*self._last_positions[k], marker="x", color="tab:gray", markersize=6)
+    def draw(self, ax: Any, env: Any) -> None:
+        episode = env.episode
+        for k in np.flatnonzero(~episode.alive[0]).tolist():
+            ax.plot(*episode.last[0, k], marker="x", color="tab:gray", markersize=6)
         ax.text(
             0.02,
             0.98,
-            f"captured {self._captured_total}/{self.num_prey}",
+            f"captured {int(episode.captured[0])}/{self.num_prey}",
             transform=ax.transAxes,
             va="top",
             fontsize=8,

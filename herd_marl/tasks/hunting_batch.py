@@ -1,18 +1,19 @@
-"""hunting_v0's rules over B sub-envs: the numba backend of ``hunting_v0.vector_env``.
+"""hunting_v0's rules over B sub-envs: what its PettingZoo env (B = 1, pymunk) and both
+backends of ``hunting_v0.vector_env`` run.
 
-The kernels loop over sub-envs (``numba.prange``) and call, for each, the compiled functions the
-PettingZoo env's hooks call: :func:`~herd_marl.tasks.hunting.nearest_points` (the reference
+The kernels loop over sub-envs (``numba.prange``) and call, for each, the compiled functions of
+:mod:`herd_marl.tasks.hunting`: :func:`~herd_marl.tasks.hunting.nearest_points` (the reference
 point of every agent's discrete actions), the observation kernels
 :func:`~herd_marl.tasks.hunting.hunter_observation` and
 :func:`~herd_marl.tasks.hunting.prey_observation`, the action decoding of
 :mod:`herd_marl.actions` and the flock field of :mod:`herd_marl.flock` (scripted prey flee the
 hunters over the live prey only, in their index order, as the world's shrinking prey group
 does). A capture is a contact between a hunter and a prey in any substep, recorded by the
-compiled physics (:class:`~herd_marl.circle_physics.CircleBatch` with the hunters below its
-split), as the pymunk world's ``pre_solve`` record is; a captured prey's body is then taken out
-of the world (parked beyond :data:`~herd_marl.circle_physics.PARKED`), so shapes never change.
-The task draws no random number after its start, so the starts (the PettingZoo env's sampler,
-from sub-env i's Generator) are the only draws.
+physics below whose split the hunters lie (the pymunk worlds' ``pre_solve`` record, or the
+circle physics' own); a captured prey's body is then taken out of the world (parked beyond
+:data:`~herd_marl.circle_physics.PARKED`), so shapes never change. With the potential field the
+task draws no random number after its start; scripted prey of another behaviour are moved by it
+per sub-env after the kernels (the plain-numpy path), drawing from the sub-env's Generator.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from numpy.typing import NDArray
 from herd_marl._jit import njit_batched
 from herd_marl.actions import CONTINUOUS, decode_action
 from herd_marl.circle_physics import PARALLEL_FROM, PARKED
-from herd_marl.flock import FieldConstants, field_with
+from herd_marl.flock import FieldConstants, PotentialField, field_with
 from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.hunting import (
     HuntingTask,
@@ -136,20 +137,22 @@ def _outcome(
     slot_pos: FloatArray,
     slot_vel: FloatArray,
     captured: NDArray[np.int64],
+    captures: NDArray[np.int64],
     earlier: NDArray[np.bool_],
     hunter_obs: FloatArray,
     prey_obs: FloatArray,
     hunter_obs32: NDArray[np.float32],
     prey_obs32: NDArray[np.float32],
-    hunter_reward: NDArray[np.float32],
-    prey_reward: NDArray[np.float32],
+    hunter_reward: FloatArray,
+    prey_reward: FloatArray,
     hunter_done: NDArray[np.bool_],
     prey_done: NDArray[np.bool_],
 ) -> None:  # pragma: no cover - compiled
     """Sub-envs ``rows`` after their physics (``first``: at their start, no capture): the
-    prey touched by a hunter are captured (their position kept in ``last``, their body parked),
-    then every agent's observation (float64 and float32; zeros for a prey captured in an
-    earlier step), reward and termination."""
+    prey touched by a hunter are captured (their position kept in ``last``, their body parked,
+    their number in ``captures`` and added to ``captured``), then every agent's observation
+    (float64 and float32; zeros for a prey captured in an earlier step), reward and
+    termination."""
     k_prey = alive.shape[1]
     for r in prange(rows.shape[0]):
         b = rows[r]
@@ -180,6 +183,7 @@ def _outcome(
             prey_done[b, k] = not alive[b, k]
             prey_reward[b, k] = -capture_reward if was_alive and not alive[b, k] else 0.0
         captured[b] += caught_now
+        captures[b] = caught_now
         remaining = 0
         for k in range(k_prey):
             remaining += alive[b, k]
@@ -238,8 +242,11 @@ class HuntingBatch(BatchRules):
         num_envs: int,
         action_types: Mapping[str, Any],
         max_cycles: int,
+        physics: str = "numba",
     ) -> None:
-        super().__init__(task, num_envs, action_types, max_cycles, split=task.num_hunters)
+        super().__init__(
+            task, num_envs, action_types, max_cycles, split=task.num_hunters, physics=physics
+        )
         m, k = task.num_hunters, task.num_prey
         self.alive = np.ones((num_envs, k), dtype=np.bool_)
         self.last = np.zeros((num_envs, k, 2))
@@ -256,9 +263,7 @@ class HuntingBatch(BatchRules):
             if task.learnable_prey
             else np.zeros((num_envs, k, task.prey_obs_size), dtype=np.float32)
         )
-        self._prey_reward = (
-            self.rewards["prey"] if task.learnable_prey else np.zeros((num_envs, k), np.float32)
-        )
+        self._prey_reward = self.rewards["prey"] if task.learnable_prey else np.zeros((num_envs, k))
         self._prey_done = (
             self.terminations["prey"]
             if task.learnable_prey
@@ -273,7 +278,15 @@ class HuntingBatch(BatchRules):
         parallel = num_envs >= PARALLEL_FROM
         self._desired_kernel = _desired_parallel if parallel else _desired_serial
         self._outcome_kernel = _outcome_parallel if parallel else _outcome_serial
-        self._field = task.behaviour.kernel_args  # type: ignore[attr-defined]
+        self._custom = not task.learnable_prey and not isinstance(task.behaviour, PotentialField)
+        field = (
+            task.behaviour
+            if not self._custom
+            else PotentialField(task.flock_params, task.world_params.arena_radius)
+        )
+        self._field = field.kernel_args  # type: ignore[attr-defined]
+        self.captures = np.zeros(num_envs, dtype=np.int64)
+        self.last_capture_step = np.full(num_envs, -1, dtype=np.int64)
 
     def group_sizes(self) -> dict[str, int]:
         return {"herder": self.task.num_hunters, "sheep": self.task.num_prey}
@@ -282,6 +295,7 @@ class HuntingBatch(BatchRules):
         index = np.asarray(rows, dtype=np.intp)
         self.alive[index] = True
         self.captured[index] = 0
+        self.last_capture_step[index] = -1
         self._observe(index, first=True)
 
     def _chosen(self, actions: Mapping[str, NDArray[Any]], role: str) -> tuple[Any, Any]:
@@ -316,9 +330,18 @@ class HuntingBatch(BatchRules):
             self._flee,
             self.desired_velocities,
         )
+        if self._custom:
+            m = self.task.num_hunters
+            for b in range(self.num_envs):
+                rows = m + np.flatnonzero(self.alive[b])
+                self.desired_velocities[b, rows] = self.flock_velocities(b, rows)
 
     def outcome(self) -> None:
         self._observe(self._all, first=False)
+        if self.captures.any():
+            caught = np.flatnonzero(self.captures)
+            self.last_capture_step[caught] = self.cycles[caught]
+            self.physics.commit(caught)
 
     def _observe(self, rows: NDArray[np.intp], first: bool) -> None:
         task = self.task
@@ -342,6 +365,7 @@ class HuntingBatch(BatchRules):
             self._slot_pos,
             self._slot_vel,
             self.captured,
+            self.captures,
             self._earlier,
             self._hunter_obs,
             self._prey_obs,
@@ -359,3 +383,21 @@ class HuntingBatch(BatchRules):
         return self.task.batched_state(
             pos[:, :m], vel[:, :m], self._slot_pos, self._slot_vel, self.alive
         )
+
+    def infos(self, b: int, agents: Sequence[str]) -> dict[str, dict[str, Any]]:
+        escapes = int(self.physics.escapes[b])
+        step = int(self.last_capture_step[b])
+        hunter = {
+            "captures": int(self.captures[b]),
+            "captured": int(self.captured[b]),
+            "remaining": int(self.alive[b].sum()),
+            "last_capture_step": None if step < 0 else step,
+            "escapes": escapes,
+        }
+        prey = self.task.prey_index
+        return {
+            agent: {"captured": not self.alive[b, prey[agent]], "escapes": escapes}
+            if agent in prey
+            else dict(hunter)
+            for agent in agents
+        }

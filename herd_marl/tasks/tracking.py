@@ -69,10 +69,10 @@ from herd_marl.tasks._kernels import (
     fill_own_state,
     own_state_blocks,
 )
-from herd_marl.tasks.base import Outcome, Role, Task
+from herd_marl.tasks.base import Role, Task
 from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.layout import Block, Layout
-from herd_marl.world import BodyGroup, World
+from herd_marl.world import BodyGroup
 
 __all__ = [
     "OBSERVATION",
@@ -154,8 +154,6 @@ STATE = Layout(
 )
 """The global state. Symbols as :data:`OBSERVATION`'s, N distractor sheep and v_f the larger of
 the sheep's top speed v_m and the trackers'."""
-
-_DISTANCE = OBSERVATION.fixed_start("target_distance")
 
 FloatArray = NDArray[np.float64]
 
@@ -279,7 +277,7 @@ class TrackingTask(Task):
         )
         self.observed_sheep = min(params.observed_sheep, self.num_sheep)
         self._role = Role("tracker", "herder", self.num_trackers, world_params.herder_max_speed)
-        self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
+        self.agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
         speed = world_params.herder_max_speed
         r = world_params.arena_radius
         symbols = {"R": r, "D": 2.0 * r, "v_h": speed, "v_t": params.target_max_speed}
@@ -309,12 +307,6 @@ class TrackingTask(Task):
             params.distance_penalty,
         )
         """The scalars of the compiled rules (:class:`TrackingConstants`)."""
-        self._phi = 0.0
-        self._omega = 0.0
-        self._steps = 0
-        self._tracked_steps = 0
-        self._tracked = False
-        self._nearest = 0.0
 
     # --------------------------------------------------------------- declarations
     def body_groups(self) -> list[BodyGroup]:
@@ -415,13 +407,7 @@ class TrackingTask(Task):
         return place_bodies(rng, self.num_trackers, self._tracker_limit(), free, log=log)
 
     def agent_body(self, agent: str) -> tuple[str, int]:
-        return "herder", self._agent_index[agent]
-
-    def on_reset(self, world: World, rng: np.random.Generator) -> None:
-        self._phi, self._omega = self.initial_wander(rng)
-        self._steps = 0
-        self._tracked_steps = 0
-        self._update_tracking(world)
+        return "herder", self.agent_index[agent]
 
     def initial_wander(self, rng: np.random.Generator) -> tuple[float, float]:
         """A new episode's wander heading (uniform) and turn rate (stationary normal), drawn in
@@ -430,90 +416,10 @@ class TrackingTask(Task):
         return phi, self.params.wander_turn_std * float(rng.standard_normal())
 
     # --------------------------------------------------------------- stepping
-    def reference_points(self, world: World, agents: Sequence[str]) -> FloatArray:
-        return np.repeat(world.positions("target"), len(agents), axis=0)
-
-    def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
-        sheep = world.sheep_positions
-        if self.num_sheep:
-            flock = self.behaviour(sheep, world.sheep_velocities, world.herder_positions, rng)
-        else:
-            flock = np.zeros((0, 2))
-        return {"target": self._target_velocity(world, rng), "sheep": flock}
-
-    def _target_velocity(self, world: World, rng: np.random.Generator) -> FloatArray:
-        """The target's desired velocity (1, 2) in m/s; advances the OU wander by one step."""
-        c = self.constants
-        self._phi, self._omega = wander_step(
-            self._phi, self._omega, float(rng.standard_normal()), c
-        )
-        ((x, y),) = world.positions("target").tolist()
-        vx, vy = target_velocity(x, y, world.herder_positions, self._phi, c)
-        return np.array([[vx, vy]])
-
-    def after_step(self, world: World, rng: np.random.Generator) -> None:
-        self._steps += 1
-        self._update_tracking(world)
-        self._tracked_steps += int(self._tracked)
-
-    def _update_tracking(self, world: World) -> None:
-        ((x, y),) = world.positions("target").tolist()
-        self._nearest = nearest_distance(x, y, world.herder_positions)
-        self._tracked = self._nearest <= self.params.tracking_radius
-
-    @property
-    def tracked_fraction(self) -> float:
-        """Fraction of the episode's steps so far on which the target was tracked (0 at reset)."""
-        return self._tracked_steps / self._steps if self._steps else 0.0
-
-    def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
-        obs = self._observations(world)
-        reward = 0.0 if first else tracking_reward(self._tracked, self._nearest, self.constants)
-        distances = obs[:, _DISTANCE].tolist()
-        obs32 = obs.astype(np.float32)
-        observations: dict[str, NDArray[np.float32]] = {}
-        infos: dict[str, dict[str, Any]] = {}
-        fraction = self.tracked_fraction
-        for agent in agents:
-            i = self._agent_index[agent]
-            observations[agent] = obs32[i]
-            infos[agent] = {
-                "distance": distances[i],
-                "nearest_distance": self._nearest,
-                "tracked": self._tracked,
-                "tracked_fraction": fraction,
-                "escapes": world.escapes,
-            }
-        return Outcome(
-            observations, dict.fromkeys(agents, reward), dict.fromkeys(agents, False), infos
-        )
-
-    def _observations(self, world: World) -> FloatArray:
-        """All trackers' observations (M, obs_size) in the documented layout, clipped."""
-        obs = np.empty((self.num_trackers, self.obs_size))
-        tracking_observation(
-            world.herder_positions,
-            world.herder_velocities,
-            world.positions("target"),
-            world.velocities("target"),
-            world.sheep_positions,
-            self.observed_sheep,
-            self.world_params.arena_radius,
-            float(self._tracked),
-            self.observation_columns.low,
-            self.observation_columns.high,
-            obs,
-        )
-        return obs
-
-    def state(self, world: World) -> NDArray[np.float32]:
-        pos = np.concatenate(
-            [world.herder_positions, world.positions("target"), world.sheep_positions]
-        )
-        vel = np.concatenate(
-            [world.herder_velocities, world.velocities("target"), world.sheep_velocities]
-        )
-        return self.batched_state(pos[None], vel[None], np.array([self._phi]))[0]
+    def reference_points(
+        self, positions: Mapping[str, FloatArray], agents: Sequence[str]
+    ) -> FloatArray:
+        return np.repeat(positions["target"], len(agents), axis=0)
 
     def batched_state(
         self, pos: FloatArray, vel: FloatArray, phi: FloatArray
@@ -540,27 +446,28 @@ class TrackingTask(Task):
         return np.clip(state, columns.low, columns.high).astype(np.float32)
 
     def batch_rules(
-        self, num_envs: int, action_types: Mapping[str, ActionType], max_cycles: int
+        self,
+        num_envs: int,
+        action_types: Mapping[str, ActionType],
+        max_cycles: int,
+        physics: str = "numba",
     ) -> BatchRules:
-        """The rules over B sub-envs of the vector env's numba backend
-        (:class:`~herd_marl.tasks.tracking_batch.TrackingBatch`); the distractor sheep must
-        follow the paper's potential field, whose compiled kernel they run."""
-        if not isinstance(self.behaviour, PotentialField):
-            raise ValueError(
-                f"backend='numba' runs the distractor sheep on the compiled potential field; "
-                f"this task's sheep follow {type(self.behaviour).__name__}: use backend='pymunk'"
-            )
+        """The task's rules over B sub-envs on ``physics``
+        (:class:`~herd_marl.tasks.tracking_batch.TrackingBatch`): they run this task's
+        PettingZoo env (B = 1 on pymunk) and both backends of its vector env. Distractor
+        sheep of another behaviour than the compiled potential field are moved by it per
+        sub-env (slower)."""
         from herd_marl.tasks.tracking_batch import TrackingBatch  # it imports this module
 
-        return TrackingBatch(self, num_envs, action_types, max_cycles)
+        return TrackingBatch(self, num_envs, action_types, max_cycles, physics)
 
-    def draw(self, ax: Any, world: World) -> None:
+    def draw(self, ax: Any, env: Any) -> None:
         import matplotlib.patches as mpatches
 
-        colour = "tab:green" if self._tracked else "tab:orange"
+        colour = "tab:green" if env.episode.tracked[0] else "tab:orange"
         ax.add_patch(
             mpatches.Circle(
-                tuple(world.positions("target")[0]),
+                tuple(env.world.positions("target")[0]),
                 self.params.tracking_radius,
                 fill=False,
                 linestyle="--",

@@ -1,7 +1,8 @@
-"""tracking_v0's rules over B sub-envs: the numba backend of ``tracking_v0.vector_env``.
+"""tracking_v0's rules over B sub-envs: what its PettingZoo env (B = 1, pymunk) and both
+backends of ``tracking_v0.vector_env`` run.
 
 The kernels below loop over sub-envs (``numba.prange``) and call, for each, the compiled rules
-of :mod:`herd_marl.tasks.tracking` that the PettingZoo env's hooks call for its one world
+of :mod:`herd_marl.tasks.tracking`
 (:func:`~herd_marl.tasks.tracking.wander_step`,
 :func:`~herd_marl.tasks.tracking.target_velocity`,
 :func:`~herd_marl.tasks.tracking.nearest_distance`,
@@ -23,9 +24,10 @@ from numpy.typing import NDArray
 from herd_marl._jit import njit_batched
 from herd_marl.actions import CONTINUOUS, decode_action
 from herd_marl.circle_physics import PARALLEL_FROM
-from herd_marl.flock import FieldConstants, field_with
+from herd_marl.flock import FieldConstants, PotentialField, field_with
 from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.tracking import (
+    OBSERVATION,
     TrackingConstants,
     TrackingTask,
     nearest_distance,
@@ -36,6 +38,8 @@ from herd_marl.tasks.tracking import (
 )
 
 __all__ = ["TrackingBatch"]
+
+_DISTANCE = OBSERVATION.fixed_start("target_distance")
 
 FloatArray = NDArray[np.float64]
 
@@ -98,7 +102,7 @@ def _outcome(
     tracked_steps: NDArray[np.int64],
     obs: FloatArray,
     obs32: NDArray[np.float32],
-    reward: NDArray[np.float32],
+    reward: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     """Sub-envs ``rows`` after their physics (or, ``first``, at their start): the nearest
     tracker, whether the target is tracked, the step counts, the observations (float64 and
@@ -157,8 +161,9 @@ class TrackingBatch(BatchRules):
         num_envs: int,
         action_types: Mapping[str, Any],
         max_cycles: int,
+        physics: str = "numba",
     ) -> None:
-        super().__init__(task, num_envs, action_types, max_cycles)
+        super().__init__(task, num_envs, action_types, max_cycles, physics=physics)
         (self._role,) = task.roles()
         self._actions = self.action_types[self._role.prefix]
         self.phi = np.zeros(num_envs)
@@ -175,7 +180,13 @@ class TrackingBatch(BatchRules):
         parallel = num_envs >= PARALLEL_FROM
         self._desired_kernel = _desired_parallel if parallel else _desired_serial
         self._outcome_kernel = _outcome_parallel if parallel else _outcome_serial
-        self._field = task.behaviour.kernel_args  # type: ignore[attr-defined]
+        self._custom = task.num_sheep > 0 and not isinstance(task.behaviour, PotentialField)
+        field = (
+            task.behaviour
+            if not self._custom
+            else PotentialField(task.flock_params, task.world_params.arena_radius)
+        )
+        self._field = field.kernel_args  # type: ignore[attr-defined]
 
     def group_sizes(self) -> dict[str, int]:
         return {"herder": self.task.num_trackers, "target": 1, "sheep": self.task.num_sheep}
@@ -189,6 +200,9 @@ class TrackingBatch(BatchRules):
         self._observe(index, first=True)
 
     def desired(self, actions: Mapping[str, NDArray[Any]]) -> None:
+        sheep = self.slices["sheep"]
+        # a behaviour of the task's own draws before the target's wander, as it always has
+        flocks = [self.flock_velocities(b, sheep) for b in range(self.num_envs) if self._custom]
         for b, rng in enumerate(self.rngs):
             self._noise[b] = rng.standard_normal()
         a = self._actions
@@ -212,6 +226,8 @@ class TrackingBatch(BatchRules):
             self.omega,
             self.desired_velocities,
         )
+        for b, flock in enumerate(flocks):
+            self.desired_velocities[b, sheep] = flock
 
     def outcome(self) -> None:
         self._observe(self._all, first=False)
@@ -239,3 +255,17 @@ class TrackingBatch(BatchRules):
 
     def state(self) -> NDArray[np.float32]:
         return self.task.batched_state(self.physics.pos, self.physics.vel, self.phi)
+
+    def infos(self, b: int, agents: Sequence[str]) -> dict[str, dict[str, Any]]:
+        steps = int(self.steps[b])
+        shared = {
+            "nearest_distance": float(self.nearest[b]),
+            "tracked": bool(self.tracked[b]),
+            "tracked_fraction": int(self.tracked_steps[b]) / steps if steps else 0.0,
+            "escapes": int(self.physics.escapes[b]),
+        }
+        index = self.task.agent_index
+        return {
+            agent: {"distance": float(self._obs[b, index[agent], _DISTANCE]), **shared}
+            for agent in agents
+        }
