@@ -145,9 +145,11 @@ def to_markdown(
     single: list[dict[str, Any]] | None,
     scaling: list[dict[str, Any]] | None,
     command: str,
+    note: str = "",
 ) -> str:
-    """The tables, each with its verdict, and the command that wrote them."""
-    lines = [f"# {title}", ""]
+    """The tables, each with its verdict, and the command that wrote them (``note``: a
+    paragraph under the title, e.g. what changed and where the before side comes from)."""
+    lines = [f"# {title}", ""] + ([note, ""] if note else [])
     if single is not None:
         lines += [
             "## Single-herder benchmark (vector backend)",
@@ -195,6 +197,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--title", required=True, help="the page's heading: what changed")
+    parser.add_argument("--note", default="", help="a paragraph under the heading")
     for flag, metavar, what in (
         (
             "--single-herder",
@@ -229,7 +232,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         scaling = None if args.scaling is None else scaling_rows(*args.scaling)
     except (OSError, ValueError) as error:
         raise SystemExit(f"before_after: {error}") from error
-    text = to_markdown(args.title, single, scaling, command)
+    text = to_markdown(args.title, single, scaling, command, args.note)
     for path in (args.out, args.docs):
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)

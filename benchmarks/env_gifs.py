@@ -6,23 +6,23 @@ Usage::
     python -m benchmarks.env_gifs --out DIR
 
 Every module of ``herd_marl.envs`` gets one seeded episode of its baseline
-(:mod:`policies.baselines`) under the settings of :data:`CLIPS` (a few agents, an episode
-short enough to show the task), one frame every second step (10 frames/s, real time), 32
-colours (:func:`write_gif`), so each committed GIF stays well under 1 MB. Each frame is the
-env's own drawing (:func:`herd_marl.render.draw_scene`: the arena, the task's overlay and the
-bodies) in a 240 px square, under a header strip that gives the episode time and its outcome so far
-(:attr:`Clip.outcome`: ``success``, ``captured 2/5``, ``on target``); text the task writes
-inside the arena is moved into that strip, and the view is widened past the arena wall by the
-largest circle the task draws (a tracking radius around a target at the wall stays whole). An
-env module without an entry in :data:`CLIPS` is an error: its docs page would have no picture.
+(:mod:`policies.baselines`) under the clip its ``ENTRY`` declares
+(:class:`herd_marl.registry.Clip`: a few agents, an episode short enough to show the task),
+one frame every second step (10 frames/s, real time), 32 colours (:func:`write_gif`), so each
+committed GIF stays well under 1 MB. Each frame is the env's own drawing
+(:func:`herd_marl.render.draw_scene`: the arena, the task's overlay and the bodies) in a 240 px
+square, under a header strip that gives the episode time and its outcome so far (the clip's
+``outcome``: ``success``, ``captured 2/5``, ``on target``); text the task writes inside the
+arena is moved into that strip, and the view is widened past the arena wall by the largest
+circle the task draws (a tracking radius around a target at the wall stays whole). A new env
+module needs nothing here: its entry's clip (the defaults unless it declares one) is recorded
+like the others'.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,70 +31,15 @@ from numpy.typing import NDArray
 
 from herd_marl.play import env_names
 from herd_marl.record import Recording
+from herd_marl.registry import Clip, discover
 from herd_marl.render import draw_scene
 from policies.baselines import baseline_for
 
 __all__ = [
-    "CLIPS",
-    "Clip",
     "FrameDrawer",
-    "herding_outcome",
-    "hunting_outcome",
     "record_env_gif",
-    "tracking_outcome",
     "write_gif",
 ]
-
-Infos = Mapping[str, Mapping[str, Any]]
-
-
-def _first_with(infos: Infos, key: str) -> Mapping[str, Any] | None:
-    """The first agent's info that has ``key`` (None if no agent's has)."""
-    return next((info for info in infos.values() if key in info), None)
-
-
-def herding_outcome(infos: Infos) -> str:
-    """``success`` once the flock's centre is in the goal, else its distance to the goal."""
-    info = _first_with(infos, "success")
-    if info is None:
-        return ""
-    return "success" if info["success"] else f"flock {info['d2']:.1f} m from goal"
-
-
-def tracking_outcome(infos: Infos) -> str:
-    """``on target`` or ``off target`` now, and the share of the steps so far on target."""
-    info = _first_with(infos, "tracked")
-    if info is None:
-        return ""
-    state = "on target" if info["tracked"] else "off target"
-    return f"{state} ({info['tracked_fraction']:.0%} of steps)"
-
-
-def hunting_outcome(infos: Infos) -> str:
-    """``captured k/K``: the prey captured so far, of all prey."""
-    info = _first_with(infos, "remaining")
-    if info is None:
-        return ""
-    return f"captured {info['captured']}/{info['captured'] + info['remaining']}"
-
-
-@dataclass(frozen=True)
-class Clip:
-    """The episode shown for one env: ``parallel_env`` keywords, reset seed, step limit, and
-    ``outcome(infos)``, the header's text on how the episode stands after a step."""
-
-    kwargs: dict[str, Any] = field(default_factory=dict)
-    seed: int = 0
-    max_steps: int = 200
-    outcome: Callable[[Infos], str] = lambda _infos: ""
-
-
-CLIPS: dict[str, Clip] = {
-    "herding_v0": Clip({"num_herders": 2, "num_sheep": 10}, 0, 200, herding_outcome),
-    "tracking_v0": Clip({"num_trackers": 3}, 0, 160, tracking_outcome),
-    "hunting_v0": Clip({"num_hunters": 2, "num_prey": 5}, 0, 200, hunting_outcome),
-}
-"""Env module -> the clip of its docs GIF (the herding clip is also the README's picture)."""
 
 SIZE = 240
 HEADER = 26
@@ -222,11 +167,11 @@ def record_clip(
 
 def record_env_gif(name: str, out: Path) -> Recording:
     """Record env module ``name``'s clip under its baseline to ``out / f"{name}.gif"``."""
-    if name not in CLIPS:
-        raise KeyError(f"env module {name!r} has no clip in benchmarks.env_gifs.CLIPS")
-    clip = CLIPS[name]
-    module = importlib.import_module(f"herd_marl.envs.{name}")
-    env = module.parallel_env(action_type="continuous", **clip.kwargs)
+    found = discover()
+    if name not in found:
+        raise KeyError(f"{name!r} is not an env module; env modules: {sorted(found)}")
+    clip = found[name].entry.clip
+    env = found[name].parallel_env(action_type="continuous", **clip.kwargs)
     try:
         return record_clip(env, baseline_for(name), out / f"{name}.gif", clip)
     finally:

@@ -94,6 +94,31 @@ class TaskBenchmark:
         object.__setattr__(self, "arguments", MappingProxyType(dict(self.arguments)))
 
 
+Infos = Mapping[str, Mapping[str, Any]]
+
+
+def _no_outcome(infos: Infos) -> str:
+    return ""
+
+
+@dataclass(frozen=True)
+class Clip:
+    """The episode an env's docs GIF shows (``python -m benchmarks.env_gifs``): its
+    ``parallel_env`` keywords, reset seed and step limit, and ``outcome(infos)``, the header's
+    text on how the episode stands after a step (none by default)."""
+
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    max_steps: int = 200
+    outcome: Callable[[Infos], str] = _no_outcome
+
+
+def first_info_with(infos: Infos, key: str) -> Mapping[str, Any] | None:
+    """The first agent's info that has ``key`` (None if no agent's has): what a clip's
+    ``outcome`` reads."""
+    return next((info for info in infos.values() if key in info), None)
+
+
 @dataclass(frozen=True)
 class EnvEntry:
     """What a version module declares about its env, as its ``ENTRY``.
@@ -115,6 +140,7 @@ class EnvEntry:
             benchmarks of its own).
         order: position among the envs wherever they are listed (tables, figures): by order,
             then by name.
+        clip: the episode of the env's docs GIF (:class:`Clip`; the defaults if not given).
     """
 
     task: type[Task]
@@ -125,6 +151,7 @@ class EnvEntry:
     memory: Mapping[str, Mapping[str, Any]] = field(default_factory=lambda: {"": {}})
     benchmark: TaskBenchmark | None = None
     order: int = 100
+    clip: Clip = field(default_factory=Clip)
 
     def __post_init__(self) -> None:
         if self.benchmark is not None and self.heuristic is None:

@@ -34,3 +34,9 @@ def test_the_backends_agree_at_reduced_size(tmp_path):
     assert timing["trials"] == 9 * 150 and timing["vector_training_seconds"] > 0
     assert "python -m benchmarks.backends" in (out / "backends.md").read_text()
     assert (out / "backends.png").stat().st_size > 10_000
+    # each run's config records the arguments it was given (its docs' command.txt), not the
+    # backends command's
+    for backend in ("vector", "pymunk"):
+        command = json.loads((out / backend / "config.json").read_text())["command"]
+        assert command[0] == "benchmarks.single_herder"
+        assert command[-4:] == ["--backend", backend, "--out", str(out / backend)]

@@ -9,7 +9,9 @@ import pytest
 
 
 def test_each_env_clip_states_its_outcome():
-    from benchmarks.env_gifs import herding_outcome, hunting_outcome, tracking_outcome
+    from herd_marl.envs.herding_v0 import herding_outcome
+    from herd_marl.envs.hunting_v0 import hunting_outcome
+    from herd_marl.envs.tracking_v0 import tracking_outcome
 
     assert herding_outcome({"herder_0": {"success": False, "d2": 2.345}}) == "flock 2.3 m from goal"
     assert herding_outcome({"herder_0": {"success": True, "d2": 0.1}}) == "success"
@@ -23,12 +25,11 @@ def _drawn(name: str) -> tuple[Any, Any]:
     """A FrameDrawer after drawing the first frame of ``name``'s clip, and the env."""
     import importlib
 
-    from benchmarks.env_gifs import CLIPS, FrameDrawer
+    from benchmarks.env_gifs import FrameDrawer
 
-    clip = CLIPS[name]
-    env = importlib.import_module(f"herd_marl.envs.{name}").parallel_env(
-        action_type="continuous", **clip.kwargs
-    )
+    module = importlib.import_module(f"herd_marl.envs.{name}")
+    clip = module.ENTRY.clip
+    env = module.parallel_env(action_type="continuous", **clip.kwargs)
     _, infos = env.reset(seed=clip.seed)
     drawer = FrameDrawer()
     frame = drawer.draw(env.unwrapped, 3.2, clip.outcome(infos))
@@ -60,11 +61,13 @@ def test_a_short_clip_is_written_frame_by_frame(tmp_path):
 
     import imageio.v3 as iio
 
-    from benchmarks.env_gifs import CLIPS, record_clip
+    from benchmarks.env_gifs import record_clip
+    from herd_marl.envs import hunting_v0
+    from herd_marl.registry import Clip
     from policies.baselines import baseline_for
 
-    clip = CLIPS["hunting_v0"]
-    short = type(clip)(clip.kwargs, clip.seed, 7, clip.outcome)
+    clip = hunting_v0.ENTRY.clip
+    short = Clip(clip.kwargs, clip.seed, 7, clip.outcome)
     env = importlib.import_module("herd_marl.envs.hunting_v0").parallel_env(
         action_type="continuous", **clip.kwargs
     )

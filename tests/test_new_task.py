@@ -52,7 +52,8 @@ from gymnasium import spaces
 
 from herd_marl.config import check_types, positive, require
 from herd_marl.starts import check_room, place_bodies, retry_start
-from herd_marl.tasks.base import Outcome, Role, Task, check_positions
+from herd_marl.tasks.base import Role, Task, check_positions
+from herd_marl.tasks.batch import BatchRules
 from herd_marl.world import BodyGroup
 
 
@@ -121,29 +122,64 @@ class ReachTask(Task):
         )
         return {"herder": herders}
 
-    def reference_points(self, world, agents):
+    def reference_points(self, positions, agents):
         return np.repeat(self.goal[None, :], len(agents), axis=0)
 
-    def scripted_velocities(self, world, rng):
-        return {}
+    def batch_rules(self, num_envs, action_types, max_cycles, physics="numba"):
+        return ReachRules(self, num_envs, action_types, max_cycles, physics=physics)
 
-    def evaluate(self, world, agents, first):
-        offsets = self.goal - world.herder_positions
-        distance = np.hypot(offsets[:, 0], offsets[:, 1])
-        bound = self.obs_space.high[0]
-        obs, rewards, done, infos = {}, {}, {}, {}
-        for agent in agents:
-            i = int(agent.rpartition("_")[2])
-            obs[agent] = np.clip(offsets[i], -bound, bound).astype(np.float32)
-            rewards[agent] = -float(distance[i])
-            reached = bool(distance[i] < self.params.reach_radius)
-            done[agent] = reached
-            infos[agent] = {"distance": float(distance[i]), "reached": reached}
-        return Outcome(obs, rewards, done, infos)
 
-    def state(self, world):
-        r = self.world_params.arena_radius
-        return np.clip(world.herder_positions.ravel(), -r, r).astype(np.float32)
+class ReachRules(BatchRules):
+    """The rules over B sub-envs as arrays, in plain numpy (no compiled kernel: slower than a
+    compiled task, and the same on every backend): the PettingZoo env runs them with B = 1,
+    the vector env with B sub-envs, on pymunk or on the compiled circle physics."""
+
+    def __init__(self, task, num_envs, action_types, max_cycles, physics="numba"):
+        super().__init__(task, num_envs, action_types, max_cycles, physics=physics)
+        self.distance = np.zeros((num_envs, task.role.count))
+
+    def group_sizes(self):
+        return {"herder": self.task.role.count}
+
+    def begin(self, rows):
+        self._observe(np.asarray(rows, dtype=np.intp), first=True)
+
+    def desired(self, actions):
+        herders = self.physics.pos[:, self.slices["herder"]]
+        goal = np.repeat(self.task.goal[None, :], self.task.role.count, axis=0)
+        decode = self.action_types["herder"].velocities
+        for b in range(self.num_envs):
+            self.desired_velocities[b] = decode(list(actions["herder"][b]), herders[b], goal)
+        self.desired_velocities[self.terminations["herder"]] = 0.0  # arrived: at rest
+
+    def outcome(self):
+        self._observe(np.arange(self.num_envs), first=False)
+
+    def _observe(self, rows, first):
+        offsets = self.task.goal - self.physics.pos[rows][:, self.slices["herder"]]
+        distance = np.hypot(offsets[..., 0], offsets[..., 1])
+        earlier = self.terminations["herder"][rows]  # arrived in an earlier step: a zero row
+        bound = self.task.obs_space.high[0]
+        self.observations["herder"][rows] = np.where(
+            earlier[..., None], 0.0, np.clip(offsets, -bound, bound)
+        )
+        self.rewards["herder"][rows] = np.where(earlier | first, 0.0, -distance)
+        self.terminations["herder"][rows] = earlier | (distance < self.task.params.reach_radius)
+        self.distance[rows] = distance
+
+    def infos(self, b, agents):
+        reach = self.task.params.reach_radius
+        infos = {}
+        for i, agent in enumerate(self.task.role.agents):
+            if agent in agents:
+                distance = float(self.distance[b, i])
+                infos[agent] = {"distance": distance, "reached": distance < reach}
+        return infos
+
+    def state(self):
+        r = self.task.world_params.arena_radius
+        herders = self.physics.pos[:, self.slices["herder"]].reshape(self.num_envs, -1)
+        return np.clip(herders, -r, r).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -351,12 +387,30 @@ def test_its_vector_env_is_its_parallel_env_per_sub_env(reach_v0):
     assert left > 0  # some herder reached the goal before the other and kept its zero row
 
 
+def test_its_rules_run_on_the_compiled_physics_too(reach_v0):
+    """The same plain-numpy rules on the numba backend: from the same seeds the sub-envs start
+    where the pymunk ones do and, while no bodies touch, follow them to rounding."""
+    runs = {}
+    for backend in ("pymunk", "numba"):
+        vector = reach_v0.vector_env(3, backend=backend, max_cycles=60)
+        vector.reset(options={"seeds": np.array([5, 6, 7])})
+        states = [vector.state()]
+        for _ in range(6):
+            vector.step(np.full((3, 2), 3, dtype=np.int64))  # abstract 3: go around, left
+            states.append(vector.state())
+        runs[backend] = np.array(states)
+    np.testing.assert_array_equal(runs["numba"][0], runs["pymunk"][0])
+    assert np.max(np.abs(runs["numba"] - runs["pymunk"])) < 1e-6
+    assert np.max(np.abs(runs["pymunk"][-1] - runs["pymunk"][0])) > 0.1  # they moved
+
+
 def test_its_torchrl_env_passes_torchrls_check(reach_v0):
     pytest.importorskip(
         "torchrl", reason="extra 'torchrl' not installed: pip install -e '.[torchrl]'"
     )
     from torchrl.envs.utils import check_env_specs
 
-    env = reach_v0.torchrl_env(num_envs=2, seed=0)
-    assert env.group_map == {"herder": ["herder_0", "herder_1"]}
-    check_env_specs(env)
+    for backend in ("pymunk", "numba"):
+        env = reach_v0.torchrl_env(num_envs=2, seed=0, backend=backend)
+        assert env.group_map == {"herder": ["herder_0", "herder_1"]}
+        check_env_specs(env)

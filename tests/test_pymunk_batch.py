@@ -108,3 +108,15 @@ def test_a_split_inside_a_body_group_is_refused():
     task = env.task
     with pytest.raises(ValueError, match="split=1 falls inside a body group"):
         PymunkBatch(task.world_params, task.body_groups(), {"herder": 2, "sheep": 5}, 1, split=1)
+
+
+def test_a_task_run_by_its_rules_names_the_per_world_hooks_it_does_not_implement():
+    env = tracking_v0.parallel_env()
+    env.reset(seed=0)
+    for call in (
+        lambda: env.task.evaluate(env.world, env.agents, first=False),
+        lambda: env.task.state(env.world),
+        lambda: env.task.scripted_velocities(env.world, env.np_random),
+    ):
+        with pytest.raises(NotImplementedError, match=r"TrackingTask\.\w+ is a per-world hook"):
+            call()

@@ -261,3 +261,13 @@ def test_the_backends_ratio_is_the_quotient_of_its_times():
     overlap = re.search(r"(\d+) of (\d+) quantities overlap", text)
     assert overlap and overlap.group(1) == overlap.group(2)
     said(f"{overlap.group(1)} of {overlap.group(2)} quantities")
+
+
+def test_the_seeded_starts_verdict_is_its_before_after_page():
+    lines = (ROOT / "docs" / "seeded_starts.md").read_text().splitlines()
+    text = " ".join(lines)
+    verdict = re.search(r"(\d+) of (\d+) quantities have overlapping intervals", text)
+    assert verdict and verdict.group(1) == verdict.group(2)
+    rows = [line for line in lines if line.endswith(("| yes |", "| **no** |"))]
+    assert len(rows) == int(verdict.group(2)) and all(r.endswith("| yes |") for r in rows)
+    said(f"{verdict.group(1)} of {verdict.group(2)} overlapping their earlier intervals")

@@ -163,11 +163,19 @@ def test_spec_headings_inside_code_fences_are_left_alone():
     )
 
 
-def test_every_env_has_a_clip_and_a_baseline():
-    from benchmarks.env_gifs import CLIPS
+def test_every_env_declares_its_clip_and_has_a_baseline():
+    """Each env's GIF clip is its ENTRY's: keywords its parallel_env takes, a seed, a step
+    limit, and an outcome text for its infos after a reset."""
+    from herd_marl.registry import discover
     from policies.baselines import BASELINES
 
-    assert set(CLIPS) == set(ENV_MODULES) and set(BASELINES) == set(ENV_MODULES)
+    found = discover()
+    assert set(found) == set(ENV_MODULES) and set(BASELINES) == set(ENV_MODULES)
+    for name, registered in found.items():
+        clip = registered.entry.clip
+        assert clip.kwargs and clip.max_steps >= 100, name  # a team at work, not the defaults
+        _, infos = registered.parallel_env(**clip.kwargs).reset(seed=clip.seed)
+        assert clip.outcome(infos), name  # the header says how the episode stands
 
 
 BENCHMARK_FILES = {

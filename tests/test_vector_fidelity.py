@@ -129,7 +129,7 @@ def test_a_dense_cell_runs_both_physics_with_the_numba_sweeps_set_and_renders_it
     )
     assert result["num_herders"] == 5 and result["numba_iterations"] == 40
     assert result["contact_share"] > 0.1
-    rows = vf.to_markdown({"policy_dense": result}).splitlines()
+    rows = vf.to_markdown({"policy_drive_dense_n30": result}).splitlines()
     dense = [row for row in rows if "M = 5, N = 30" in row]
     assert len(dense) == 2
     assert all("numba solver_iterations = 40" in row for row in dense)

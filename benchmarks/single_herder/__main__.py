@@ -154,7 +154,9 @@ def _validate(args: argparse.Namespace) -> tuple[list[Any], dict[str, Any]]:
     return methods, settings
 
 
-def _write_config(out: Path, args: argparse.Namespace, settings: dict[str, Any]) -> None:
+def _write_config(
+    out: Path, args: argparse.Namespace, settings: dict[str, Any], argv: list[str]
+) -> None:
     config = {
         "methods": args.methods,
         "trials": args.trials,
@@ -163,7 +165,7 @@ def _write_config(out: Path, args: argparse.Namespace, settings: dict[str, Any])
         "settings": settings,
         "versions": _versions(),
         "git_commit": _git_commit(),
-        "command": sys.argv,
+        "command": ["benchmarks.single_herder", *argv],  # what this run was given
     }
     path = out / "config.json"
     if path.exists():
@@ -244,16 +246,20 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     try:
         with RunLock(args.out):
-            return _run(args, methods, settings)
+            given = sys.argv[1:] if argv is None else list(argv)
+            return _run(args, methods, settings, given)
     except (RunLockedError, PolicyFileError) as error:  # a busy folder, a damaged checkpoint
         print(f"error: {error}", file=sys.stderr)
         return 2
 
 
-def _run(args: argparse.Namespace, methods: list[Any], settings: dict[str, Any]) -> int:
-    """Train, evaluate and report, holding the run folder's lock."""
+def _run(
+    args: argparse.Namespace, methods: list[Any], settings: dict[str, Any], argv: list[str]
+) -> int:
+    """Train, evaluate and report, holding the run folder's lock (``argv``: the arguments
+    the run was given, recorded in its config)."""
     try:
-        _write_config(args.out, args, settings)
+        _write_config(args.out, args, settings, argv)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -104,12 +104,21 @@ from herd_marl.config import ActionParams, FlockParams, WorldParams, split_param
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories
 from herd_marl.flock import SheepBehaviour
-from herd_marl.registry import EnvEntry
+from herd_marl.registry import Clip, EnvEntry, Infos, first_info_with
 from herd_marl.tasks.herding import OBSERVATION, STATE, DriveFromBehind, HerdingParams, HerdingTask
 from herd_marl.tasks.layout import fill_tables
 from herd_marl.vector_env import HerdingVectorEnv
 
-__all__ = ["ENTRY", "env", "make_task", "parallel_env", "raw_env", "torchrl_env", "vector_env"]
+__all__ = [
+    "ENTRY",
+    "env",
+    "herding_outcome",
+    "make_task",
+    "parallel_env",
+    "raw_env",
+    "torchrl_env",
+    "vector_env",
+]
 
 NAME = "herding_v0"
 
@@ -173,6 +182,15 @@ def vector_env(
 
 raw_env, env = aec_factories(parallel_env, __doc__)
 
+
+def herding_outcome(infos: Infos) -> str:
+    """``success`` once the flock's centre is in the goal, else its distance to the goal."""
+    info = first_info_with(infos, "success")
+    if info is None:
+        return ""
+    return "success" if info["success"] else f"flock {info['d2']:.1f} m from goal"
+
+
 ENTRY = EnvEntry(
     task=HerdingTask,
     params=HerdingParams,
@@ -185,6 +203,7 @@ ENTRY = EnvEntry(
     ),
     memory={"": {"num_herders": 1, "num_sheep": 10}},
     order=0,
+    clip=Clip({"num_herders": 2, "num_sheep": 10}, 0, 200, herding_outcome),
 )
 """The paper's task, first wherever envs are listed; the variants are the throughput
 benchmark's flock sizes and several herders. No ``TaskBenchmark``: herding has benchmarks of its

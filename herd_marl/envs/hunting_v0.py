@@ -114,7 +114,7 @@ from herd_marl.config import ActionParams, FlockParams, WorldParams, split_param
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories, torchrl_factory, vector_factory
 from herd_marl.flock import SheepBehaviour
-from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
+from herd_marl.registry import Clip, EnvEntry, Infos, Metric, TaskBenchmark, first_info_with
 from herd_marl.tasks.hunting import (
     HUNTER_OBSERVATION,
     PREY_OBSERVATION,
@@ -125,7 +125,15 @@ from herd_marl.tasks.hunting import (
 )
 from herd_marl.tasks.layout import fill_tables
 
-__all__ = ["ENTRY", "env", "parallel_env", "raw_env", "torchrl_env", "vector_env"]
+__all__ = [
+    "ENTRY",
+    "env",
+    "hunting_outcome",
+    "parallel_env",
+    "raw_env",
+    "torchrl_env",
+    "vector_env",
+]
 
 NAME = "hunting_v0"
 
@@ -178,6 +186,14 @@ def _time_to_last_capture(info: Mapping[str, Any], env: HerdMarlEnv) -> float | 
     return None if last is None else last * env.unwrapped.task.world_params.dt
 
 
+def hunting_outcome(infos: Infos) -> str:
+    """``captured k/K``: the prey captured so far, of all prey."""
+    info = first_info_with(infos, "remaining")
+    if info is None:
+        return ""
+    return f"captured {info['captured']}/{info['captured'] + info['remaining']}"
+
+
 ENTRY = EnvEntry(
     task=HuntingTask,
     params=HuntingParams,
@@ -216,6 +232,7 @@ ENTRY = EnvEntry(
         "had one).",
     ),
     order=2,
+    clip=Clip({"num_hunters": 2, "num_prey": 5}, 0, 200, hunting_outcome),
 )
 """The second follow-up task; its variant adds learnable prey (a second role) and a second
 hunter, and the memory runs capture and remove prey with and without them."""

@@ -118,7 +118,7 @@ from herd_marl.config import ActionParams, FlockParams, WorldParams, split_param
 from herd_marl.env import HerdMarlEnv
 from herd_marl.envs._factory import aec_factories, torchrl_factory, vector_factory
 from herd_marl.flock import SheepBehaviour
-from herd_marl.registry import EnvEntry, Metric, TaskBenchmark
+from herd_marl.registry import Clip, EnvEntry, Infos, Metric, TaskBenchmark, first_info_with
 from herd_marl.tasks.layout import fill_tables
 from herd_marl.tasks.tracking import (
     OBSERVATION,
@@ -128,7 +128,15 @@ from herd_marl.tasks.tracking import (
     TrackingTask,
 )
 
-__all__ = ["ENTRY", "env", "parallel_env", "raw_env", "torchrl_env", "vector_env"]
+__all__ = [
+    "ENTRY",
+    "env",
+    "parallel_env",
+    "raw_env",
+    "torchrl_env",
+    "tracking_outcome",
+    "vector_env",
+]
 
 NAME = "tracking_v0"
 
@@ -162,6 +170,16 @@ raw_env, env = aec_factories(parallel_env, __doc__)
 vector_env = vector_factory(parallel_env, NAME)
 torchrl_env = torchrl_factory(vector_env, NAME)
 
+
+def tracking_outcome(infos: Infos) -> str:
+    """``on target`` or ``off target`` now, and the share of the steps so far on target."""
+    info = first_info_with(infos, "tracked")
+    if info is None:
+        return ""
+    state = "on target" if info["tracked"] else "off target"
+    return f"{state} ({info['tracked_fraction']:.0%} of steps)"
+
+
 ENTRY = EnvEntry(
     task=TrackingTask,
     params=TrackingParams,
@@ -182,6 +200,7 @@ ENTRY = EnvEntry(
         ),
     ),
     order=1,
+    clip=Clip({"num_trackers": 3}, 0, 160, tracking_outcome),
 )
 """The first follow-up task; its variant and memory run add distractor sheep and a second
 tracker, which the defaults leave out. The benchmark's metric is the task's own,
