@@ -44,7 +44,8 @@ class PymunkBatch:
 
     Attributes:
         worlds: sub-env i's pymunk world.
-        pos, vel: (B, n, 2) body positions (m) and velocities (m/s), groups in order.
+        pos: (B, n, 2) body positions (m), groups in order.
+        vel: (B, n, 2) body velocities (m/s).
         bias: (B, n, 2) zeros: pymunk keeps its overlap correction inside its space.
         escapes: (B,) bodies projected back inside the wall since the last :meth:`clear`.
         hits: (B, n) 1 where body k >= split touched a body below split in the last step.

@@ -25,12 +25,14 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ENV_PACKAGE",
+    "Clip",
     "EnvEntry",
     "Heuristic",
     "Metric",
     "RegisteredEnv",
     "TaskBenchmark",
     "discover",
+    "first_info_with",
     "module_names",
 ]
 
