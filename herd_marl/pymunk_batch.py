@@ -37,7 +37,7 @@ class PymunkBatch:
     Args:
         world_params: the world of every sub-env.
         groups: the body groups, in the order of the arrays' bodies.
-        sizes: how many bodies each group holds, by name.
+        slices: each group's slice of the arrays' bodies, by name (those of the rules).
         num_envs: B.
         split: record contacts between the bodies below this index and those from it on (0:
             none); it must fall between two groups.
@@ -55,17 +55,13 @@ class PymunkBatch:
         self,
         world_params: WorldParams,
         groups: Sequence[BodyGroup],
-        sizes: Mapping[str, int],
+        slices: Mapping[str, slice],
         num_envs: int,
         split: int = 0,
     ) -> None:
         self.worlds = [World(world_params, groups) for _ in range(num_envs)]
-        self.slices: dict[str, slice] = {}
-        start = 0
-        for group in groups:
-            self.slices[group.name] = slice(start, start + sizes[group.name])
-            start += sizes[group.name]
-        n = start
+        self.slices = dict(slices)
+        n = max((part.stop for part in self.slices.values()), default=0)
         self.pos = np.zeros((num_envs, n, 2))
         self.vel = np.zeros((num_envs, n, 2))
         self.bias = np.zeros((num_envs, n, 2))

@@ -107,7 +107,13 @@ def test_a_split_inside_a_body_group_is_refused():
     env = hunting_v0.parallel_env(num_hunters=2)
     task = env.task
     with pytest.raises(ValueError, match="split=1 falls inside a body group"):
-        PymunkBatch(task.world_params, task.body_groups(), {"herder": 2, "sheep": 5}, 1, split=1)
+        PymunkBatch(
+            task.world_params,
+            task.body_groups(),
+            {"herder": slice(0, 2), "sheep": slice(2, 7)},
+            1,
+            split=1,
+        )
 
 
 def test_a_task_run_by_its_rules_names_the_per_world_hooks_it_does_not_implement():

@@ -96,7 +96,7 @@ class BatchRules(ABC):
             model = ContactModel.of_world(np.array(radius), np.array(mass), wp)
             self.physics: CircleBatch | PymunkBatch = CircleBatch(model, num_envs, split)
         elif physics == "pymunk":
-            self.physics = PymunkBatch(wp, groups, sizes, num_envs, split)
+            self.physics = PymunkBatch(wp, groups, self.slices, num_envs, split)
         else:
             raise ValueError(f"physics={physics!r} is invalid: expected 'pymunk' or 'numba'")
         self.desired_velocities = np.zeros_like(self.physics.pos)
