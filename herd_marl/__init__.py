@@ -7,13 +7,6 @@ __version__ = "0.1.0"
 
 __all__ = ["HerdMarlEnv", "__version__", "herding_v0"]
 
-import gymnasium as _gymnasium
+from herd_marl.registry import register_gymnasium as _register_gymnasium
 
-for _task in ("Herding", "Tracking", "Hunting"):
-    _gymnasium.register(
-        id=f"herd_marl/Single{_task}-v0",
-        entry_point=f"herd_marl.wrappers.single_agent:Single{_task}Env",
-        vector_entry_point=f"herd_marl.wrappers.vector:Single{_task}VectorEnv",
-        max_episode_steps=400,
-    )
-del _task
+_register_gymnasium()  # herd_marl/Single<Task>-v<k> for every env module

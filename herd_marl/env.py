@@ -1,8 +1,9 @@
 """One generic PettingZoo ``ParallelEnv`` that runs any :class:`~herd_marl.tasks.base.Task`.
 
 The env owns the PettingZoo contract (agents, spaces, seeding, validation, truncation,
-rendering) and the world; the task owns the rules. Versioned public modules under
-``herd_marl.envs`` build it for one task each.
+rendering); the task owns the rules, as batched kernels (:meth:`Task.batch_rules`), which the
+env runs over one sub-env on a pymunk world: the vector env runs the same rules over B. Versioned
+public modules under ``herd_marl.envs`` build it for one task each.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from pettingzoo import ParallelEnv
 
 from herd_marl.actions import ActionType, make_action_type
 from herd_marl.render import Renderer
-from herd_marl.tasks.base import Drive, Outcome, Role, Task
+from herd_marl.tasks.base import Outcome, Role, Task
 from herd_marl.tasks.batch import BatchRules
 from herd_marl.world import World
 
@@ -105,23 +106,15 @@ class HerdMarlEnv(ParallelEnv):
         self._validators = {
             a: self._action_types[self._role_of[a].prefix].validate for a in self.possible_agents
         }
-        self._drive_key: tuple[int, list[str]] | None = None
-        self._drive_plan: list[Drive] = []
+        self._live_key: list[str] | None = None
         self._live_set: frozenset[str] = frozenset()
-        self.episode: BatchRules | None = task.batch_rules(
-            1, self._action_types, _NEVER, physics="pymunk"
-        )
-        """The task's batched rules over this one sub-env on pymunk, which run the env (None:
-        a task that runs through its per-world hooks)."""
-        if self.episode is None:
-            self._world = World(task.world_params, task.body_groups())
-            task.configure_world(self._world)
-        else:
-            self._world = self.episode.physics.worlds[0]  # type: ignore[union-attr]
-            self._actions = {
-                role.prefix: self._action_types[role.prefix].batch(1, role.count)
-                for role in self._roles
-            }
+        self.episode: BatchRules = task.batch_rules(1, self._action_types, _NEVER, physics="pymunk")
+        """The task's batched rules over this one sub-env on pymunk, which run the env."""
+        self._world: World = self.episode.physics.worlds[0]  # type: ignore[union-attr]
+        self._actions = {
+            role.prefix: self._action_types[role.prefix].batch(1, role.count)
+            for role in self._roles
+        }
 
     @property
     def world(self) -> World:
@@ -131,8 +124,6 @@ class HerdMarlEnv(ParallelEnv):
     def body_positions(self) -> dict[str, NDArray[np.float64]]:
         """Every body group's positions (n, 2) by name, each group's bodies in their original
         order (a body taken out of the world, a captured prey, parked far outside it)."""
-        if self.episode is None:
-            return self._world.positions_by_group()
         pos = self.episode.physics.pos[0]
         return {name: pos[part] for name, part in self.episode.slices.items()}
 
@@ -176,15 +167,9 @@ class HerdMarlEnv(ParallelEnv):
             )
         self.agents = self.possible_agents[:]
         self._cycles = 0
-        if self.episode is None:
-            positions = self.task.start_positions(self.np_random, options)
-            self.world.reset(positions)
-            self.task.on_reset(self.world, self.np_random)
-            outcome = self.task.evaluate(self.world, self.agents, first=True)
-        else:
-            self.episode.set_generator(0, self.np_random)
-            self.episode.reset([0], [options])
-            outcome = self._outcome(self.agents)
+        self.episode.set_generator(0, self.np_random)
+        self.episode.reset([0], [options])
+        outcome = self._outcome(self.agents)
         self._was_reset = True
         if self.render_mode == "human":
             self.render()  # the window shows the start, not only the states after a step
@@ -208,23 +193,16 @@ class HerdMarlEnv(ParallelEnv):
         """
         if not self._was_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
-        drives = self._drives() if self.episode is None else self._live()
+        self._live()
         canonical = self._validate(actions)
         if not self.agents:
             return {}, {}, {}, {}, {}
-        if self.episode is None:
-            world = self.world
-            task = self.task
-            world.step(task.desired_velocities(world, drives, canonical, self.np_random))
-            task.after_step(world, self.np_random)
-            outcome = task.evaluate(world, self.agents, first=False)
-        else:
-            for prefix, names in self._names:
-                row = self._actions[prefix][0]
-                for i, agent in enumerate(names):
-                    row[i] = canonical.get(agent, 0)
-            self.episode.advance(self._actions)
-            outcome = self._outcome(self.agents)
+        for prefix, names in self._names:
+            row = self._actions[prefix][0]
+            for i, agent in enumerate(names):
+                row[i] = canonical.get(agent, 0)
+        self.episode.advance(self._actions)
+        outcome = self._outcome(self.agents)
         self._cycles += 1
         truncated = self.max_cycles is not None and self._cycles >= self.max_cycles
         truncations = dict.fromkeys(self.agents, truncated)
@@ -244,7 +222,6 @@ class HerdMarlEnv(ParallelEnv):
     def _outcome(self, agents: list[str]) -> Outcome:
         """What the rules of :attr:`episode` hold for ``agents`` after a reset or a step."""
         rules = self.episode
-        assert rules is not None
         wanted = set(agents)
         observations: dict[str, NDArray[np.float32]] = {}
         rewards: dict[str, float] = {}
@@ -260,40 +237,14 @@ class HerdMarlEnv(ParallelEnv):
                     terminations[agent] = done[i]
         return Outcome(observations, rewards, terminations, rules.infos(0, agents))
 
-    def _drives(self) -> list[Drive]:
-        """How each role's live agents drive their bodies; rebuilt only when the live agents
-        or the world's bodies change (agents die, bodies are removed, a reset)."""
-        key = (self.world.generation, self.agents)
-        if self._drive_key != key:
-            self._drive_key = (self.world.generation, list(self.agents))
+    def _live(self) -> None:
+        """Bring the set of live agents, which :meth:`_validate` checks against, up to date."""
+        if self._live_key != self.agents:
+            self._live_key = list(self.agents)
             self._live_set = frozenset(self.agents)
-            self._drive_plan = []
-            for role in self._roles:
-                live = [a for a in self.agents if self._role_of[a] is role]
-                if not live:
-                    continue
-                rows = [self.task.agent_body(a)[1] for a in live]
-                in_order = rows == list(range(self.world.count(role.group)))
-                self._drive_plan.append(
-                    Drive(
-                        role.group,
-                        live,
-                        self._action_types[role.prefix],
-                        rows,
-                        None if in_order else np.array(rows, dtype=np.intp),
-                    )
-                )
-        return self._drive_plan
-
-    def _live(self) -> list[Drive]:
-        """Bring the set of live agents up to date (the rules drive every body themselves)."""
-        if self._drive_key is None or self._drive_key[1] != self.agents:
-            self._drive_key = (0, list(self.agents))
-            self._live_set = frozenset(self.agents)
-        return []
 
     def _validate(self, actions: Mapping[str, Any]) -> dict[str, Any]:
-        """Check ``actions`` against the live agents (``_drives`` brought their set up to date)
+        """Check ``actions`` against the live agents (``_live`` brought their set up to date)
         and return their canonical values."""
         if type(actions) is dict and actions.keys() == self._live_set:
             # the common case, one action per live agent: only the actions need checking
@@ -323,9 +274,7 @@ class HerdMarlEnv(ParallelEnv):
     # ------------------------------------------------------------------ extras
     def state(self) -> NDArray[np.float32]:
         """The global state (an element of ``state_space``), documented by the task."""
-        if self.episode is not None:
-            return self.episode.state()[0]
-        return self.task.state(self.world)
+        return self.episode.state()[0]
 
     def render(self) -> NDArray[np.uint8] | None:
         """Draw the world: an H x W x 3 uint8 frame ("rgb_array"), a window ("human")."""

@@ -6,8 +6,10 @@ version module ``herd_marl/envs/<task>_v<k>.py`` (``parallel_env``, ``env``, ``r
 specification as docstring, and an :class:`EnvEntry` named ``ENTRY``). Every module of
 ``herd_marl.envs`` whose name does not start with ``_`` is found with ``pkgutil``
 (:func:`discover`), so no list of envs is kept anywhere: the all-env tests, the golden digests,
-the tasks benchmark (``benchmarks.tasks``) and the memory-growth figure of
-``benchmarks.throughput`` read the entries and cover a new module without an edit.
+the tasks benchmark (``benchmarks.tasks``), the memory-growth figure of
+``benchmarks.throughput``, the Gymnasium ids (:func:`register_gymnasium`) and the BenchMARL tasks
+(:mod:`herd_marl.wrappers.benchmarl_task`) read the entries and cover a new module without an
+edit.
 """
 
 from __future__ import annotations
@@ -32,8 +34,10 @@ __all__ = [
     "RegisteredEnv",
     "TaskBenchmark",
     "discover",
+    "find",
     "first_info_with",
     "module_names",
+    "register_gymnasium",
 ]
 
 ENV_PACKAGE = "herd_marl.envs"
@@ -174,6 +178,22 @@ class RegisteredEnv:
         """``module.parallel_env(**kwargs)``."""
         return self.module.parallel_env(**kwargs)  # type: ignore[no-any-return]
 
+    @property
+    def gymnasium_id(self) -> str:
+        """The id of its one-agent Gymnasium env: ``herd_marl/Single<Task>-v<k>`` for the module
+        ``<task>_v<k>`` (``herding_v0``: ``herd_marl/SingleHerding-v0``)."""
+        stem, _, version = self.name.rpartition("_v")
+        title = "".join(part.capitalize() for part in stem.split("_"))
+        return f"herd_marl/Single{title}-v{version}"
+
+    @property
+    def task_name(self) -> str:
+        """Its member of the BenchMARL task enum: the task's name in capitals for a ``_v0``
+        module (``HERDING``), the module's name in capitals for a later version
+        (``HUNTING_V1``)."""
+        stem, _, version = self.name.rpartition("_v")
+        return (stem if version == "0" else self.name).upper()
+
 
 def module_names(path: Iterable[str]) -> list[str]:
     """The public modules (names not starting with ``_``) in the package folders ``path``,
@@ -205,3 +225,38 @@ def discover() -> dict[str, RegisteredEnv]:
         found.append(RegisteredEnv(name, module, entry))
     found.sort(key=lambda env: (env.entry.order, env.name))
     return {env.name: env for env in found}
+
+
+def find(name: str) -> RegisteredEnv:
+    """The discovered env module called ``name`` (``"herding_v0"``).
+
+    Raises:
+        ValueError: no env module has that name; the message lists those that do.
+    """
+    found = discover()
+    if name not in found:
+        raise ValueError(f"env_module={name!r} is not an env module: expected one of {list(found)}")
+    return found[name]
+
+
+def register_gymnasium() -> list[str]:
+    """Register every discovered env's one-agent Gymnasium env under its
+    :attr:`RegisteredEnv.gymnasium_id` (``gymnasium.make``: one env on its PettingZoo env;
+    ``gymnasium.make_vec``: a batch on its vector env; episodes of 400 steps), skipping ids
+    already registered; returns the ids. Importing :mod:`herd_marl` calls it; call it again
+    after adding an env module at run time."""
+    import gymnasium
+
+    ids = []
+    for registered in discover().values():
+        ids.append(registered.gymnasium_id)
+        if registered.gymnasium_id in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=registered.gymnasium_id,
+            entry_point="herd_marl.wrappers.single_agent:SingleAgentEnv",
+            vector_entry_point="herd_marl.wrappers.vector:SingleAgentVectorEnv",
+            max_episode_steps=400,
+            kwargs={"env_module": registered.name},
+        )
+    return ids

@@ -21,8 +21,7 @@ B = 1), and steps them together with the array API of ``herding_v0.vector_env``:
 Two backends, the two physics of the rules:
 
 * ``backend="pymunk"`` (the default): one pymunk world per sub-env, each sub-env bit for bit the
-  PettingZoo env; a step costs about what B PettingZoo steps cost. (A task without batched
-  rules, run by its per-world hooks, gets this backend as B PettingZoo envs.)
+  PettingZoo env; a step costs about what B PettingZoo steps cost.
 * ``backend="numba"``: the compiled circle physics, on all cores. Starts and random draws are
   the PettingZoo env's, from the same Generators in the same order; the physics is the circle
   physics (exact circular wall, contacts not warm-started), so trajectories follow the pymunk
@@ -49,70 +48,6 @@ BACKENDS = ("pymunk", "numba")
 Batch = NDArray[Any] | dict[str, NDArray[Any]]
 
 
-class _EnvBatch:
-    """The pymunk backend of a task without batched rules: B PettingZoo envs behind the array
-    interface of :class:`~herd_marl.tasks.batch.BatchRules` (observations, rewards and
-    terminations per role; an agent that left its episode keeps a zero row, terminated)."""
-
-    def __init__(self, envs: list[HerdMarlEnv], roles: list[Role]) -> None:
-        self.envs = envs
-        self.roles = roles
-        b = len(envs)
-        first = envs[0]
-        self.observations = {
-            r.prefix: np.zeros(
-                (b, r.count, *first.observation_space(r.agents[0]).shape), dtype=np.float32
-            )
-            for r in roles
-        }
-        self.rewards = {r.prefix: np.zeros((b, r.count), dtype=np.float32) for r in roles}
-        self.terminations = {r.prefix: np.zeros((b, r.count), dtype=np.bool_) for r in roles}
-
-    def set_generator(self, b: int, rng: np.random.Generator) -> None:
-        self.envs[b].np_random = rng
-
-    def reset(self, rows: list[int], options: list[Mapping[str, Any]]) -> None:
-        for b, opts in zip(rows, options, strict=True):
-            current, _ = self.envs[b].reset(options=dict(opts) or None)
-            self._write(b, current)
-            for role in self.roles:
-                self.terminations[role.prefix][b] = False
-
-    def step(self, actions: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[np.bool_]]:
-        truncated = {p: np.zeros_like(t) for p, t in self.terminations.items()}
-        for b, env in enumerate(self.envs):
-            live = list(env.agents)
-            step_actions = {}
-            for role in self.roles:
-                for i, agent in enumerate(role.agents):
-                    if agent in env.agents:
-                        step_actions[agent] = actions[role.prefix][b, i]
-            current, reward, term, trunc, _ = env.step(step_actions)
-            for role in self.roles:
-                for i, agent in enumerate(role.agents):
-                    if agent in reward:
-                        self.rewards[role.prefix][b, i] = reward[agent]
-                        self.terminations[role.prefix][b, i] = term[agent]
-                        truncated[role.prefix][b, i] = trunc[agent]
-                    else:
-                        self.rewards[role.prefix][b, i] = 0.0
-                        if agent not in live:  # left in an earlier step
-                            self.terminations[role.prefix][b, i] = True
-            self._write(b, current)
-        return truncated
-
-    def _write(self, b: int, current: Mapping[str, NDArray[np.float32]]) -> None:
-        """Sub-env b's observations by agent into the role arrays (an agent that left in this
-        step: its last one; an agent out of its episode: zeros)."""
-        for role in self.roles:
-            for i, agent in enumerate(role.agents):
-                row = current.get(agent)
-                self.observations[role.prefix][b, i] = 0.0 if row is None else row
-
-    def state(self) -> NDArray[np.float32]:
-        return np.stack([env.state() for env in self.envs])
-
-
 class TaskVectorEnv:
     """B sub-envs of one task stepped together (module docstring).
 
@@ -120,7 +55,7 @@ class TaskVectorEnv:
         make_env: builds one sub-env (a PettingZoo env of the task, ``render_mode=None``).
         num_envs: B >= 1.
         seed: seeds every sub-env's Generator (None: fresh entropy).
-        backend: ``"pymunk"`` (the only backend of these tasks).
+        backend: ``"pymunk"`` or ``"numba"`` (module docstring).
 
     Attributes:
         record_final_state: when True, every step's infos also hold ``final_state`` (B, S),
@@ -154,23 +89,12 @@ class TaskVectorEnv:
         self.state_space: spaces.Box = first.state_space
         self.max_cycles = first.max_cycles
         self._option_keys = frozenset(first.task.option_keys)
-        self._batch: _EnvBatch | BatchRules
-        rules = first.task.batch_rules(
+        self._batch: BatchRules = first.task.batch_rules(
             self.num_envs,
             first.action_types,
             np.iinfo(np.int64).max if first.max_cycles is None else first.max_cycles,
             physics=backend,
         )
-        if rules is None and backend == "pymunk":  # a task run by its per-world hooks
-            envs = [first] + [make_env() for _ in range(self.num_envs - 1)]
-            self._batch = _EnvBatch(envs, self.roles)
-        else:
-            if rules is None:
-                raise ValueError(
-                    f"backend='numba' is not available for the {first.task.name} task (it has "
-                    "no batched rules): use backend='pymunk'"
-                )
-            self._batch = rules
         self._was_reset = False
         self._closed = False
         self._seed_all(seed)
@@ -359,10 +283,7 @@ class TaskVectorEnv:
         return self._batch.state()
 
     def close(self) -> None:
-        """Close every sub-env; the env cannot be reset or stepped after."""
-        if isinstance(self._batch, _EnvBatch):
-            for env in self._batch.envs:
-                env.close()
+        """Close the env; it cannot be reset or stepped after (both raise ``RuntimeError``)."""
         self._closed = True
 
     def _check_open(self, call: str) -> None:

@@ -52,13 +52,11 @@ from herd_marl.tasks.herding import (
     herder_velocities_one,
     herding_observation,
     herding_observation_parallel,
-    herding_velocities,
-    herding_velocities_parallel,
     observe_one,
     team_reward,
 )
+from herd_marl.tasks.herding_batch import HerdingBatch
 from herd_marl.vector_starts import StartRules, sample_starts
-from herd_marl.world import World
 
 __all__ = ["BACKENDS", "HerdingVectorEnv"]
 
@@ -230,26 +228,6 @@ def _score_one(
         info[2, b, i] = obs[b, i, _THETA]
 
 
-def _score(
-    obs: FloatArray,
-    d2: FloatArray,
-    score: HerdingScore,
-    max_cycles: int,
-    prev_d2: FloatArray,
-    cycles: NDArray[np.int64],
-    reward: NDArray[np.float32],
-    flags: NDArray[np.bool_],
-    success: NDArray[np.bool_],
-    info: FloatArray,
-) -> None:  # pragma: no cover - compiled
-    """:func:`_score_one` for every sub-env (the pymunk backend's step)."""
-    for b in prange(d2.shape[0]):
-        _score_one(b, obs, d2, score, max_cycles, prev_d2, cycles, reward, flags, success, info)
-
-
-_score_serial, _score_parallel = njit_batched(_score)
-
-
 def _positive_int(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
         raise ValueError(f"{name}={value!r} is invalid: expected an integer >= 1")
@@ -300,19 +278,33 @@ class HerdingVectorEnv:
         self.num_sheep = n = task.num_sheep
         self.obs_size = task.obs_size
         self.dt = wp.dt
-        self.single_observation_space: spaces.Box = task.observation_space(task.roles()[0])
+        self.roles = task.roles()
+        """The task's roles of learnable agents (one: the herders)."""
+        self.single_observation_space: spaces.Box = task.observation_space(self.roles[0])
         self.single_action_space: spaces.Space = self._actions.space
         self.state_space: spaces.Box = task.state_space()
         b = self.num_envs
-        self._pos = np.zeros((b, m + n, 2))
-        self._vel = np.zeros((b, m + n, 2))
+        self._batch: HerdingBatch | None = None
+        """The pymunk backend: the task's batched rules over B pymunk worlds, whose arrays
+        the env's are (the numba backend has arrays of its own and the fused kernel)."""
+        if backend == "pymunk":
+            batch = self._batch = task.batch_rules(
+                b, {"herder": self._actions}, self.max_cycles, physics="pymunk"
+            )
+            self._pos, self._vel = batch.physics.pos, batch.physics.vel
+            self._obs, self._obs32 = batch.obs, batch.observations["herder"]
+            self._d2, self._prev_d2 = batch.d2, batch.prev_d2
+            self._cycles, self._escapes = batch.cycles, batch.physics.escapes
+        else:
+            self._pos = np.zeros((b, m + n, 2))
+            self._vel = np.zeros((b, m + n, 2))
+            self._obs = np.zeros((b, m, self.obs_size))
+            self._obs32 = np.zeros((b, m, self.obs_size), dtype=np.float32)
+            self._d2 = np.zeros(b)
+            self._prev_d2 = np.zeros(b)
+            self._cycles = np.zeros(b, dtype=np.int64)
+            self._escapes = np.zeros(b, dtype=np.int64)
         self._bias = np.zeros((b, m + n, 2))
-        self._obs = np.zeros((b, m, self.obs_size))
-        self._obs32 = np.zeros((b, m, self.obs_size), dtype=np.float32)
-        self._d2 = np.zeros(b)
-        self._prev_d2 = np.zeros(b)
-        self._cycles = np.zeros(b, dtype=np.int64)
-        self._escapes = np.zeros(b, dtype=np.int64)
         self._dist = np.zeros((b, n))
         self._field = task.behaviour.kernel_args
         self._all = np.arange(b, dtype=np.intp)
@@ -336,9 +328,6 @@ class HerdingVectorEnv:
             self._lane_escapes = np.zeros((groups, width), dtype=np.int64)
             self._pairs = np.zeros((groups, model.capacity, 2), dtype=np.int64)
             self._data = np.zeros((groups, model.capacity, 6))
-        else:
-            self._worlds = [World(wp, task.body_groups()) for _ in range(b)]
-            self._desired = np.zeros((b, m + n, 2))
         self._was_reset = False
         self._closed = False
 
@@ -372,6 +361,8 @@ class HerdingVectorEnv:
             np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy, spawn_key=(i,))))
             for i in range(self.num_envs)
         ]
+        if self._batch is not None:
+            self._batch.rngs = self._rngs
 
     # ------------------------------------------------------------------ reading
     @property
@@ -489,14 +480,13 @@ class HerdingVectorEnv:
             fix_herders="herder_positions" in fixed,
             exact=exact,
         )
+        if self._batch is not None:  # the worlds rebuilt at the starts, observed
+            self._batch.place(envs)
+            return
         self._vel[envs] = 0.0
         self._bias[envs] = 0.0
         self._cycles[envs] = 0
         self._escapes[envs] = 0
-        if self.backend == "pymunk":
-            for b in envs.tolist():
-                self._worlds[b].reset({"herder": self._pos[b, :m], "sheep": self._pos[b, m:]})
-                self._read_world(b)
         self._observe(envs)
         self._prev_d2[envs] = self._d2[envs]
 
@@ -516,15 +506,6 @@ class HerdingVectorEnv:
             self._obs32,
             self._d2,
         )
-
-    def _read_world(self, b: int) -> None:
-        world = self._worlds[b]
-        m = self.num_herders
-        self._pos[b, :m] = world.herder_positions
-        self._pos[b, m:] = world.sheep_positions
-        self._vel[b, :m] = world.herder_velocities
-        self._vel[b, m:] = world.sheep_velocities
-        self._escapes[b] = world.escapes
 
     # ------------------------------------------------------------------ stepping
     def step(
@@ -711,41 +692,23 @@ class HerdingVectorEnv:
     def _step_pymunk(
         self, indices: NDArray[np.int64], moves: FloatArray, outcome: tuple[Any, ...]
     ) -> None:
-        a = self._actions
-        m = self.num_herders
-        kernel = (
-            herding_velocities_parallel if self.num_envs >= PARALLEL_FROM else (herding_velocities)
-        )
-        kernel(
-            self._pos[:, :m],
-            self._pos[:, m:],
-            a.kind,
-            indices,
-            moves,
-            a.table,
-            a.coefficients,
-            self._field,
-            self._desired,
-        )
-        for b, world in enumerate(self._worlds):
-            world.step({"herder": self._desired[b, :m], "sheep": self._desired[b, m:]})
-            self._read_world(b)
-        self._observe(self._all)
-        kernel = _score_parallel if self.num_envs >= PARALLEL_FROM else _score_serial
-        kernel(
-            self._obs,
-            self._d2,
-            self.task.score,
-            self.max_cycles,
-            self._prev_d2,
-            self._cycles,
-            *outcome,
-        )
+        batch = self._batch
+        assert batch is not None
+        batch.advance({"herder": moves if self._actions.kind == CONTINUOUS else indices})
+        rewards, flags, success, info = outcome
+        rewards[:] = batch.rewards["herder"]
+        success[:] = batch.success
+        flags[0] = success[:, None]
+        flags[1] = (self._cycles >= self.max_cycles)[:, None]
+        info[0] = self._obs[:, :, _D1]
+        info[1] = self._d2[:, None]
+        info[2] = self._obs[:, :, _THETA]
 
     def close(self) -> None:
         """Release the sub-envs' worlds (pymunk backend); the env cannot be reset or stepped
         after (both raise ``RuntimeError``). Closing twice is harmless."""
-        self._worlds = []
+        if self._batch is not None:
+            self._batch.physics.worlds.clear()  # type: ignore[union-attr]
         self._closed = True
 
     def _check_open(self, call: str) -> None:

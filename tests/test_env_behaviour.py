@@ -6,7 +6,6 @@ import warnings
 
 import numpy as np
 import pytest
-from _rollout import rollout_digest
 
 from herd_marl.envs import herding_v0
 from herd_marl.features import herding_features, spread
@@ -235,31 +234,45 @@ def test_any_number_of_herders_observations_stay_finite(num_herders, action_type
 
 @pytest.mark.parametrize("action_type", ["abstract", "concrete", "continuous"])
 @pytest.mark.parametrize(("num_herders", "num_sheep"), [(1, 5), (3, 10)])
-def test_compiled_step_equals_the_per_env_hooks(action_type, num_herders, num_sheep):
-    """The herding task's batched kernel (here with a batch of one) gives the trajectory of the
-    generic per-env hooks a plain-numpy task uses (reference points, scripted field, action
-    decoding), bit for bit."""
-    kwargs = {"num_herders": num_herders, "num_sheep": num_sheep, "action_type": action_type}
-    compiled, hooks = herding_v0.parallel_env(**kwargs), herding_v0.parallel_env(**kwargs)
-    task = hooks.unwrapped.task
-    calls = []
+def test_the_compiled_step_decodes_as_the_action_type_about_the_reference_points(
+    action_type, num_herders, num_sheep
+):
+    """The herding rules' compiled step moves the herders as the role's action type decodes
+    their actions about the task's reference points (the flock's COM) and the sheep by the
+    paper's field: the two plain-numpy statements a task written without kernels uses."""
+    env = herding_v0.parallel_env(
+        num_herders=num_herders, num_sheep=num_sheep, action_type=action_type
+    )
+    env.reset(seed=4)
+    base = env.unwrapped
+    rules, task = base.episode, base.task
+    actions = base.action_types["herder"]
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        chosen = {a: env.action_space(a).sample() for a in env.agents}
+        bodies = base.body_positions()
+        canonical = [actions.validate(a, chosen[a]) for a in env.agents]
+        herders = actions.velocities(
+            canonical, bodies["herder"], task.reference_points(bodies, env.agents)
+        )
+        sheep = task.behaviour(
+            bodies["sheep"], rules.physics.vel[0, num_herders:], bodies["herder"], rng
+        )
+        env.step(chosen)
+        if not env.agents:
+            break
+        assert np.array_equal(rules.desired_velocities[0, :num_herders], herders)
+        np.testing.assert_allclose(
+            rules.desired_velocities[0, num_herders:], sheep, rtol=0, atol=1e-12
+        )
 
-    def decline(drives):
-        calls.append(drives)
-        return None
 
-    task._kernel_args = decline
-    assert rollout_digest(compiled, 4, 900) == rollout_digest(hooks, 4, 900)
-    assert calls  # the task was asked for its kernel and took the per-env hooks
-
-
-def test_custom_flocks_take_the_per_env_hooks():
+def test_a_custom_flock_moves_the_sheep():
     class Still:
         def __call__(self, sheep, sheep_velocities, herders, rng):
             return np.zeros_like(sheep)
 
     env = herding_v0.parallel_env(behaviour=Still())
     env.reset(seed=0)
-    assert env.unwrapped.task._kernel_args(env.unwrapped._drives()) is None
     env.step({"herder_0": 0})
     assert np.array_equal(env.unwrapped.world.sheep_velocities, np.zeros((5, 2)))

@@ -5,6 +5,7 @@ vector envs on the numba backend (spaces, dtypes, same-step autoreset, seeding).
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import gymnasium
@@ -15,23 +16,18 @@ from gymnasium.vector.utils import batch_space
 
 import herd_marl  # noqa: F401  (registers the envs)
 from herd_marl.envs import hunting_v0, tracking_v0
-from herd_marl.wrappers.vector import SingleHuntingVectorEnv, SingleTrackingVectorEnv
+from herd_marl.wrappers.vector import SingleAgentVectorEnv
 
 CASES = {
-    "herd_marl/SingleTracking-v0": (
-        tracking_v0,
-        "num_trackers",
-        "tracker_0",
-        SingleTrackingVectorEnv,
-    ),
-    "herd_marl/SingleHunting-v0": (hunting_v0, "num_hunters", "hunter_0", SingleHuntingVectorEnv),
+    "herd_marl/SingleTracking-v0": (tracking_v0, "num_trackers", "tracker_0"),
+    "herd_marl/SingleHunting-v0": (hunting_v0, "num_hunters", "hunter_0"),
 }
 
 
 @pytest.mark.parametrize("env_id", sorted(CASES))
 @pytest.mark.parametrize("action_type", ["abstract", "continuous"])
 def test_check_env_is_clean_and_the_values_are_the_parallel_envs(env_id, action_type):
-    module, team, agent, _ = CASES[env_id]
+    module, team, agent = CASES[env_id]
     env = gymnasium.make(env_id, action_type=action_type)
     assert env.spec.max_episode_steps == 400
     with warnings.catch_warnings(record=True) as caught:
@@ -57,11 +53,12 @@ def test_check_env_is_clean_and_the_values_are_the_parallel_envs(env_id, action_
 
 @pytest.mark.parametrize("env_id", sorted(CASES))
 def test_make_vec_batches_the_one_agent_env_on_numba_with_same_step_autoreset(env_id):
-    *_, cls = CASES[env_id]
+    _, team, _ = CASES[env_id]
     env = gymnasium.make_vec(
         env_id, num_envs=4, vectorization_mode="vector_entry_point", max_cycles=15
     )
-    assert isinstance(env, cls) and env.vector.backend == "numba"
+    assert isinstance(env, SingleAgentVectorEnv) and env.team == team
+    assert env.vector.backend == "numba"
     single = gymnasium.make(env_id)
     assert env.single_observation_space == single.observation_space
     assert env.observation_space == batch_space(single.observation_space, 4)
@@ -88,5 +85,6 @@ def test_make_vec_batches_the_one_agent_env_on_numba_with_same_step_autoreset(en
 
 
 def test_one_hunter_means_scripted_prey():
-    with pytest.raises(TypeError, match="learnable_prey must be False"):
-        gymnasium.make("herd_marl/SingleHunting-v0", learnable_prey=True)
+    for make in (gymnasium.make, functools.partial(gymnasium.make_vec, num_envs=2)):
+        with pytest.raises(TypeError, match=r"\['hunter_0', 'prey_0'.*needs exactly one"):
+            make("herd_marl/SingleHunting-v0", learnable_prey=True)

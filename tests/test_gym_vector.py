@@ -14,18 +14,18 @@ import pytest
 from gymnasium.vector.utils import batch_space
 
 import herd_marl  # noqa: F401  (registers the env)
-from herd_marl.wrappers.vector import AUTORESET_MODE, SingleHerdingVectorEnv
+from herd_marl.wrappers.vector import AUTORESET_MODE, SingleAgentVectorEnv, SingleHerdingVectorEnv
 
 ID = "herd_marl/SingleHerding-v0"
 D2 = 10
 """Index of d2 (COM-to-goal distance) in the observation."""
 
 
-def make(num_envs: int = 4, **kwargs: object) -> SingleHerdingVectorEnv:
+def make(num_envs: int = 4, **kwargs: object) -> SingleAgentVectorEnv:
     env = gymnasium.make_vec(
         ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
     )
-    assert isinstance(env, SingleHerdingVectorEnv)
+    assert isinstance(env, SingleAgentVectorEnv) and env.team == "num_herders"
     return env
 
 
@@ -114,7 +114,7 @@ def test_bad_input_is_refused():
     SingleHerdingVectorEnv.__new__(SingleHerdingVectorEnv).close_extras()
 
 
-def rollout(env: SingleHerdingVectorEnv, seed: int, steps: int) -> list[np.ndarray]:
+def rollout(env: SingleAgentVectorEnv, seed: int, steps: int) -> list[np.ndarray]:
     """Observations of ``steps`` steps of fixed pseudo-random actions after reset(seed)."""
     obs, _ = env.reset(seed=seed)
     actions = np.random.default_rng(123).integers(0, 6, size=(steps, env.num_envs))

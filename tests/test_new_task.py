@@ -6,14 +6,16 @@ into folders added to those two packages' ``__path__`` (where ``pkgutil`` and th
 look, exactly as for a file in the repository). The task file holds the rules, the parameter
 dataclass and the heuristic; the version module ``parallel_env`` and its ``ENTRY``. Then, with
 no other edit, the task is found by :func:`herd_marl.registry.discover`, passes PettingZoo's suite
-and every all-env check, gets golden cases, a memory-growth run, and a table and figure panel in
-``benchmarks.tasks``.
+and every all-env check, gets golden cases, a memory-growth run, a table and figure panel in
+``benchmarks.tasks``, a vector env on both backends, a TorchRL env, a Gymnasium id (one env and
+``make_vec``) and a BenchMARL task.
 """
 
 from __future__ import annotations
 
 import functools
 import importlib
+import importlib.util
 import json
 import sys
 import textwrap
@@ -414,3 +416,47 @@ def test_its_torchrl_env_passes_torchrls_check(reach_v0):
         env = reach_v0.torchrl_env(num_envs=2, seed=0, backend=backend)
         assert env.group_map == {"herder": ["herder_0", "herder_1"]}
         check_env_specs(env)
+
+
+def test_it_gets_a_gymnasium_id_and_a_vector_id(reach_v0):
+    import gymnasium
+
+    ids = herd_marl.registry.register_gymnasium()
+    assert "herd_marl/SingleReach-v0" in ids
+    try:
+        with pytest.raises(TypeError, match="exactly one agent; do not pass num_herders"):
+            gymnasium.make("herd_marl/SingleReach-v0", num_herders=1)
+        env = gymnasium.make("herd_marl/SingleReach-v0")
+        obs, _ = env.reset(seed=3)
+        parallel = reach_v0.parallel_env(num_herders=1, max_cycles=None)
+        first, _ = parallel.reset(seed=3)
+        np.testing.assert_array_equal(obs, first["herder_0"])
+        vector = gymnasium.make_vec("herd_marl/SingleReach-v0", num_envs=3)
+        batch, _ = vector.reset(seed=0)
+        assert batch.shape == (3, *env.observation_space.shape)
+        batch, rewards, *_ = vector.step(vector.action_space.sample())
+        assert rewards.shape == (3,) and np.isfinite(batch).all()
+    finally:
+        gymnasium.registry.pop("herd_marl/SingleReach-v0", None)
+
+
+def test_it_is_a_benchmarl_task(reach_v0):
+    pytest.importorskip(
+        "benchmarl", reason="extra 'benchmarl' not installed: pip install -e '.[benchmarl]'"
+    )
+    # the task enum is built from discover() when the module is imported: import it afresh
+    spec = importlib.util.find_spec("herd_marl.wrappers.benchmarl_task")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert [member.name for member in module.HerdMarlTask] == [
+        "HERDING",
+        "TRACKING",
+        "HUNTING",
+        "REACH",
+    ]
+    task = module.HerdMarlTask.REACH.get_task(config={"num_herders": 2, "max_cycles": 50})
+    env = task.get_env_fun(num_envs=2, continuous_actions=False, seed=0, device="cpu")()
+    assert task.group_map(env) == {"herder": ["herder_0", "herder_1"]}
+    assert task.max_steps(env) == 50
+    rollout = env.rollout(3)
+    assert rollout["next", "herder", "reward"].shape == (2, 3, 2, 1)

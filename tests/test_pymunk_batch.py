@@ -114,15 +114,3 @@ def test_a_split_inside_a_body_group_is_refused():
             1,
             split=1,
         )
-
-
-def test_a_task_run_by_its_rules_names_the_per_world_hooks_it_does_not_implement():
-    env = tracking_v0.parallel_env()
-    env.reset(seed=0)
-    for call in (
-        lambda: env.task.evaluate(env.world, env.agents, first=False),
-        lambda: env.task.state(env.world),
-        lambda: env.task.scripted_velocities(env.world, env.np_random),
-    ):
-        with pytest.raises(NotImplementedError, match=r"TrackingTask\.\w+ is a per-world hook"):
-            call()

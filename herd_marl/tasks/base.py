@@ -1,28 +1,14 @@
 """The task protocol: everything that makes one task differ from another on the shared world.
 
 A task (like an MPE scenario or a VMAS ``BaseScenario``) declares its body groups and its roles of
-learnable agents, samples start states, scripts the bodies no learner drives, and turns the world
-into observations, rewards, terminations and infos. The generic :class:`herd_marl.env.HerdMarlEnv`
-runs any task; a new task is a file under ``tasks/`` plus a versioned module under ``envs/``.
-
-A task runs one of two ways. A task with batched rules (:meth:`Task.batch_rules`, tracking and
-hunting) is run by them on every backend: the PettingZoo env is those rules over one sub-env on
-its pymunk world, the vector env the same rules over B sub-envs, so no rule is written twice.
-A task without them (herding today, or a new task in plain numpy) implements the per-world hooks
-below, which the PettingZoo env calls in this order:
-
-1. :meth:`Task.start_positions` at every reset: body positions for the world (uses the env's
-   Generator and the reset options).
-2. :meth:`Task.on_reset`, after the world is rebuilt: per-episode bookkeeping.
-3. Every step: :meth:`Task.desired_velocities` gives the velocity every body is driven at,
-   then the world steps, then :meth:`Task.after_step` (captures, removals: may change the world
-   and the live agents). Its default composes two per-env hooks, which a task written in plain
-   numpy implements: :meth:`Task.scripted_velocities` (sheep, targets, scripted prey) and
-   :meth:`Task.reference_points` (where each agent's discrete actions point), decoded by the
-   role's action type. A task with compiled rules overrides it instead (herding runs one
-   batched kernel, the same for one env and for the vector env).
-4. :meth:`Task.evaluate` after reset and after every step: observations, rewards,
-   terminations and infos of the live agents, computed once from the world.
+learnable agents, samples start states, and supplies its rules as batched kernels over B
+sub-envs (:meth:`Task.batch_rules`, a :class:`~herd_marl.tasks.batch.BatchRules`): what its
+scripted bodies do, how its agents' actions move their bodies, and what a step yields
+(observations, rewards, terminations, infos). Those rules run everywhere: the generic PettingZoo
+env (:class:`herd_marl.env.HerdMarlEnv`) is them over one sub-env on its pymunk world, the vector
+env the same rules over B sub-envs on either physics, so no rule is written twice. A new task is
+a file under ``tasks/`` (its task and its rules; plain numpy rules work, slower) plus a
+versioned module under ``envs/``.
 """
 
 from __future__ import annotations
@@ -38,13 +24,12 @@ from numpy.typing import NDArray
 
 from herd_marl.actions import ActionType
 from herd_marl.config import ActionParams, FlockParams, WorldParams
-from herd_marl.world import BodyGroup, World
+from herd_marl.world import BodyGroup
 
 if TYPE_CHECKING:
     from herd_marl.tasks.batch import BatchRules
 
 __all__ = [
-    "Drive",
     "Outcome",
     "Role",
     "Task",
@@ -55,13 +40,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-def _no_hook(task: Task, name: str) -> NotImplementedError:
-    return NotImplementedError(
-        f"{type(task).__name__}.{name} is a per-world hook, which a task run by its batched "
-        "rules (batch_rules) does not implement"
-    )
 
 
 @dataclass(frozen=True)
@@ -88,21 +66,6 @@ class Outcome:
     rewards: dict[str, float]
     terminations: dict[str, bool]
     infos: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Drive:
-    """The live agents of one role and the rows of their group's bodies they drive.
-
-    ``indices`` is None when the agents drive every body of the group in order (the common
-    case: no fancy indexing per step), else the rows as an index array.
-    """
-
-    group: str
-    agents: list[str]
-    action_type: ActionType
-    rows: list[int]
-    indices: NDArray[np.intp] | None
 
 
 def option_array(name: str, value: Any) -> FloatArray:
@@ -187,7 +150,7 @@ def check_positions(
 
 
 class Task(ABC):
-    """Base class of tasks; see the module docstring for the order of the hooks.
+    """Base class of tasks (module docstring).
 
     Args:
         world_params, flock_params, action_params: the shared parameters.
@@ -220,18 +183,12 @@ class Task(ABC):
     def state_space(self) -> spaces.Box:
         """The space of :meth:`state`."""
 
-    def configure_world(self, world: World) -> None:  # noqa: B027
-        """Called once after the world is built (e.g. to record contacts)."""
-
     # --------------------------------------------------------------- episode
     @abstractmethod
     def start_positions(
         self, rng: np.random.Generator, options: Mapping[str, Any]
     ) -> dict[str, FloatArray]:
         """Positions (n, 2) per body group for a new episode."""
-
-    def on_reset(self, world: World, rng: np.random.Generator) -> None:  # noqa: B027
-        """Per-episode bookkeeping after the world was rebuilt (optional)."""
 
     def agent_body(self, agent: str) -> tuple[str, int]:
         """The (group, current index) of the body that ``agent`` drives."""
@@ -249,73 +206,18 @@ class Task(ABC):
         from the bodies' ``positions`` by group (every body of a group in its original order;
         a removed one parked beyond :data:`~herd_marl.circle_physics.PARKED`)."""
 
-    def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
-        """Desired velocities of the bodies no learner drives, per group."""
-        raise _no_hook(self, "scripted_velocities")
-
-    def desired_velocities(
-        self,
-        world: World,
-        drives: Sequence[Drive],
-        actions: Mapping[str, Any],
-        rng: np.random.Generator,
-    ) -> dict[str, FloatArray] | FloatArray:
-        """Desired velocities (n, 2) per body group for this step (or, as :meth:`World.step`
-        also takes, one array of every body in group order).
-
-        ``drives`` say which live agents of each role drive which bodies, ``actions`` are their
-        canonical actions by agent name. The default asks :meth:`scripted_velocities` for the
-        bodies no learner drives and decodes each role's actions about its agents'
-        :meth:`reference_points`; a group left out is held at rest.
-        """
-        velocities = self.scripted_velocities(world, rng)
-        for drive in drives:
-            positions = world.positions(drive.group)
-            if drive.indices is not None:
-                positions = positions[drive.indices]
-            moved = drive.action_type.velocities(
-                [actions[a] for a in drive.agents],
-                positions,
-                self.reference_points(world.positions_by_group(), drive.agents),
-            )
-            if drive.indices is not None or drive.group in velocities:
-                # the role's live agents drive only some bodies of the group (or not in
-                # order), or the task scripts the group's other bodies: merge
-                merged = np.zeros((world.count(drive.group), 2))
-                if drive.group in velocities:
-                    merged[:] = velocities[drive.group]
-                merged[drive.rows] = moved
-                moved = merged
-            velocities[drive.group] = moved
-        return velocities
-
-    def after_step(self, world: World, rng: np.random.Generator) -> None:  # noqa: B027
-        """Rules applied after physics (captures, removals); optional."""
-
-    def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
-        """Observations, rewards, terminations and infos of ``agents``.
-
-        ``first`` is True right after reset (rewards then are ignored by the env).
-        """
-        raise _no_hook(self, "evaluate")
-
-    def state(self, world: World) -> NDArray[np.float32]:
-        """The global state vector (an element of :meth:`state_space`)."""
-        raise _no_hook(self, "state")
-
+    @abstractmethod
     def batch_rules(
         self,
         num_envs: int,
         action_types: Mapping[str, ActionType],
         max_cycles: int,
         physics: str = "numba",
-    ) -> BatchRules | None:
+    ) -> BatchRules:
         """The task's rules over B sub-envs as arrays
         (:class:`~herd_marl.tasks.batch.BatchRules`) on ``physics`` (``"pymunk"`` or
-        ``"numba"``), which run its PettingZoo env and both backends of its vector env; None
-        (the default): the task runs through its per-world hooks, on pymunk only."""
-        return None
+        ``"numba"``), which run its PettingZoo env and both backends of its vector env."""
 
     def draw(self, ax: Any, env: Any) -> None:  # noqa: B027
-        """Task-specific drawing (goal, radius) of ``env`` (its ``world`` and, for a task run
-        by batched rules, its ``episode``) on a matplotlib axis; optional."""
+        """Task-specific drawing (goal, radius) of ``env`` (its ``body_positions()`` and its
+        rules, ``env.episode``) on a matplotlib axis; optional."""

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from herd_marl.circle_physics import CircleBatch, ContactModel
+from herd_marl.flock import FieldConstants, PotentialField
 from herd_marl.pymunk_batch import PymunkBatch
 
 if TYPE_CHECKING:
@@ -142,6 +143,21 @@ class BatchRules(ABC):
     def infos(self, b: int, agents: Sequence[str]) -> dict[str, dict[str, Any]]:
         """The PettingZoo infos of sub-env b's ``agents`` after its last reset or step."""
 
+    def sheep_field(self, scripted: bool = True) -> tuple[FieldConstants, bool]:
+        """The constants of the compiled potential field (eq. 1-4) the task's sheep follow, and
+        whether they follow a behaviour of the task's own instead (``scripted`` False: no sheep
+        is scripted, as hunting's learnable prey; never custom). A custom behaviour's sheep
+        still get the compiled field in the kernels (its constants are then the task's
+        defaults), then :meth:`flock_velocities` overwrites their rows."""
+        behaviour = getattr(self.task, "behaviour", None)
+        custom = scripted and not isinstance(behaviour, PotentialField)
+        field = (
+            behaviour
+            if isinstance(behaviour, PotentialField)
+            else PotentialField(self.task.flock_params, self.task.world_params.arena_radius)
+        )
+        return field.kernel_args, custom
+
     def flock_velocities(self, b: int, rows: NDArray[np.intp] | slice) -> FloatArray:
         """What a task's own (uncompiled) sheep behaviour asks of bodies ``rows`` of sub-env b,
         reacting to its ``"herder"`` bodies; drawn from b's Generator. A task whose sheep do not
@@ -161,12 +177,18 @@ class BatchRules(ABC):
             start = self.task.start_positions(self.rngs[b], opts)
             for name, where in self.slices.items():
                 pos[b, where] = start[name]
+        self.place(rows)
+
+    def place(self, rows: Sequence[int] | NDArray[np.intp]) -> None:
+        """New episodes for sub-envs ``rows`` from the bodies' positions as they are (the
+        caller placed them; :meth:`reset` samples them): their physics cleared, at rest, then
+        :meth:`begin`."""
         index = np.asarray(rows, dtype=np.intp)
         self.physics.clear(index)
         self.cycles[index] = 0
         for role in self.observations:
             self.terminations[role][index] = False
-        self.begin(rows)
+        self.begin(index.tolist())
 
     def step(self, actions: Mapping[str, NDArray[Any]]) -> dict[str, NDArray[np.bool_]]:
         """One control step of every sub-env; returns the truncations per role (B, A): the

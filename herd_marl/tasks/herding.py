@@ -17,14 +17,7 @@ from numba import prange
 from numpy.typing import NDArray
 
 from herd_marl._jit import njit, njit_batched
-from herd_marl.actions import (
-    CONTINUOUS,
-    AbstractActions,
-    ConcreteActions,
-    ContinuousActions,
-    decode_continuous,
-    decode_discrete,
-)
+from herd_marl.actions import CONTINUOUS, ActionType, decode_continuous, decode_discrete
 from herd_marl.config import (
     ActionParams,
     FlockParams,
@@ -53,9 +46,10 @@ from herd_marl.tasks._kernels import (
     fill_own_state,
     own_state_blocks,
 )
-from herd_marl.tasks.base import Drive, Outcome, Role, Task
+from herd_marl.tasks.base import Role, Task
+from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.layout import Block, Layout
-from herd_marl.world import BodyGroup, World
+from herd_marl.world import BodyGroup
 
 __all__ = [
     "FEATURES",
@@ -70,9 +64,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-_FLOAT32 = np.dtype(np.float32)
-_FIRST_ENV = np.zeros(1, dtype=np.intp)
-"""The sub-env list of a batch of one env."""
 START_DISTRIBUTIONS = ("constrained", "unconstrained")
 """``"constrained"``: the flock lies between herder and goal (training, as in the paper);
 ``"unconstrained"``: the same without the cone behind the flock (generalisation)."""
@@ -218,18 +209,15 @@ def team_reward(prev_d2: float, d2: float, score: HerdingScore) -> tuple[float, 
     from the goal, and whether it reached the goal (d2 < goal radius):
     ``-step_penalty + progress_weight (d2_prev - d2) + success_bonus [success]``, in float64.
 
-    The one statement of herding's reward: the vector env's kernels inline it, the PettingZoo
-    env runs the same source as Python (``team_reward.py_func``), so the two agree bit for bit.
+    The one statement of herding's reward: every kernel that scores a herding step (the
+    batched rules of the PettingZoo env and the pymunk backend, the numba backend's fused
+    step) inlines it.
     """
     hit = d2 < score.goal_radius
     reward = -score.step_penalty + score.progress_weight * (prev_d2 - d2)
     if hit:
         reward += score.success_bonus
     return reward, hit
-
-
-_team_reward = team_reward.py_func
-""":func:`team_reward` as plain Python, for the PettingZoo env's one env per call."""
 
 
 class HerdingTask(Task):
@@ -298,11 +286,8 @@ class HerdingTask(Task):
         self._obs_space = self.observation_columns.box()
         high = self.state_columns.high
         self._state_space = spaces.Box(-high.astype(np.float32), high.astype(np.float32))
-        self._prev_d2 = 0.0
-        self._agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
-        self._scratch = np.empty((1, num_herders, self.obs_size))
-        self._d2 = np.zeros(1)
-        self._plan: tuple[Sequence[Drive], tuple[Any, ...] | None] | None = None
+        self.agent_index = {agent: i for i, agent in enumerate(self._role.agents)}
+        """Each herder's row in the arrays, by agent name."""
 
     # --------------------------------------------------------------- declarations
     def body_groups(self) -> list[BodyGroup]:
@@ -401,10 +386,7 @@ class HerdingTask(Task):
         return place_bodies(rng, self.num_herders, self.herder_start_radius, free, log=log)
 
     def agent_body(self, agent: str) -> tuple[str, int]:
-        return "herder", self._agent_index[agent]
-
-    def on_reset(self, world: World, rng: np.random.Generator) -> None:
-        self._prev_d2 = float(np.hypot(*(world.sheep_positions.mean(axis=0) - self.goal)))
+        return "herder", self.agent_index[agent]
 
     # --------------------------------------------------------------- stepping
     def reference_points(
@@ -412,118 +394,20 @@ class HerdingTask(Task):
     ) -> FloatArray:
         return com_rows(positions["sheep"], len(agents))
 
-    def desired_velocities(
+    def batch_rules(
         self,
-        world: World,
-        drives: Sequence[Drive],
-        actions: Mapping[str, Any],
-        rng: np.random.Generator,
-    ) -> dict[str, FloatArray] | FloatArray:
-        """Herders' actions and the paper's field in one compiled pass: the batched kernel of
-        the vector env with a batch of one (``herding_velocities``), as one array of every
-        body in group order (rewritten at the next step). A custom flock or
-        action type takes the per-env hooks of :class:`~herd_marl.tasks.base.Task` instead."""
-        plan = self._plan
-        if plan is None or plan[0] is not drives:  # the env keeps its drives until they change
-            plan = self._plan = (drives, self._kernel_args(drives))
-        kernel = plan[1]
-        if kernel is None:
-            return super().desired_velocities(world, drives, actions, rng)
-        action_type, field, indices, moves, out = kernel
-        agents = drives[0].agents
-        if action_type.kind == CONTINUOUS:
-            for i, agent in enumerate(agents):
-                moves[0, i] = actions[agent]
-        else:
-            for i, agent in enumerate(agents):
-                indices[0, i] = actions[agent]
-        herding_velocities(
-            world.herder_positions[None],
-            world.sheep_positions[None],
-            action_type.kind,
-            indices,
-            moves,
-            action_type.table,
-            action_type.coefficients,
-            field,
-            out,
-        )
-        return out[0]
+        num_envs: int,
+        action_types: Mapping[str, ActionType],
+        max_cycles: int,
+        physics: str = "numba",
+    ) -> BatchRules:
+        """The task's rules over B sub-envs on ``physics``
+        (:class:`~herd_marl.tasks.herding_batch.HerdingBatch`): they run this task's PettingZoo
+        env (B = 1 on pymunk) and the pymunk backend of its vector env. Sheep of another
+        behaviour than the compiled potential field are moved by it per sub-env (slower)."""
+        from herd_marl.tasks.herding_batch import HerdingBatch  # it imports this module
 
-    def _kernel_args(self, drives: Sequence[Drive]) -> tuple[Any, ...] | None:
-        """What the compiled step needs for these drives: the action type, the field array and
-        the kernel's buffers (its action rows and its output, rewritten every step: the world
-        reads the velocities at once). None where the kernel does not apply: a custom sheep
-        behaviour or action type, or herders not all live in order."""
-        if len(drives) != 1 or drives[0].indices is not None:
-            return None
-        action_type = drives[0].action_type
-        behaviour = self.behaviour
-        if type(behaviour) is not PotentialField or not isinstance(
-            action_type, (AbstractActions, ConcreteActions, ContinuousActions)
-        ):
-            return None
-        m = self.num_herders
-        if len(drives[0].agents) != m:
-            return None
-        continuous = action_type.kind == CONTINUOUS
-        indices = np.zeros((1, 0 if continuous else m), dtype=np.int64)
-        moves = np.zeros((1, m if continuous else 0, 2))
-        out = np.empty((1, m + self.num_sheep, 2))
-        return (action_type, behaviour.kernel_args, indices, moves, out)
-
-    def scripted_velocities(self, world: World, rng: np.random.Generator) -> dict[str, FloatArray]:
-        sheep = world.sheep_positions
-        return {"sheep": self.behaviour(sheep, world.sheep_velocities, world.herder_positions, rng)}
-
-    def evaluate(self, world: World, agents: Sequence[str], first: bool) -> Outcome:
-        obs = self._scratch  # float64 work rows (a batch of one env); never handed out
-        obs32 = np.empty(obs.shape, _FLOAT32)
-        columns = self.observation_columns
-        herding_observation(
-            _FIRST_ENV,
-            world.herder_positions[None],
-            world.herder_velocities[None],
-            world.sheep_positions[None],
-            self.goal,
-            self.observed_sheep,
-            columns.low,
-            columns.high,
-            obs,
-            obs32,
-            self._d2,
-        )
-        d2 = float(self._d2[0])
-        reward, success = _team_reward(self._prev_d2, d2, self.score)
-        if first:
-            reward = 0.0
-        self._prev_d2 = d2
-        # d1 and theta are never clipped by their bounds; one tolist gives plain floats
-        features = obs[0, :, FEATURES].tolist()
-        escapes = world.escapes
-        observations: dict[str, NDArray[np.float32]] = {}
-        infos: dict[str, dict[str, Any]] = {}
-        for agent in agents:
-            i = self._agent_index[agent]
-            observations[agent] = obs32[0, i]
-            infos[agent] = {
-                "d1": features[i][0],
-                "d2": d2,
-                "theta": features[i][2],
-                "success": success,
-                "escapes": escapes,
-            }
-        return Outcome(
-            observations, dict.fromkeys(agents, reward), dict.fromkeys(agents, success), infos
-        )
-
-    def state(self, world: World) -> NDArray[np.float32]:
-        return self.batched_state(
-            world.herder_positions[None],
-            world.herder_velocities[None],
-            world.sheep_positions[None],
-            world.sheep_velocities[None],
-        )[0]
+        return HerdingBatch(self, num_envs, action_types, max_cycles, physics)
 
     def batched_state(
         self,
@@ -552,12 +436,11 @@ class HerdingTask(Task):
     def draw(self, ax: Any, env: Any) -> None:
         import matplotlib.patches as mpatches
 
-        world = env.world
         ax.add_patch(
             mpatches.Circle(tuple(self.goal), self.params.goal_radius, color="tab:green", alpha=0.4)
         )
         ax.plot(*self.goal, marker="s", color="tab:green", markersize=6)
-        centre = world.sheep_positions.mean(axis=0)
+        centre = env.body_positions()["sheep"].mean(axis=0)
         ax.plot(*centre, marker="^", color="black", markersize=6)
 
 
@@ -809,8 +692,8 @@ class DriveFromBehind:
     def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
         """The action dict for the live herders of a herding env (continuous action type)."""
         base = env.unwrapped
-        world = base.world
-        actions = self.task_actions(base.task, world.herder_positions, world.sheep_positions)
+        bodies = base.body_positions()
+        actions = self.task_actions(base.task, bodies["herder"], bodies["sheep"])
         return {
             agent: actions[base.task.agent_body(agent)[1]].astype(np.float32)
             for agent in base.agents

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from herd_marl._jit import njit_batched
 from herd_marl.actions import CONTINUOUS, decode_action
 from herd_marl.circle_physics import PARALLEL_FROM, PARKED
-from herd_marl.flock import FieldConstants, PotentialField, field_with
+from herd_marl.flock import FieldConstants, field_with
 from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.hunting import (
     HuntingTask,
@@ -278,13 +278,7 @@ class HuntingBatch(BatchRules):
         parallel = num_envs >= PARALLEL_FROM
         self._desired_kernel = _desired_parallel if parallel else _desired_serial
         self._outcome_kernel = _outcome_parallel if parallel else _outcome_serial
-        self._custom = not task.learnable_prey and not isinstance(task.behaviour, PotentialField)
-        field = (
-            task.behaviour
-            if not self._custom
-            else PotentialField(task.flock_params, task.world_params.arena_radius)
-        )
-        self._field = field.kernel_args  # type: ignore[attr-defined]
+        self._field, self._custom = self.sheep_field(not task.learnable_prey)
         self.captures = np.zeros(num_envs, dtype=np.int64)
         self.last_capture_step = np.full(num_envs, -1, dtype=np.int64)
 

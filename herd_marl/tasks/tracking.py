@@ -517,9 +517,9 @@ def tracking_observation(
 
 
 # --------------------------------------------------------------------------- compiled rules
-# The target's motion, the tracking test and the reward, once, for one sub-env. The PettingZoo
-# env calls them from its hooks and the vector env's numba backend from its batched kernels
-# (:mod:`herd_marl.tasks.tracking_batch`), so both run the same bits.
+# The target's motion, the tracking test and the reward, once, for one sub-env. The batched
+# kernels (:mod:`herd_marl.tasks.tracking_batch`) call them for every sub-env, on either
+# physics, so the PettingZoo env and both vector backends run the same bits.
 
 
 class TrackingConstants(NamedTuple):

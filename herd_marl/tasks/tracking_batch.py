@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from herd_marl._jit import njit_batched
 from herd_marl.actions import CONTINUOUS, decode_action
 from herd_marl.circle_physics import PARALLEL_FROM
-from herd_marl.flock import FieldConstants, PotentialField, field_with
+from herd_marl.flock import FieldConstants, field_with
 from herd_marl.tasks.batch import BatchRules
 from herd_marl.tasks.tracking import (
     OBSERVATION,
@@ -180,13 +180,7 @@ class TrackingBatch(BatchRules):
         parallel = num_envs >= PARALLEL_FROM
         self._desired_kernel = _desired_parallel if parallel else _desired_serial
         self._outcome_kernel = _outcome_parallel if parallel else _outcome_serial
-        self._custom = task.num_sheep > 0 and not isinstance(task.behaviour, PotentialField)
-        field = (
-            task.behaviour
-            if not self._custom
-            else PotentialField(task.flock_params, task.world_params.arena_radius)
-        )
-        self._field = field.kernel_args  # type: ignore[attr-defined]
+        self._field, self._custom = self.sheep_field(task.num_sheep > 0)
 
     def group_sizes(self) -> dict[str, int]:
         return {"herder": self.task.num_trackers, "target": 1, "sheep": self.task.num_sheep}

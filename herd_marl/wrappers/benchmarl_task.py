@@ -47,7 +47,7 @@ from benchmarl.environments.common import Task, TaskClass
 from torchrl.data import Composite
 from torchrl.envs import EnvBase, RewardScaling, Transform
 
-from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
+from herd_marl.registry import discover
 
 __all__ = [
     "HerdMarlTask",
@@ -57,8 +57,9 @@ __all__ = [
     "tracking_task",
 ]
 
-_ENVS = {"HERDING": herding_v0, "TRACKING": tracking_v0, "HUNTING": hunting_v0}
-"""The env module of each task of :class:`HerdMarlTask`, by member name."""
+_ENVS = {registered.task_name: registered.module for registered in discover().values()}
+"""The env module of each task of :class:`HerdMarlTask`, by member name (every env module
+found by :func:`herd_marl.registry.discover`, so a new task's module is a task here too)."""
 
 _RESERVED = ("num_envs", "action_type", "seed", "device")
 """Vector-env arguments BenchMARL sets itself, refused in a task config."""
@@ -161,17 +162,19 @@ class HerdMarlTaskClass(TaskClass):
         return "herd_marl"
 
 
-class HerdMarlTask(Task):
-    """The herd_marl tasks BenchMARL can run: ``HERDING`` (herding_v0 on its vector env),
-    ``TRACKING`` (tracking_v0) and ``HUNTING`` (hunting_v0)."""
-
-    HERDING = None
-    TRACKING = None
-    HUNTING = None
+class _HerdMarlTasks(Task):
+    """The members' class: BenchMARL's task enum, its task class :class:`HerdMarlTaskClass`."""
 
     @staticmethod
     def associated_class() -> type[TaskClass]:
         return HerdMarlTaskClass
+
+
+HerdMarlTask = _HerdMarlTasks("HerdMarlTask", list(_ENVS), module=__name__)  # type: ignore[call-overload]
+"""The herd_marl tasks BenchMARL can run, one member per env module
+(:attr:`herd_marl.registry.RegisteredEnv.task_name`): ``HERDING`` (herding_v0 on its vector
+env), ``TRACKING`` (tracking_v0), ``HUNTING`` (hunting_v0), and a new task's module, found when
+this module is imported."""
 
 
 def herding_task(**config: Any) -> HerdMarlTaskClass:

@@ -1,8 +1,10 @@
 """One-agent envs with the Gymnasium ``Env`` API, for single-agent libraries.
 
-Registered as ``gymnasium.make("herd_marl/SingleHerding-v0")`` (one herder),
-``"herd_marl/SingleTracking-v0"`` (one tracker) and ``"herd_marl/SingleHunting-v0"`` (one hunter,
-scripted prey), each with ``max_episode_steps=400``: as in Gymnasium's own envs, the time limit
+Every env module ``<task>_v<k>`` is registered as ``gymnasium.make("herd_marl/Single<Task>-v<k>")``
+(:func:`herd_marl.registry.register_gymnasium`): ``"herd_marl/SingleHerding-v0"`` (one herder),
+``"herd_marl/SingleTracking-v0"`` (one tracker), ``"herd_marl/SingleHunting-v0"`` (one hunter,
+scripted prey), and a new task's module without an edit; each with ``max_episode_steps=400``:
+as in Gymnasium's own envs, the time limit
 lives in the registration (``TimeLimit``), so the wrapped ParallelEnv runs with
 ``max_cycles=None`` and only terminates (herding: on success; hunting: when every prey is
 caught; tracking never terminates).
@@ -17,33 +19,48 @@ import numpy as np
 from numpy.typing import NDArray
 
 from herd_marl.env import RENDER_MODES
-from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
+from herd_marl.registry import find
 
 __all__ = ["SingleAgentEnv", "SingleHerdingEnv", "SingleHuntingEnv", "SingleTrackingEnv"]
 
 
 class SingleAgentEnv(gymnasium.Env):
-    """An env module's one-agent configuration as a Gymnasium env (the base of the registered
-    envs; a subclass names the module, its team argument and the agent).
+    """An env module's one-agent configuration as a Gymnasium env (what every registered id
+    builds).
 
     Observation, action, reward, info and start state are the agent's in the module's
-    specification. Keyword arguments are passed to the module's ``parallel_env`` (the team
-    size is fixed to 1).
+    specification.
+
+    Args:
+        render_mode: None, "human" or "rgb_array".
+        env_module: the env module, e.g. ``"tracking_v0"`` (the registration sets it).
+        **kwargs: passed to the module's ``parallel_env``; its team size (the ``ENTRY``'s
+            ``team_argument``) is fixed to 1, and the env must then have one learnable agent.
+
+    Attributes:
+        team: the module's team-size argument, fixed to 1.
+        agent: the one learnable agent, e.g. ``"herder_0"``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 20}
-    module: ClassVar[Any] = herding_v0
-    team: ClassVar[str] = "num_herders"
-    """The module's team-size argument, fixed to 1."""
-    agent: ClassVar[str] = "herder_0"
+    default_module: ClassVar[str] = "herding_v0"
 
-    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+    def __init__(
+        self, render_mode: str | None = None, env_module: str | None = None, **kwargs: Any
+    ) -> None:
+        registered = find(env_module or self.default_module)
+        self.team = registered.entry.team_argument
         if self.team in kwargs:
             raise TypeError(f"{type(self).__name__} has exactly one agent; do not pass {self.team}")
         kwargs.setdefault("max_cycles", None)
-        self.parallel = self.module.parallel_env(
-            render_mode=render_mode, **{self.team: 1}, **kwargs
-        )
+        self.parallel = registered.parallel_env(render_mode=render_mode, **{self.team: 1}, **kwargs)
+        agents = self.parallel.possible_agents
+        if len(agents) != 1:
+            raise TypeError(
+                f"{registered.name} with {self.team}=1 and {kwargs} has the learnable agents "
+                f"{agents}: a one-agent Gymnasium env needs exactly one"
+            )
+        self.agent: str = agents[0]
         self.render_mode = render_mode
         # the wrapped env's frame rate, 1 / its dt (the class value is the default dt's)
         self.metadata = {**type(self).metadata, "render_fps": self.parallel.metadata["render_fps"]}
@@ -94,22 +111,11 @@ class SingleTrackingEnv(SingleAgentEnv):
     """tracking_v0 with one tracker (``tracker_0``) as a Gymnasium env: see
     :mod:`herd_marl.envs.tracking_v0`; keyword arguments go to its ``parallel_env``."""
 
-    module = tracking_v0
-    team = "num_trackers"
-    agent = "tracker_0"
+    default_module = "tracking_v0"
 
 
 class SingleHuntingEnv(SingleAgentEnv):
     """hunting_v0 with one hunter (``hunter_0``) and scripted prey as a Gymnasium env: see
     :mod:`herd_marl.envs.hunting_v0`; keyword arguments go to its ``parallel_env``."""
 
-    module = hunting_v0
-    team = "num_hunters"
-    agent = "hunter_0"
-
-    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        if kwargs.get("learnable_prey"):
-            raise TypeError(
-                "SingleHuntingEnv has one agent, the hunter: learnable_prey must be False"
-            )
-        super().__init__(render_mode=render_mode, **kwargs)
+    default_module = "hunting_v0"

@@ -42,7 +42,7 @@ import numpy as np
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from herd_marl.envs import herding_v0, hunting_v0, tracking_v0
+from herd_marl.registry import find
 
 __all__ = [
     "AUTORESET_MODE",
@@ -67,17 +67,18 @@ def _limit(max_episode_steps: int | None, max_cycles: int | None) -> int | None:
 
 
 class SingleAgentVectorEnv(gymnasium.vector.VectorEnv):
-    """``num_envs`` one-agent envs of a module batched on its ``vector_env`` (the base of the
-    registered vector envs; a subclass names the module, its team argument and its single
-    env's id).
+    """``num_envs`` one-agent envs of a module batched on its ``vector_env`` (what every
+    registered id's ``make_vec`` builds).
 
     Args:
         num_envs: B, the number of sub-envs.
         max_episode_steps: the time limit (``make_vec`` passes the registration's 400).
         render_mode: must be None: the batched backend does not render; render one env with
             ``gymnasium.make(<the single env's id>, render_mode=...)``.
+        env_module: the env module, e.g. ``"tracking_v0"`` (the registration sets it).
         **kwargs: passed to the module's ``vector_env`` (``action_type``, ``backend``,
-            ``seed``, ``max_cycles``, any parameter override); the team size is fixed to 1.
+            ``seed``, ``max_cycles``, any parameter override); the team size is fixed to 1,
+            and the env must then have one learnable agent.
 
     Attributes:
         vector: the underlying vector env (its ``state()``; herding's also has
@@ -87,27 +88,34 @@ class SingleAgentVectorEnv(gymnasium.vector.VectorEnv):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []} | (
         {"autoreset_mode": AUTORESET_MODE} if AUTORESET_MODE is not None else {}
     )
-    module: ClassVar[Any] = herding_v0
-    team: ClassVar[str] = "num_herders"
-    single_id: ClassVar[str] = "herd_marl/SingleHerding-v0"
+    default_module: ClassVar[str] = "herding_v0"
 
     def __init__(
         self,
         num_envs: int = 1,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        env_module: str | None = None,
         **kwargs: Any,
     ) -> None:
+        registered = find(env_module or self.default_module)
+        self.team = registered.entry.team_argument
         if self.team in kwargs:
             raise TypeError(f"{type(self).__name__} has exactly one agent; do not pass {self.team}")
         if render_mode is not None:
             raise ValueError(
                 f"render_mode={render_mode!r}: the batched backend does not render; use "
-                f"gymnasium.make({self.single_id!r}, render_mode=...) for one env"
+                f"gymnasium.make({registered.gymnasium_id!r}, render_mode=...) for one env"
             )
         kwargs.setdefault("backend", "numba")
         kwargs["max_cycles"] = _limit(max_episode_steps, kwargs.get("max_cycles"))
-        self.vector = self.module.vector_env(num_envs, **{self.team: 1}, **kwargs)
+        self.vector = registered.module.vector_env(num_envs, **{self.team: 1}, **kwargs)
+        agents = [agent for role in self.vector.roles for agent in role.agents]
+        if len(agents) != 1:
+            raise TypeError(
+                f"{registered.name} with {self.team}=1 and {kwargs} has the learnable agents "
+                f"{agents}: a one-agent Gymnasium env needs exactly one"
+            )
         self.num_envs = int(self.vector.num_envs)
         self.render_mode = None
         self.single_observation_space = self.vector.single_observation_space
@@ -215,15 +223,11 @@ class SingleTrackingVectorEnv(SingleAgentVectorEnv):
     """``num_envs`` one-tracker tracking_v0 envs batched on ``tracking_v0.vector_env``
     (``make_vec("herd_marl/SingleTracking-v0")``)."""
 
-    module = tracking_v0
-    team = "num_trackers"
-    single_id = "herd_marl/SingleTracking-v0"
+    default_module = "tracking_v0"
 
 
 class SingleHuntingVectorEnv(SingleAgentVectorEnv):
     """``num_envs`` one-hunter hunting_v0 envs (scripted prey) batched on
     ``hunting_v0.vector_env`` (``make_vec("herd_marl/SingleHunting-v0")``)."""
 
-    module = hunting_v0
-    team = "num_hunters"
-    single_id = "herd_marl/SingleHunting-v0"
+    default_module = "hunting_v0"
