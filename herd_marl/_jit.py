@@ -47,6 +47,7 @@ __all__ = [
     "CACHED",
     "VECTOR_MODULES",
     "VECTOR_NOTICE",
+    "bound",
     "cache_sources_of",
     "njit",
     "njit_batched",
@@ -245,3 +246,18 @@ def njit_batched(func: Callable[..., Any]) -> tuple[Any, Any]:
     twin.__doc__ = func.__doc__
     twin.__module__ = func.__module__
     return njit(func), njit(parallel=True)(twin)
+
+
+def bound(dispatcher: Any, *args: Any) -> Callable[..., Any]:
+    """The compiled function ``dispatcher`` runs for arguments of the types of ``args``
+    (compiled or loaded from the cache now), to be called without numba's dispatch.
+
+    A call through the dispatcher first types every argument (a named bundle costs about a
+    microsecond) and looks the signature up; where a kernel runs once per step of one env with
+    the same arrays every time (the PettingZoo env), that is a large part of the step. The
+    returned function skips it, so every later call must pass arguments of exactly these types
+    (the same arrays, or arrays of the same dtype, dimensions and layout): it does not check.
+    """
+    signature = tuple(dispatcher.typeof_pyval(value) for value in args)
+    dispatcher.compile(signature)
+    return dispatcher.overloads[signature].entry_point  # type: ignore[no-any-return]

@@ -111,10 +111,7 @@ class HerdMarlEnv(ParallelEnv):
         self.episode: BatchRules = task.batch_rules(1, self._action_types, _NEVER, physics="pymunk")
         """The task's batched rules over this one sub-env on pymunk, which run the env."""
         self._world: World = self.episode.physics.worlds[0]  # type: ignore[union-attr]
-        self._actions = {
-            role.prefix: self._action_types[role.prefix].batch(1, role.count)
-            for role in self._roles
-        }
+        self._actions = self.episode.actions
 
     @property
     def world(self) -> World:
@@ -222,17 +219,17 @@ class HerdMarlEnv(ParallelEnv):
     def _outcome(self, agents: list[str]) -> Outcome:
         """What the rules of :attr:`episode` hold for ``agents`` after a reset or a step."""
         rules = self.episode
-        wanted = set(agents)
+        wanted = None if len(agents) == len(self.possible_agents) else set(agents)
         observations: dict[str, NDArray[np.float32]] = {}
         rewards: dict[str, float] = {}
         terminations: dict[str, bool] = {}
         for prefix, names in self._names:
-            obs = rules.observations[prefix][0].copy()
+            obs = rules.observations[prefix][0]
             reward = rules.rewards[prefix][0].tolist()
             done = rules.terminations[prefix][0].tolist()
             for i, agent in enumerate(names):
-                if agent in wanted:
-                    observations[agent] = obs[i]
+                if wanted is None or agent in wanted:
+                    observations[agent] = obs[i].copy()
                     rewards[agent] = reward[i]
                     terminations[agent] = done[i]
         return Outcome(observations, rewards, terminations, rules.infos(0, agents))

@@ -78,11 +78,24 @@ class PymunkBatch:
             for world in self.worlds:
                 for a, b in self._pairs:
                     world.record_contacts(a, b)
+        self._rows_of_env = self._views()
+        """Per sub-env, views of its rows of ``pos`` and ``vel`` (made once: read every step)."""
         self._in = np.ones((num_envs, n), dtype=np.bool_)
         """Whether body k of sub-env b is in its world (not removed)."""
         self._rows: list[dict[str, NDArray[np.intp]] | None] = [None] * num_envs
         """Per sub-env, once a body was removed: the array rows of each group's bodies still
         in the world, in the world's order; None while every body is in."""
+
+    def _views(self) -> list[tuple[FloatArray, FloatArray]]:
+        return [(self.pos[b], self.vel[b]) for b in range(len(self.worlds))]
+
+    def __getstate__(self) -> dict[str, object]:
+        return {k: v for k, v in self.__dict__.items() if k != "_rows_of_env"}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        """A copy's views are of its own arrays (a copied view would be an array apart)."""
+        self.__dict__.update(state)
+        self._rows_of_env = self._views()
 
     def clear(self, rows: NDArray[np.intp]) -> None:
         """New episodes for sub-envs ``rows``: each world rebuilt with its bodies at the rows'
@@ -98,7 +111,8 @@ class PymunkBatch:
 
     def step(self, desired: FloatArray) -> None:
         """One control step of every world, bodies driven at ``desired`` (B, n, 2)."""
-        self.hits.fill(0)
+        if self._pairs:
+            self.hits.fill(0)
         for b, world in enumerate(self.worlds):
             live = self._rows[b]
             if live is None:
@@ -110,12 +124,14 @@ class PymunkBatch:
     def _read(self, b: int, world: World, live: dict[str, NDArray[np.intp]] | None) -> None:
         """Copy world b's bodies, escapes and contacts into the arrays."""
         if live is None:
-            world.read_into(self.pos[b], self.vel[b])
+            world.read_into(*self._rows_of_env[b])
         else:
             for name, rows in live.items():
                 self.pos[b, rows] = world.positions(name)
                 self.vel[b, rows] = world.velocities(name)
         self.escapes[b] = world.escapes
+        if not self._pairs:
+            return
         for group_a, group_b in self._pairs:
             first = self.slices[group_b].start
             for _, k in world.contacts(group_a, group_b):

@@ -157,8 +157,12 @@ class World:
         self._vel_cols = slice(self._vel_col, self._vel_col + 2)
         self._stride = layout.float_stride
         self._records: FloatArray = np.zeros((0, self._stride))
-        self._pos_of: dict[str, FloatArray] = {n: _NO_BODIES for n in names}
-        self._vel_of: dict[str, FloatArray] = {n: _NO_BODIES for n in names}
+        self._views: tuple[dict[str, FloatArray], dict[str, FloatArray]] | None = (
+            {n: _NO_BODIES for n in names},
+            {n: _NO_BODIES for n in names},
+        )
+        """Per group, views of this step's positions and velocities; made on first read
+        (:meth:`_group_views`), None until then."""
         self.escapes = 0
         self.time = 0.0
         self.generation = 0
@@ -456,10 +460,18 @@ class World:
                 self._rows = view[: len(self._perm)]
             records = self._rows.copy()
         self._records = records
-        # per-group views made once per step: tasks read them several times per step
-        pos, vel = self._pos_cols, self._vel_cols
-        self._pos_of = {name: records[part, pos] for name, part in self._slices.items()}
-        self._vel_of = {name: records[part, vel] for name, part in self._slices.items()}
+        self._views = None
+
+    def _group_views(self) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
+        """Per group, views of this step's positions and velocities, made at most once a step
+        (a reader of the arrays, the batched rules, never asks for them)."""
+        if self._views is None:
+            records, pos, vel = self._records, self._pos_cols, self._vel_cols
+            self._views = (
+                {name: records[part, pos] for name, part in self._slices.items()},
+                {name: records[part, vel] for name, part in self._slices.items()},
+            )
+        return self._views
 
     def _contain(self) -> int:
         """Project bodies whose centre crossed the wall back inside; return how many."""
@@ -505,7 +517,7 @@ class World:
     # ------------------------------------------------------------------ reading
     def positions(self, group: str) -> FloatArray:
         """Positions of ``group``'s bodies, shape (n, 2), metres (a view: do not modify)."""
-        return self._pos_of[group]
+        return self._group_views()[0][group]
 
     def read_into(self, pos: FloatArray, vel: FloatArray) -> None:
         """Copy every body's position and velocity, in group order, into ``pos`` and ``vel``
@@ -516,11 +528,11 @@ class World:
 
     def positions_by_group(self) -> dict[str, FloatArray]:
         """Every group's positions by name (views, as :meth:`positions`)."""
-        return dict(self._pos_of)
+        return dict(self._group_views()[0])
 
     def velocities(self, group: str) -> FloatArray:
         """Velocities of ``group``'s bodies, shape (n, 2), m/s (a view: do not modify)."""
-        return self._vel_of[group]
+        return self._group_views()[1][group]
 
     def count(self, group: str) -> int:
         """Number of bodies currently in ``group``."""
@@ -533,19 +545,19 @@ class World:
     @property
     def sheep_positions(self) -> FloatArray:
         """Positions of the ``"sheep"`` group (N x 2, metres); empty if there is none."""
-        return self._pos_of.get("sheep", _NO_BODIES)
+        return self._group_views()[0].get("sheep", _NO_BODIES)
 
     @property
     def herder_positions(self) -> FloatArray:
         """Positions of the ``"herder"`` group (M x 2, metres); empty if there is none."""
-        return self._pos_of.get("herder", _NO_BODIES)
+        return self._group_views()[0].get("herder", _NO_BODIES)
 
     @property
     def sheep_velocities(self) -> FloatArray:
         """Velocities of the ``"sheep"`` group (N x 2, m/s); empty if there is none."""
-        return self._vel_of.get("sheep", _NO_BODIES)
+        return self._group_views()[1].get("sheep", _NO_BODIES)
 
     @property
     def herder_velocities(self) -> FloatArray:
         """Velocities of the ``"herder"`` group (M x 2, m/s); empty if there is none."""
-        return self._vel_of.get("herder", _NO_BODIES)
+        return self._group_views()[1].get("herder", _NO_BODIES)

@@ -101,6 +101,12 @@ class BatchRules(ABC):
         else:
             raise ValueError(f"physics={physics!r} is invalid: expected 'pymunk' or 'numba'")
         self.desired_velocities = np.zeros_like(self.physics.pos)
+        self.actions: dict[str, NDArray[Any]] = {
+            role.prefix: self.action_types[role.prefix].batch(num_envs, role.count)
+            for role in task.roles()
+        }
+        """Per role, action arrays of the rules' own that a caller may fill and pass to
+        :meth:`advance` (the PettingZoo env does; a kernel may be bound to them)."""
         self.rngs: list[np.random.Generator] = [np.random.default_rng(0)] * num_envs
         self.cycles = np.zeros(num_envs, dtype=np.int64)
         self.observations: dict[str, NDArray[np.float32]] = {}
@@ -204,7 +210,10 @@ class BatchRules(ABC):
         truncates by its own step count)."""
         self.desired(actions)
         self.physics.step(self.desired_velocities)
-        self.cycles += 1
+        if self.num_envs == 1:  # the PettingZoo env: an item costs far less than a ufunc
+            self.cycles[0] += 1
+        else:
+            self.cycles += 1
         self.outcome()
 
     def set_generator(self, b: int, rng: np.random.Generator) -> None:

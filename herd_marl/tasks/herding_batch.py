@@ -20,7 +20,7 @@ import numpy as np
 from numba import prange
 from numpy.typing import NDArray
 
-from herd_marl._jit import njit_batched
+from herd_marl._jit import bound, njit_batched
 from herd_marl.actions import CONTINUOUS
 from herd_marl.circle_physics import PARALLEL_FROM
 from herd_marl.tasks.batch import BatchRules
@@ -125,6 +125,36 @@ class HerdingBatch(BatchRules):
         self._velocities = herding_velocities_parallel if parallel else herding_velocities
         self._outcome_kernel = _outcome_parallel if parallel else _outcome_serial
         self._field, self._custom = self.sheep_field()
+        self._derive()
+
+    _DERIVED = ("_bodies", "_observe_args", "_outcome_call", "_own", "_own_velocities")
+    """What :meth:`_derive` makes from the arrays (views, argument tuples, bound kernels): a
+    copy (pickle, deepcopy) leaves them out and makes them again."""
+
+    def _derive(self) -> None:
+        """Views of the bodies, the kernels' argument tuples and the kernels bound to them,
+        made once: the PettingZoo env steps one sub-env, where dispatch is much of a step."""
+        task, m, role = self.task, self.task.num_herders, self._role.prefix
+        pos, vel = self.physics.pos, self.physics.vel
+        self._bodies = (pos[:, :m], pos[:, m:])
+        columns = task.observation_columns
+        before = (pos, vel, m, task.goal, task.observed_sheep, columns.low, columns.high)
+        after = (self.obs, self.observations[role], self.d2, self.prev_d2, self.success)
+        self._observe_args = (
+            (*before, task.score),
+            (*after, self.rewards[role], self.terminations[role]),
+        )
+        head, tail = self._observe_args
+        self._outcome_call = bound(self._outcome_kernel, self._all, *head, False, *tail)
+        self._own = self.actions[role]
+        self._own_velocities = bound(self._velocities, *self._velocity_args(self._own))
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._derive()
 
     def group_sizes(self) -> dict[str, int]:
         return {"herder": self.task.num_herders, "sheep": self.task.num_sheep}
@@ -134,16 +164,26 @@ class HerdingBatch(BatchRules):
 
     def desired(self, actions: Mapping[str, NDArray[Any]]) -> None:
         chosen = actions[self._role.prefix]
+        if chosen is self._own:
+            self._own_velocities(*self._velocity_args(chosen))
+        else:
+            self._velocities(*self._velocity_args(chosen))
+        if self._custom:
+            sheep = self.slices["sheep"]
+            for b in range(self.num_envs):
+                self.desired_velocities[b, sheep] = self.flock_velocities(b, sheep)
+
+    def _velocity_args(self, chosen: NDArray[Any]) -> tuple[Any, ...]:
+        """The velocity kernel's arguments for the role's actions ``chosen``."""
         a = self._actions
         if a.kind == CONTINUOUS:
             indices, moves = self._no_indices, np.asarray(chosen, dtype=np.float64)
         else:
             indices, moves = chosen, self._no_moves
-        m = self.task.num_herders
-        pos = self.physics.pos
-        self._velocities(
-            pos[:, :m],
-            pos[:, m:],
+        herders, sheep = self._bodies
+        return (
+            herders,
+            sheep,
             a.kind,
             indices,
             moves,
@@ -152,37 +192,13 @@ class HerdingBatch(BatchRules):
             self._field,
             self.desired_velocities,
         )
-        if self._custom:
-            sheep = self.slices["sheep"]
-            for b in range(self.num_envs):
-                self.desired_velocities[b, sheep] = self.flock_velocities(b, sheep)
 
     def outcome(self) -> None:
         self._observe(self._all, first=False)
 
     def _observe(self, rows: NDArray[np.intp], first: bool) -> None:
-        task = self.task
-        columns = task.observation_columns
-        role = self._role.prefix
-        self._outcome_kernel(
-            rows,
-            self.physics.pos,
-            self.physics.vel,
-            task.num_herders,
-            task.goal,
-            task.observed_sheep,
-            columns.low,
-            columns.high,
-            task.score,
-            first,
-            self.obs,
-            self.observations[role],
-            self.d2,
-            self.prev_d2,
-            self.success,
-            self.rewards[role],
-            self.terminations[role],
-        )
+        before, after = self._observe_args
+        self._outcome_call(rows, *before, first, *after)
 
     def state(self) -> NDArray[np.float32]:
         m = self.task.num_herders
