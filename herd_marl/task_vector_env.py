@@ -1,8 +1,9 @@
-"""B sub-envs of any task as one batched env: the vector API for tracking_v0 and hunting_v0.
+"""B sub-envs of any task as one batched env: the vector env of every task
+(``herding_v0.vector_env`` adds herding's infos and compiled step to it).
 
 A :class:`TaskVectorEnv` holds B sub-envs of one task, run by the task's batched rules
 (:class:`~herd_marl.tasks.batch.BatchRules`, the same rules that run its PettingZoo env with
-B = 1), and steps them together with the array API of ``herding_v0.vector_env``:
+B = 1), and steps them together as arrays:
 
 * observations, rewards, terminations and truncations as arrays, (B, A, ...) per role of
   learnable agents in agent order; a task with one role (tracking, hunting with scripted prey)
@@ -147,15 +148,19 @@ class TaskVectorEnv:
         if not self._was_reset and len(envs) < self.num_envs:
             raise ValueError("the first reset() must reset every sub-env: drop options['mask']")
         seeds = self._seeds(options.pop("seeds")) if "seeds" in options else None
-        rows = {key: self._rows(key, value) for key, value in options.items()}
+        rows = {key: self._rows(key, value, envs) for key, value in options.items()}
         if seed is not None:
             self._seed_all(seed)
         if seeds is not None:  # as parallel_env().reset(seed=s): the Generator of seed s
             for b in envs:
                 self._batch.set_generator(b, np.random.default_rng(seeds[b]))
-        self._batch.reset(envs, [{key: value[b] for key, value in rows.items()} for b in envs])
+        self._batch.reset(
+            envs,
+            [{key: value[b] for key, value in rows.items()} for b in envs],
+            seeded=seeds is not None,
+        )
         self._was_reset = True
-        return self._observe(), {}
+        return self._observe(), self._batch.vector_infos()
 
     def _seeds(self, seeds: Any) -> list[int]:
         array = np.asarray(seeds)
@@ -170,7 +175,8 @@ class TaskVectorEnv:
             )
         return [int(s) for s in array.tolist()]
 
-    def _rows(self, key: str, value: Any) -> NDArray[np.float64]:
+    def _rows(self, key: str, value: Any, envs: list[int]) -> NDArray[np.float64]:
+        """The reset option ``key``, one row per sub-env (those outside ``envs`` ignored)."""
         array = option_array(key, value)
         if array.ndim < 1 or array.shape[0] != self.num_envs:
             raise ValueError(
@@ -210,12 +216,13 @@ class TaskVectorEnv:
         for prefix, term in terminated.items():
             done &= np.all(term | truncated[prefix], axis=1)
         final_obs = self._observe()
-        infos: dict[str, Any] = {"final_obs": final_obs, "_final": done}
+        infos: dict[str, Any] = self._batch.vector_infos()
+        infos.update(final_obs=final_obs, _final=done)
         if self.record_final_state:
             infos["final_state"] = self.state()
         ended = np.flatnonzero(done).tolist()
         if ended:
-            self._batch.reset(ended, [{} for _ in ended])
+            self._batch.reset(ended, [{} for _ in ended], seeded=False)
         obs = self._observe() if ended else final_obs
         return (
             obs,
@@ -237,35 +244,37 @@ class TaskVectorEnv:
         by_role: dict[str, NDArray[Any]] = {}
         for role in self.roles:
             space = self.single_action_spaces[role.prefix]
-            array = np.asarray(actions[role.prefix])
+            name = "actions" if len(self.roles) == 1 else f"actions[{role.prefix!r}]"
+            try:
+                array = np.asarray(actions[role.prefix])
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"{name} are not an array: {error}") from None
             if isinstance(space, spaces.Discrete):
                 expected, kinds = (self.num_envs, role.count), "iu"
             else:
                 expected, kinds = (self.num_envs, role.count, *space.shape), "fiu"
             if array.shape != expected or array.dtype.kind not in kinds:
+                what = "integers" if kinds == "iu" else "real numbers"
                 raise ValueError(
-                    f"actions of role {role.prefix!r}: shape {array.shape} and dtype "
-                    f"{array.dtype} given, expected {'integers' if kinds == 'iu' else 'reals'}"
-                    f" of shape {expected} (num_envs, agents{', 2' if kinds != 'iu' else ''})"
-                    f" for {space}"
+                    f"{name} of shape {array.shape} and dtype {array.dtype} given, expected "
+                    f"{what} of shape {expected} (num_envs, agents"
+                    f"{', 2' if kinds != 'iu' else ''}) for {space}"
                 )
             if isinstance(space, spaces.Discrete):
-                bad = np.argwhere((array < 0) | (array >= space.n))
-                if bad.size:
-                    b, i = (int(v) for v in bad[0])
+                if array.size and (array.min() < 0 or array.max() >= space.n):
+                    b, i = (int(v) for v in np.argwhere((array < 0) | (array >= space.n))[0])
                     raise ValueError(
-                        f"actions of role {role.prefix!r}[{b}, {i}] = {int(array[b, i])} is out "
-                        f"of range [0, {space.n}) of {space}"
+                        f"{name}[{b}, {i}] = {int(array[b, i])} is out of range "
+                        f"[0, {space.n}) of {space}"
                     )
-                array = array.astype(np.int64)
+                array = np.ascontiguousarray(array, dtype=np.int64)
             else:
                 array = np.asarray(array, dtype=np.float64)
                 if not np.all(np.isfinite(array)):
                     b, i = (int(v) for v in np.argwhere(~np.isfinite(array))[0][:2])
-                    raise ValueError(
-                        f"actions of role {role.prefix!r}[{b}, {i}] contain NaN or inf"
-                    )
-                array = np.clip(array, space.low, space.high).astype(np.float32)
+                    raise ValueError(f"{name}[{b}, {i}] contains NaN or inf")
+                # in float64, as the PettingZoo env clips one agent's action
+                array = np.clip(array, -1.0, 1.0)
             by_role[role.prefix] = array
         return by_role
 

@@ -27,7 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from herd_marl import vector_env
+from herd_marl.tasks import herding_batch
 from policies._jit import njit
 from policies.batched import BatchedQLearners, FloatArray, IntArray, _act, _cells, _update
 from policies.batched_tree import _leaves, _record
@@ -286,7 +286,7 @@ def _run(
         acts = _act(q, states, epsilon, False, active, uniforms, start)
         for i in range(b):
             actions[i // m, i % m] = acts[i]
-        vector_env._step_serial(*args)
+        herding_batch.fused_step_serial(*args)
         before[:] = features
         for i in range(b):
             e, h = i // m, i % m
@@ -336,7 +336,7 @@ def _compiled(env: Any, learners: Any) -> bool:
 
 def _train_compiled(env: Any, learners: BatchedQLearners, run: _Trials) -> None:
     kernel, args, actions, (reward, flags, success, info) = env.compiled_step()
-    if kernel not in (vector_env._step_serial, vector_env._step_parallel):
+    if kernel not in (herding_batch.fused_step_serial, herding_batch.fused_step_parallel):
         raise RuntimeError(f"compiled_step() returned an unknown kernel {kernel!r}")
     n = learners.num_learners
     td = np.zeros(n)

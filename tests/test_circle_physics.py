@@ -158,7 +158,8 @@ def test_solver_iterations_reach_both_physics_and_are_checked():
     env = herding_v0.parallel_env(solver_iterations=37)
     env.reset(seed=0)
     assert env.unwrapped.world.space.iterations == 37
-    assert herding_v0.vector_env(2, solver_iterations=37)._physics.iterations == 37
-    assert herding_v0.vector_env(2)._physics.iterations == 10  # Chipmunk's default
+    for iterations, kwargs in ((37, {"solver_iterations": 37}), (10, {})):  # 10: Chipmunk's
+        physics = herding_v0.vector_env(2, **kwargs)._batch.physics
+        assert physics.model.constants.iterations == iterations
     with pytest.raises(ValueError, match="solver_iterations"):
         herding_v0.parallel_env(solver_iterations=0)

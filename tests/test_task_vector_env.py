@@ -67,11 +67,8 @@ def test_each_sub_env_is_the_parallel_env_from_its_seed_bit_for_bit(case, action
                 for i, agent in enumerate(role.agents):
                     if agent in live:
                         a = row[i]
-                        step[agent] = (
-                            np.clip(a, -1, 1).astype(np.float32)
-                            if action_type == "continuous"
-                            else int(a)
-                        )
+                        # the vector env clips in float64, as the PettingZoo env does
+                        step[agent] = a if action_type == "continuous" else int(a)
             twin_obs[b], reward, term, trunc, _ = twin.step(step)
             for role in vector.roles:
                 for i, agent in enumerate(role.agents):
@@ -172,9 +169,9 @@ def test_bad_input_is_refused_before_any_sub_env_moves():
     state = env.state()
     with pytest.raises(ValueError, match="one array per role"):
         env.step(np.zeros((2, 1), dtype=int))
-    with pytest.raises(ValueError, match=r"role 'prey': shape \(2, 1\) and dtype int64"):
+    with pytest.raises(ValueError, match=r"actions\['prey'\] of shape \(2, 1\) and dtype int64"):
         env.step({"hunter": np.zeros((2, 1), dtype=np.int64), "prey": np.zeros((2, 1), np.int64)})
-    with pytest.raises(ValueError, match=r"role 'hunter'\[1, 0\] = 6 is out of range"):
+    with pytest.raises(ValueError, match=r"actions\['hunter'\]\[1, 0\] = 6 is out of range"):
         env.step({"hunter": np.array([[0], [6]]), "prey": np.zeros((2, 2), dtype=np.int64)})
     np.testing.assert_array_equal(env.state(), state)
     with pytest.raises(AttributeError, match="keyed by role"):

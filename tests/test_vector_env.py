@@ -203,7 +203,7 @@ def test_the_exact_compiled_sampler_is_the_pettingzoo_sampler_bit_for_bit(
         pos = np.zeros((1, m + n, 2))
         pos[0, m:] = fixed
         vector_starts.sample_starts(
-            venv._rules, [rng], np.array([0]), pos, m, fix_sheep=fix_sheep, exact=True
+            venv._batch.start_rules, [rng], np.array([0]), pos, m, fix_sheep=fix_sheep, exact=True
         )
         assert np.array_equal(pos[0, :m], want["herder"]), s
         assert np.array_equal(pos[0, m:], want["sheep"]), s
@@ -291,7 +291,7 @@ def test_starts_follow_the_start_rules():
     gaps = np.hypot(*(sheep - herders[:, None]).transpose(2, 0, 1))
     assert np.all(gaps >= wp.sheep_radius + wp.herder_radius)
     # the flock is the settled formation, rotated: its pairwise distances are the formation's
-    formation = env._rules.offsets
+    formation = env._batch.start_rules.offsets
     pair = np.hypot(*(sheep[:, :, None] - sheep[:, None]).transpose(3, 0, 1, 2))
     ref = np.hypot(*(formation[:, None] - formation[None]).transpose(2, 0, 1))
     assert np.allclose(pair, ref[None], atol=1e-9)

@@ -37,8 +37,7 @@ def aec_factories(
 
 def vector_factory(parallel_env: Callable[..., HerdMarlEnv], name: str) -> Callable[..., Any]:
     """The ``vector_env`` of a task module: B sub-envs of ``parallel_env(**kwargs)`` stepped
-    together (:class:`herd_marl.task_vector_env.TaskVectorEnv`, the array API of
-    ``herding_v0.vector_env``), on pymunk or, where the task has batched rules, numba."""
+    together (:class:`herd_marl.task_vector_env.TaskVectorEnv`), on pymunk or numba."""
     from herd_marl.task_vector_env import TaskVectorEnv
 
     def vector_env(
@@ -58,9 +57,9 @@ def vector_factory(parallel_env: Callable[..., HerdMarlEnv], name: str) -> Calla
         f"``num_envs`` sub-envs of ``{name}.parallel_env(max_cycles=..., **kwargs)`` stepped "
         "together as arrays (same-step autoreset, ``final_obs``, ``_final``; reset options "
         "``mask``, ``seeds`` and the env's placement keys with one row per sub-env): see "
-        ":class:`herd_marl.task_vector_env.TaskVectorEnv`. ``backend``: ``'pymunk'`` (B PettingZoo "
-        "envs) or ``'numba'`` (the task's batched rules on the compiled circle physics, where the "
-        "task has them)."
+        ":class:`herd_marl.task_vector_env.TaskVectorEnv`. ``backend``: ``'pymunk'`` (the task's "
+        "batched rules on B pymunk worlds, each sub-env the PettingZoo env bit for bit) or "
+        "``'numba'`` (the same rules on the compiled circle physics)."
     )
     return vector_env
 

@@ -164,6 +164,11 @@ class BatchRules(ABC):
         )
         return field.kernel_args, custom
 
+    def vector_infos(self) -> dict[str, NDArray[Any]]:
+        """Per-sub-env arrays the vector env adds to its reset's and step's infos (of the step
+        taken, before any autoreset); none by default."""
+        return {}
+
     def flock_velocities(self, b: int, rows: NDArray[np.intp] | slice) -> FloatArray:
         """What a task's own (uncompiled) sheep behaviour asks of bodies ``rows`` of sub-env b,
         reacting to its ``"herder"`` bodies; drawn from b's Generator. A task whose sheep do not
@@ -174,10 +179,17 @@ class BatchRules(ABC):
         return self.task.behaviour(pos[rows], vel[rows], herders, self.rngs[b])  # type: ignore[attr-defined]
 
     # ------------------------------------------------------------------ episode
-    def reset(self, rows: Sequence[int], options: Sequence[Mapping[str, Any]]) -> None:
+    def reset(
+        self,
+        rows: Sequence[int],
+        options: Sequence[Mapping[str, Any]],
+        seeded: bool | None = None,
+    ) -> None:
         """New episodes for sub-envs ``rows``: each one's start drawn by the task's sampler
         from its Generator (``options[k]`` the placement options of ``rows[k]``), then
-        :meth:`begin`."""
+        :meth:`begin`. ``seeded`` says whether the vector env reset the Generators from seeds
+        (None: the PettingZoo env's reset); a task may sample faster when it is False, as
+        long as the distribution is the same and a seeded start is the sampler's."""
         pos = self.physics.pos
         for b, opts in zip(rows, options, strict=True):
             start = self.task.start_positions(self.rngs[b], opts)

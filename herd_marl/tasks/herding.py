@@ -498,45 +498,6 @@ def observe_one(
     return d2
 
 
-def _observe(
-    envs: NDArray[np.intp],
-    herders: FloatArray,
-    herder_velocities: FloatArray,
-    sheep: FloatArray,
-    goal: FloatArray,
-    k: int,
-    low: FloatArray,
-    high: FloatArray,
-    out: FloatArray,
-    out32: NDArray[np.float32],
-    d2: FloatArray,
-) -> None:  # pragma: no cover - compiled
-    """:func:`observe_one` for the sub-envs ``envs`` of a batch: positions and velocities are
-    (B, bodies, 2), ``out`` and ``out32`` (B, M, obs_size), ``d2`` (B,)."""
-    n = sheep.shape[1]
-    for t in prange(envs.shape[0]):
-        b = envs[t]
-        dist = np.empty(n)
-        d2[b] = observe_one(
-            herders[b],
-            herder_velocities[b],
-            sheep[b],
-            goal[0],
-            goal[1],
-            k,
-            low,
-            high,
-            out[b],
-            out32[b],
-            dist,
-        )
-
-
-herding_observation, herding_observation_parallel = njit_batched(_observe)
-"""The herders' observations of a batch of envs (serial build for a few envs, parallel build
-for many): one compiled pass, the observation being most of a step's cost."""
-
-
 @njit(inline="always")
 def herder_velocities_one(
     herders: FloatArray,
