@@ -306,7 +306,15 @@ class HerdingBatch(BatchRules):
         self._start_rules: StartRules | None = None
         self._derive()
 
-    _DERIVED = ("_bodies", "_observe_args", "_outcome_call", "_own", "_own_velocities")
+    _DERIVED = (
+        "_bodies",
+        "_fused_args",
+        "_fused_call",
+        "_observe_args",
+        "_outcome_call",
+        "_own",
+        "_own_velocities",
+    )
     """What :meth:`_derive` makes from the arrays (views, argument tuples, bound kernels): a
     copy (pickle, deepcopy) leaves them out and makes them again."""
 
@@ -327,6 +335,10 @@ class HerdingBatch(BatchRules):
         self._outcome_call = bound(self._outcome_kernel, self._all, *head, False, *tail)
         self._own = self.actions[role]
         self._own_velocities = bound(self._velocities, *self._velocity_args(self._own))
+        if self._fused:  # the fused kernel, bound to the rules' own actions and outcome
+            indices, moves = self._indices_and_moves(self._own)
+            self._fused_args = self.fused_args(indices, moves, self._step_outcome)
+            self._fused_call = bound(self._fused_kernel, *self._fused_args)
 
     def __getstate__(self) -> dict[str, Any]:
         return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
@@ -465,9 +477,11 @@ class HerdingBatch(BatchRules):
         if not self._fused:
             super().advance(actions)
             return
-        indices, moves = self._indices_and_moves(actions[self._role.prefix])
+        chosen = actions[self._role.prefix]
+        if chosen is not self._own:
+            self._own[...] = chosen
+        self._fused_call(*self._fused_args)
         outcome = self._step_outcome
-        self._fused_kernel(*self.fused_args(indices, moves, outcome))
         role = self._role.prefix
         self.rewards[role][:] = outcome[0]
         self.terminations[role][:] = outcome[1][0]
