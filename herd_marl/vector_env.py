@@ -1,8 +1,9 @@
 """Thousands of herding envs per call: ``herding_v0.vector_env``.
 
-A :class:`HerdingVectorEnv` is the vector env of every task (:class:`~herd_marl.task_vector_env.
-TaskVectorEnv`: B sub-envs as arrays, same-step autoreset, ``final_obs`` and ``_final``, reset
-options ``mask`` and ``seeds``) over herding's batched rules
+A :class:`HerdingVectorEnv` is the vector env of every task
+(:class:`~herd_marl.task_vector_env.TaskVectorEnv`: B sub-envs as arrays, same-step
+autoreset, ``final_obs`` and ``_final``, reset options ``mask`` and ``seeds``) over herding's
+batched rules
 (:class:`~herd_marl.tasks.herding_batch.HerdingBatch`, the rules the PettingZoo env runs with
 B = 1), with what herding adds:
 
@@ -58,7 +59,7 @@ class HerdingVectorEnv(TaskVectorEnv):
 
     Attributes:
         record_final_state: when True (default False), every step's infos also hold
-            ``final_state`` (B, S) float32, the :meth:`state` at the step's end before any
+            ``final_state`` (B, S) float32, the ``state()`` at the step's end before any
             autoreset (the rows of the ``_final`` sub-envs are their last states), for
             centralised critics that bootstrap from the state of a truncated episode.
     """
@@ -156,7 +157,7 @@ class HerdingVectorEnv(TaskVectorEnv):
         without returning to Python (``policies.lockstep`` does, for tabular learners).
 
         Returns ``(kernel, args, actions, outcome)``: ``kernel(*args)`` advances every sub-env
-        one step, as :meth:`step` does but without its checks and without the autoreset (reset
+        one step, as ``step`` does but without its checks and without the autoreset (reset
         the ended sub-envs with ``reset(options={"mask": ...})`` afterwards); it takes its
         actions from ``actions`` (B, M) int64, which the loop fills in place, and writes the
         step's outcome into the arrays of ``outcome``: rewards (B, M) float32, flags (2, B, M)

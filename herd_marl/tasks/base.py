@@ -181,7 +181,8 @@ class Task(ABC):
 
     @abstractmethod
     def state_space(self) -> spaces.Box:
-        """The space of :meth:`state`."""
+        """The space of the global state (the env's ``state()``, the rules'
+        :meth:`~herd_marl.tasks.batch.BatchRules.state` per sub-env)."""
 
     # --------------------------------------------------------------- episode
     @abstractmethod

@@ -418,7 +418,7 @@ class HerdingTask(Task):
     ) -> NDArray[np.float32]:
         """The global states (B, S) of B envs from their (B, bodies, 2) arrays: herder
         positions and velocities, sheep positions and velocities, the goal, clipped to
-        :meth:`state_space` (the layout of :meth:`state`, which is this with B = 1)."""
+        :meth:`state_space` (the layout of the env's ``state()``, which is this with B = 1)."""
         b = herders.shape[0]
         state = np.concatenate(
             [

@@ -3,8 +3,7 @@ backends of ``herding_v0.vector_env`` run.
 
 The kernels loop over sub-envs (``numba.prange``) and call, for each, the compiled rules of
 :mod:`herd_marl.tasks.herding`: the herders' action decoding and the sheep's field
-(:func:`~herd_marl.tasks.herding.velocities_one`), the observation
-(:func:`~herd_marl.tasks.herding.observe_one`) and the team reward
+(``herding.velocities_one``), the observation (``herding.observe_one``) and the team reward
 (:func:`~herd_marl.tasks.herding.team_reward`). On pymunk (and on numba with a sheep
 behaviour of one's own) a step is those kernels around the physics; on numba with the paper's
 field it is one fused kernel (:func:`_fused_step`) that runs the same functions and the circle
