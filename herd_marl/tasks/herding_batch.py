@@ -333,7 +333,11 @@ class HerdingBatch(BatchRules):
         head, tail = self._observe_args
         self._outcome_call = bound(self._outcome_kernel, self._all, *head, False, *tail)
         self._own = self.actions[role]
-        self._own_velocities = bound(self._velocities, *self._velocity_args(self._own))
+        # the fused kernel replaces the velocity kernel on numba: bind (and compile) it only
+        # where a step calls it
+        self._own_velocities = (
+            None if self._fused else bound(self._velocities, *self._velocity_args(self._own))
+        )
         if self._fused:  # the fused kernel, bound to the rules' own actions and outcome
             indices, moves = self._indices_and_moves(self._own)
             self._fused_args = self.fused_args(indices, moves, self._step_outcome)
@@ -354,7 +358,7 @@ class HerdingBatch(BatchRules):
 
     def desired(self, actions: Mapping[str, NDArray[Any]]) -> None:
         chosen = actions[self._role.prefix]
-        if chosen is self._own:
+        if chosen is self._own and self._own_velocities is not None:
             self._own_velocities(*self._velocity_args(chosen))
         else:
             self._velocities(*self._velocity_args(chosen))
